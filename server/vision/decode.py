@@ -13,13 +13,23 @@ Order of checks, cheapest first, so that hostile uploads cost (almost) nothing:
 4. truncation: OpenCV silently fills a truncated JPEG with grey, so the stream must hold an
    ``EOI`` marker after its first scan (PNG: an ``IEND`` chunk; WebP: the RIFF size)
    (:class:`~server.vision.errors.TruncatedImage`);
-5. ``cv2.imdecode`` straight to grey (libjpeg-turbo decodes only the luma plane for JPEG).
+5. decode straight to grey, which for JPEG means the luma plane only: full-size JPEGs go
+   through libjpeg-turbo's TurboJPEG API (``simplejpeg``), everything else through
+   ``cv2.imdecode``.
 
-Reduced-resolution decode (``reduce=2/4/8``) uses libjpeg's DCT scaling for JPEG. Measured on
-the 33 MP Luxapose JPEGs (2 cores): full grey decode 85-155 ms, ``reduce=8`` 33 ms. The frame
-pipeline needs full resolution inside the lamp ROIs, and a search on a strided sample of the
-full frame costs about 1 ms (see :mod:`.roi`), so a preview decode *plus* a full decode would
-cost more than the full decode alone; ``reduce`` is offered for callers that want a preview.
+Why two JPEG decoders: on the 33 MP Luxapose JPEGs ``simplejpeg`` gives the same pixels as
+``cv2.imdecode(..., IMREAD_GRAYSCALE)`` (bit-identical, both ``JDCT_ISLOW``) in about 0.75 of
+its time (64 ms against 82-85 ms, process CPU time; ``tests/benchmarks/bench_frame.py``
+measures it side by side), and the decode is most of the frame path's cost. OpenCV stays for
+PNG, WebP, DCT-scaled previews and EXIF rotation, which ``simplejpeg`` does not offer, and as
+the fallback for JPEG variants TurboJPEG refuses.
+
+Reduced-resolution decode (``reduce=2/4/8``) uses libjpeg's DCT scaling for JPEG: ``reduce=8``
+is about 40 ms on the same frames, since the entropy decoding, which no scaling avoids, is
+most of a decode. The frame pipeline needs full resolution inside the lamp ROIs, and a search
+on a strided sample of the full frame costs about 1 ms (see :mod:`.roi`), so a preview decode
+*plus* a full decode would cost more than the full decode alone; ``reduce`` is offered for
+callers that want a preview.
 """
 
 from __future__ import annotations
@@ -29,6 +39,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import simplejpeg
 
 from .errors import (
     ImageTooLarge,
@@ -336,10 +347,14 @@ def decode_grey(
     if not apply_exif_orientation:
         flags |= cv2.IMREAD_IGNORE_ORIENTATION
     arr = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
-    try:
-        grey = cv2.imdecode(arr, flags)
-    except cv2.error as exc:  # pragma: no cover - OpenCV reports most failures as None
-        raise NotAnImage(f"the {info.format} decoder failed: {exc}") from None
+    grey = None
+    if info.format == "jpeg" and reduce == 1 and not apply_exif_orientation:
+        grey = _turbojpeg_grey(arr)
+    if grey is None:
+        try:
+            grey = cv2.imdecode(arr, flags)
+        except cv2.error as exc:  # pragma: no cover - OpenCV reports most failures as None
+            raise NotAnImage(f"the {info.format} decoder failed: {exc}") from None
     if grey is None or grey.size == 0:
         if info.format == "jpeg" and info.variant not in ("baseline", "extended", "progressive"):
             raise UnsupportedImageType(
@@ -351,3 +366,17 @@ def decode_grey(
     if grey.dtype != np.uint8:  # pragma: no cover - likewise 8-bit
         grey = cv2.convertScaleAbs(grey, alpha=255.0 / 65535.0)
     return np.ascontiguousarray(grey)
+
+
+def _turbojpeg_grey(arr: np.ndarray) -> np.ndarray | None:
+    """Full-size grey decode through TurboJPEG, or ``None`` to let OpenCV try.
+
+    Not strict: like ``cv2.imdecode``, recoverable damage (extraneous bytes, a short entropy
+    segment) decodes with libjpeg's warning, since phone encoders emit such files and truncation
+    is caught by :func:`probe` beforehand. The GIL is released while decoding.
+    """
+    try:
+        grey = simplejpeg.decode_jpeg(arr, colorspace="GRAY", strict=False)
+    except ValueError:  # variants TurboJPEG refuses (e.g. arithmetic coding); OpenCV decides
+        return None
+    return grey.reshape(grey.shape[:2])

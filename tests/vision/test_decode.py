@@ -177,3 +177,50 @@ def test_errors_form_one_hierarchy() -> None:
         assert issubclass(cls, errors.ImageError)
         assert issubclass(cls, errors.VisionError)
         assert cls.http_status in (413, 415, 422)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        [cv2.IMWRITE_JPEG_QUALITY, 92],
+        [cv2.IMWRITE_JPEG_QUALITY, 92, cv2.IMWRITE_JPEG_PROGRESSIVE, 1],
+        [cv2.IMWRITE_JPEG_QUALITY, 80, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, 0x111111],  # 4:4:4
+        [cv2.IMWRITE_JPEG_QUALITY, 80, cv2.IMWRITE_JPEG_RST_INTERVAL, 4],
+    ],
+    ids=["baseline-420", "progressive", "444", "restart-markers"],
+)
+@pytest.mark.parametrize("colour", [False, True], ids=["grey", "colour"])
+def test_turbojpeg_decode_gives_opencvs_pixels(params, colour) -> None:
+    # decode_grey takes TurboJPEG for full-size JPEGs; it must be a drop-in for OpenCV's.
+    rng = np.random.default_rng(3)
+    img = cv2.GaussianBlur(rng.integers(0, 256, (120, 200), dtype=np.uint8), (5, 5), 0)
+    src = cv2.merge([img, np.roll(img, 7, axis=1), img[::-1]]) if colour else img
+    data = _encode(".jpg", src, params)
+    want = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    got = decode_grey(data)
+    assert got.shape == want.shape and got.flags.c_contiguous
+    assert np.array_equal(got, want)
+
+
+@pytest.mark.skipif(not LUXAPOSE.exists(), reason="../shared/data/luxapose is missing")
+def test_turbojpeg_decode_of_a_real_phone_frame_gives_opencvs_pixels() -> None:
+    data = (LUXAPOSE / "small_blob.jpg").read_bytes()
+    want = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    assert np.array_equal(decode_grey(data), want)
+
+
+def test_corrupt_entropy_data_decodes_or_is_refused_cleanly() -> None:
+    # Bit flips inside the scan (headers and EOI intact): libjpeg recovers with a warning, as
+    # OpenCV did; whatever happens it is a grey frame of the stated size or NotAnImage.
+    data = bytearray(_encode(".jpg", _frame(240, 320), [cv2.IMWRITE_JPEG_QUALITY, 90]))
+    scan_at = data.index(b"\xff\xda") + 64  # past the SOS header
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        bad = bytearray(data)
+        for at in rng.integers(scan_at, len(bad) - 2, 8):
+            bad[at] ^= 1 << int(rng.integers(0, 8))
+        try:
+            grey = decode_grey(bytes(bad))
+        except errors.NotAnImage:
+            continue
+        assert grey.shape == (240, 320) and grey.dtype == np.uint8
