@@ -15,7 +15,6 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import cv2
 from sqlalchemy.orm import Session
 
 from server.api import schemas
@@ -41,6 +40,7 @@ from server.vision import (
     UnsupportedImageType,
     decode_grey,
     extract_lamps,
+    sensor_views,
 )
 
 
@@ -156,12 +156,9 @@ def locate_frame(
         )
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
     t1 = time.perf_counter()
-    # A turned frame is turned back to the sensor grid, so rows are read in the order the
-    # shutter read them (an ITF packet read backwards is another code). Clockwise storage is
-    # the portrait phone's; if nothing decodes that way, the other turn is tried.
-    turns = [cv2.ROTATE_90_COUNTERCLOCKWISE, cv2.ROTATE_90_CLOCKWISE] if turned else [None]
-    for turn in turns:
-        sensor = grey if turn is None else cv2.rotate(grey, turn)
+    # Turned frames are read in the sensor grid (server.vision.turn); if nothing decodes the
+    # likelier way, the other turn is tried.
+    for turn, sensor in sensor_views(grey, turned):  # noqa: B007 - read after the loop
         found = extract_lamps(
             sensor,
             row_time_s=camera.row_time_s,
@@ -177,9 +174,7 @@ def locate_frame(
 
     flags = [f for f in found.flags if f != "no-lamp"]
     if turned:
-        flags.append(
-            "frame-turned-90" if turn == cv2.ROTATE_90_COUNTERCLOCKWISE else "frame-turned-90-ccw"
-        )
+        flags.append("frame-turned-90" if turn == "ccw" else "frame-turned-90-ccw")
     expected_axis = meta.rolling_axis or camera.rolling_axis
     if found.rolling_axis is not None and found.rolling_axis != expected_axis:
         flags.append(f"rolling-axis-detected:{found.rolling_axis}")

@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import cv2
 import numpy as np
 from sqlalchemy.orm import Session
 
@@ -46,6 +45,7 @@ from server.vision import (
     UnsupportedImageType,
     decode_grey,
     extract_lamps,
+    sensor_views,
 )
 
 __all__ = ["add_reference_from_frame", "signal_matches"]
@@ -161,11 +161,9 @@ def add_reference_from_frame(
     expected = [_lamp_body(row) for row in LampRepository(session).all_for_building(building.id)]
     # As on the frame path: a turned frame is turned back to the sensor grid (clockwise
     # storage first); if the lamp is not found that way, the other turn is tried.
-    turns = [cv2.ROTATE_90_COUNTERCLOCKWISE, cv2.ROTATE_90_CLOCKWISE] if turned else [None]
     found: LampFeatures | None = None
     why = ""
-    for turn in turns:
-        sensor = grey if turn is None else cv2.rotate(grey, turn)
+    for _turn, sensor in sensor_views(grey, turned):
         features = extract_lamps(
             sensor, row_time_s=cam.row_time_s, exposure_s=cam.exposure_s, expected=expected
         )

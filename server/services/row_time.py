@@ -48,7 +48,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, BinaryIO
 
-import cv2
 import numpy as np
 from sqlalchemy.orm import Session
 
@@ -69,6 +68,7 @@ from server.vision import (
     UnsupportedImageType,
     decode_grey,
     extract_lamps,
+    sensor_views,
 )
 
 __all__ = [
@@ -328,9 +328,7 @@ def measure_frame(
             "(or that turned by 90°).",
             errors=[{"loc": ["body", "image", index], "msg": "wrong size", "type": "image_size"}],
         )
-    turns = [cv2.ROTATE_90_COUNTERCLOCKWISE, cv2.ROTATE_90_CLOCKWISE] if turned else [None]
-    for turn in turns:
-        sensor = grey if turn is None else cv2.rotate(grey, turn)
+    for _turn, sensor in sensor_views(grey, turned):
         found = extract_lamps(
             sensor, row_time_s=row_time_s, exposure_s=cam.exposure_s, expected=expected
         )

@@ -11,7 +11,8 @@ layers. The service calls, in order::
 Stages: :mod:`.decode` (header-checked decoding), :mod:`.roi` (Cheng's virtual-grid ROI
 search on a sparse sample), :mod:`.shape` (gap closing, outer contour, sub-pixel ellipse,
 beacon), :mod:`.stripes` (stripe direction, row profile, PWM and ITF decoding),
-:mod:`.pipeline` (orchestration, frame-level clean-up, timings).
+:mod:`.pipeline` (orchestration, frame-level clean-up, timings), :mod:`.turn` (frames
+stored turned by 90 degrees, seen in the sensor grid).
 """
 
 from .decode import DEFAULT_MAX_BYTES, DEFAULT_MAX_PIXELS, ImageInfo, decode_grey, probe
@@ -28,6 +29,7 @@ from .errors import (
 from .pipeline import FrameFeatures, LampFeatures, RejectedBlob, extract_lamps
 from .roi import Roi, RoiSearch, find_rois
 from .stripes import ITF_PATTERNS, ItfParams, ItfSignal, PwmSignal, itf_packet_bits
+from .turn import Turn, sensor_views
 
 __all__ = [
     "DEFAULT_MAX_BYTES",
@@ -48,6 +50,7 @@ __all__ = [
     "RoiSearch",
     "TooManyPixels",
     "TruncatedImage",
+    "Turn",
     "UnsupportedImageType",
     "VisionError",
     "decode_grey",
@@ -56,4 +59,5 @@ __all__ = [
     "fit_ellipse",
     "itf_packet_bits",
     "probe",
+    "sensor_views",
 ]

@@ -397,6 +397,74 @@ def measure_memory(with_decode: bool) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+# ----------------------------------------------------------------------------- endpoint
+
+
+def endpoint_ratios(repeat: int, db_dir: Path) -> list[str]:
+    """``POST /v1/locate/frame`` on the real frames, in-process on a migrated SQLite app with
+    the Luxapose rig registered: the server's own ``timing_ms.total`` (from the request's
+    arrival: multipart parsing, key check, decode, vision, identification, the multi-lamp
+    solve) against ``cv2.imdecode`` of the same bytes, interleaved, wall clock."""
+    import warnings
+
+    with warnings.catch_warnings():  # starlette's note about its httpx test transport
+        warnings.simplefilter("ignore")
+        from fastapi.testclient import TestClient
+
+    from server.app import create_app
+    from server.db.migrate import upgrade
+    from server.db.session import make_engine
+    from server.settings import Settings
+
+    url = f"sqlite:///{db_dir / 'bench-frame.sqlite3'}"
+    engine = make_engine(url)
+    upgrade(engine)
+    engine.dispose()
+    key = "bench-frame-admin-key-0123456789abcdef"
+    settings = Settings(database_url=url, admin_key=key, seed_demo=False, rate_limit_enabled=False)
+    rig = json.loads((LUXAPOSE / "rig.json").read_text())
+    camera = json.loads((LUXAPOSE / "camera.json").read_text())
+    lines = []
+    with TestClient(create_app(settings), raise_server_exceptions=False) as client:
+        client.headers["X-API-Key"] = key
+        bid = rig["building_id"]
+        setup = [("/v1/buildings", {"building_id": bid, "name": "Luxapose rig"})]
+        setup.append((f"/v1/buildings/{bid}/levels", {"ordinal": 0, "short_name": "G"}))
+        setup += [(f"/v1/buildings/{bid}/lamps", {**lp, "level": 0}) for lp in rig["lamps"]]
+        setup.append(("/v1/cameras", camera))
+        for path, body in setup:
+            r = client.post(path, json=body)
+            if r.status_code >= 300:
+                raise SystemExit(f"set-up {path}: {r.status_code} {r.text}")
+        meta = json.dumps({"building_id": bid, "camera_id": camera["camera_id"]})
+        for name in REAL_TRUTH:
+            data = (LUXAPOSE / name).read_bytes()
+            buf = np.frombuffer(data, np.uint8)
+            dec, total, stages = [], [], []
+            for _ in range(repeat + 1):  # the first is a warm-up
+                t0 = time.perf_counter()
+                cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+                dec.append(time.perf_counter() - t0)
+                r = client.post(
+                    "/v1/locate/frame",
+                    files={"image": (name, data, "image/jpeg")},
+                    data={"meta": meta},
+                )
+                if r.status_code != 200:
+                    raise SystemExit(f"{name}: {r.status_code} {r.text}")
+                timing = r.json()["timing_ms"]
+                total.append(timing["total"] / 1e3)
+                stages.append(timing)
+            d, t = statistics.median(dec[1:]) * 1e3, statistics.median(total[1:]) * 1e3
+            last = stages[-1]
+            lines.append(
+                f"{name:34s} imdecode {d:6.1f} ms  server total {t:6.1f} ms  ratio {t / d:.2f}"
+                f"  (last: decode {last['decode']:.1f}, vision {last['vision']:.1f},"
+                f" solve {last['solve']:.1f})  {r.json()['algorithm']}"
+            )
+    return lines
+
+
 # ----------------------------------------------------------------------------- main
 
 
@@ -505,6 +573,10 @@ def main() -> None:
                     )
                 for x, y, f in m["luxapose"]:
                     print(f"    luxapose ({x:8.1f}, {y:8.1f})  {f:.0f} Hz")
+        print()
+        print("POST /v1/locate/frame, wall clock medians (server timing_ms.total / imdecode):")
+        for line in endpoint_ratios(args.repeat, Path(tmp)):
+            print("  " + line)
     print()
     for label, ms in groups.items():
         print(_summary(label, ms))
