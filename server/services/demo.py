@@ -6,6 +6,8 @@ Chen calibration made from three synthetic references, so every algorithm can ru
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from sqlalchemy.orm import Session
 
@@ -19,7 +21,7 @@ from server.services.convert import camera_intrinsics
 DEMO_BUILDING = "demo"
 DEMO_CAMERA = "demo-phone"
 
-CAMERA = {
+CAMERA: dict[str, Any] = {
     "camera_id": DEMO_CAMERA,
     "width": 4160,
     "height": 3120,

@@ -12,6 +12,7 @@ response says so with the ``frame-turned-90`` flag.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -76,7 +77,7 @@ def _image_problem(exc: ImageError) -> Exception:
     return UndecodableFrame(f"The image cannot be decoded: {exc}")
 
 
-def _expected_signals(snap: BuildingSnapshot) -> list[dict[str, Any]]:
+def _expected_signals(snap: BuildingSnapshot) -> list[Mapping[str, object]]:
     return [lamp.modulation for lamp in snap.lamps.values() if lamp.modulation]
 
 
