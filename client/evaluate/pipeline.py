@@ -9,7 +9,7 @@ import asyncio
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ from client.evaluate.runner import (
     run_with_executor,
     validate_executor,
 )
-from client.evaluate.setup import SetupReport, calibrate, setup_scenario
+from client.evaluate.setup import SetupReport, calibrate, fit_rss_survey, setup_scenario
 
 __all__ = [
     "EvalConfig",
@@ -245,12 +245,16 @@ class Phase:
     calibration : Mapping or None
         ``{"lamp_id", "references"}`` to post before the tasks (None: post nothing).
     tasks : tuple of FrameTask
+    fit_rss_survey : bool
+        Fit the lamps' RSS models to ``scenario["rss_survey"]`` before the tasks (the first
+        phase of best mode, with set-up).
     """
 
     mode: str
     label: str
     calibration: Mapping[str, Any] | None
     tasks: tuple[FrameTask, ...]
+    fit_rss_survey: bool = False
 
 
 def _calibration_policy(policy: str, mode: str) -> str:
@@ -280,7 +284,9 @@ def plan_phases(
     Without ``setup`` nothing is posted: one phase per mode, under the server's state. With it,
     a ``per-condition`` mode gets one phase per entry of ``scenario["calibrations"]`` (its
     frames are those whose condition matches the entry's ``condition``) and one more, under
-    the scenario's single ``calibration``, for the frames no entry matches.
+    the scenario's single ``calibration``, for the frames no entry matches; and best mode's
+    first phase fits the RSS models to ``scenario["rss_survey"]`` when there is one (paper
+    mode keeps the models set up from ``scenario.json``, the papers' own, and runs first).
     """
     phases: list[Phase] = []
     default = scenario.get("calibration")
@@ -289,23 +295,39 @@ def plan_phases(
         members = [t for t in tasks if t.mode == mode]
         if not members:
             continue
-        if not setup or not default:
-            phases.append(Phase(mode, "as is", None, tuple(members)))
-            continue
-        if _calibration_policy(policy, mode) == "per-condition" and per_condition:
-            rest = members
-            for entry in per_condition:
-                wanted = entry.get("condition") or {}
-                chosen = [t for t in rest if _matches(t.condition, wanted)]
-                rest = [t for t in rest if not _matches(t.condition, wanted)]
-                if chosen:
-                    label = ",".join(f"{k}={v}" for k, v in wanted.items())
-                    phases.append(Phase(mode, label, entry, tuple(chosen)))
-            if rest:
-                phases.append(Phase(mode, "once", default, tuple(rest)))
-        else:
-            phases.append(Phase(mode, "once", default, tuple(members)))
+        first = len(phases)
+        _mode_phases(phases, mode, members, default, per_condition, policy, setup)
+        if setup and mode == "best" and scenario.get("rss_survey"):
+            phases[first] = replace(phases[first], fit_rss_survey=True)
     return phases
+
+
+def _mode_phases(
+    phases: list[Phase],
+    mode: str,
+    members: list[FrameTask],
+    default: Mapping[str, Any] | None,
+    per_condition: Sequence[Mapping[str, Any]],
+    policy: str,
+    setup: bool,
+) -> None:
+    """Append one mode's calibration phases to ``phases`` (see :func:`plan_phases`)."""
+    if not setup or not default:
+        phases.append(Phase(mode, "as is", None, tuple(members)))
+        return
+    if _calibration_policy(policy, mode) != "per-condition" or not per_condition:
+        phases.append(Phase(mode, "once", default, tuple(members)))
+        return
+    rest = members
+    for entry in per_condition:
+        wanted = entry.get("condition") or {}
+        chosen = [t for t in rest if _matches(t.condition, wanted)]
+        rest = [t for t in rest if not _matches(t.condition, wanted)]
+        if chosen:
+            label = ",".join(f"{k}={v}" for k, v in wanted.items())
+            phases.append(Phase(mode, label, entry, tuple(chosen)))
+    if rest:
+        phases.append(Phase(mode, "once", default, tuple(rest)))
 
 
 def _references(calibration: Mapping[str, Any] | None) -> Any:
@@ -335,6 +357,9 @@ def _run(
                         phase.calibration,
                     )
                 posted = _references(phase.calibration)
+            if phase.fit_rss_survey:
+                with config.client.sync() as client:
+                    fit_rss_survey(client, scenario)
             if handle is not None:
                 run_with_executor(
                     phase.tasks,
@@ -376,6 +401,21 @@ def _calibration_meta(config: EvalConfig, scenario: Mapping[str, Any]) -> dict[s
         else:
             out[mode] = "once: the scenario's calibration"
     return out
+
+
+def _rss_model_meta(config: EvalConfig, scenario: Mapping[str, Any]) -> dict[str, str]:
+    """Per mode: which RSS models the server held (for the report); empty without a survey."""
+    survey = scenario.get("rss_survey") or {}
+    if not survey:
+        return {}
+    if not config.setup:
+        return {mode: "as set up on the server (no --setup)" for mode in config.modes}
+    rows = ", ".join(f"{lamp_id} {len(r)}" for lamp_id, r in survey.items())
+    how = {
+        "paper": "scenario.json's (the paper's constants)",
+        "best": f"fitted on the server to scenario.json's photodiode survey (rows: {rows})",
+    }
+    return {mode: how[mode] for mode in config.modes}
 
 
 def evaluate(
@@ -479,6 +519,7 @@ def evaluate(
         "requested_modes": list(config.modes),
         "limit": config.limit,
         "calibration": _calibration_meta(config, dataset.scenario),
+        "rss_models": _rss_model_meta(config, dataset.scenario),
         "frames_without_truth": len(plan.no_truth),
         "frames_without_input": len(plan.no_input),
         "last_run": summary.to_json(),

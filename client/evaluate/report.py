@@ -399,6 +399,8 @@ def render_markdown(report: Report, figures: Sequence[str] = ()) -> str:
     lines += [f"- {name}: {value}" for name, value in facts if value not in (None, "")]
     for mode, how in (meta.get("calibration") or {}).items():
         lines.append(f"- calibration ({mode}): {how}")
+    for mode, how in (meta.get("rss_models") or {}).items():
+        lines.append(f"- RSS models ({mode}): {how}")
     lines += [
         "",
         "Errors in **cm** between the estimated and the true camera optical centre: **H** = "

@@ -21,9 +21,16 @@ from typing import Any
 
 from client._client import OneLampClient
 from client.errors import AlreadyExistsError, NotFoundError
-from client.models import Calibration
+from client.models import Calibration, RssFitReport
 
-__all__ = ["SetupAction", "SetupReport", "calibrate", "matches", "setup_scenario"]
+__all__ = [
+    "SetupAction",
+    "SetupReport",
+    "calibrate",
+    "fit_rss_survey",
+    "matches",
+    "setup_scenario",
+]
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,27 @@ def calibrate(
     return client.create_calibration(
         building_id, str(calibration["lamp_id"]), camera_id, list(calibration["references"])
     )
+
+
+def fit_rss_survey(client: OneLampClient, scenario: Mapping[str, Any]) -> list[RssFitReport]:
+    """Fit and store each surveyed lamp's RSS model to ``scenario["rss_survey"]``'s rows.
+
+    What an installer does before going live (``POST …/rss-model:fit``): the survey's readings
+    carry the room's reflections, so the fitted model absorbs their average and the RSS range
+    is no longer biased short by them. The lamp's model form is kept; both its constant and
+    its Lambertian order are fitted. ``If-Match: *``: the survey is the newest word on it.
+    """
+    bid = str(scenario["building"]["building_id"])
+    forms = {
+        lamp["lamp_id"]: (lamp.get("rss_model") or {}).get("form", "optical")
+        for lamp in scenario.get("lamps") or []
+    }
+    return [
+        client.fit_rss_model(
+            bid, lamp_id, rows, form=forms.get(lamp_id, "optical"), include_rows=False, if_match="*"
+        )
+        for lamp_id, rows in (scenario.get("rss_survey") or {}).items()
+    ]
 
 
 def setup_scenario(

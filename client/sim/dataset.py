@@ -1,10 +1,11 @@
 """Write simulated data sets and read data sets (simulated or captured) in one layout.
 
-Layout (``/work/spec/DATASET.md``)::
+Layout::
 
     DATASET/
       scenario.json   building, levels, lamps (surveyed), camera (nominal), true_camera,
-                      true_lamps, calibration, nuisance, paper, algorithms, ...
+                      true_lamps, calibration, nuisance, paper, algorithms, rss_survey
+                      (photodiode survey rows per lamp, or null), ...
       frames/         JPEG/PNG images (empty with --no-frames)
       truth.jsonl     one JSON object per frame
 
@@ -202,7 +203,8 @@ class _Writer:
         self.frames = frames
         self.fmt = "jpg" if image_format in ("jpg", "jpeg") else image_format
         self.quality = jpeg_quality
-        cam_rng, survey_rng, self.frames_rng, self.cal_rng = rng.spawn(4)
+        # A fifth stream leaves the first four (and so every older data set) unchanged.
+        cam_rng, survey_rng, self.frames_rng, self.cal_rng, self.rss_survey_rng = rng.spawn(5)
         nz = scenario.nuisance
         self.nominal = scenario.camera
         self.true_camera = nz.true_camera(scenario.camera, cam_rng)
@@ -346,6 +348,30 @@ class _Writer:
             "truth": truths,
         }
 
+    def rss_survey_rows(self) -> dict[str, list[dict[str, Any]]] | None:
+        """The scenario's RSS survey as ``rss-model:fit`` rows: true lamps, NLoS from the
+        level's room, the photodiode facing up, the scenario's reading noise."""
+        if not self.s.rss_survey:
+            return None
+        noise = self.s.nuisance.rss_noise
+        rng = self.rss_survey_rng
+        true = {lamp.lamp_id: lamp for lamp in self.true_lamps}
+        out: dict[str, list[dict[str, Any]]] = {}
+        for lamp_id, points in self.s.rss_survey.items():
+            lamp = true[lamp_id]
+            room = self.s.rooms.get(lamp.level)
+            rows = []
+            for x, y, z in points:
+                reading = rss(lamp, np.array([x, y, z]), np.array([0.0, 0.0, 1.0]), room=room)
+                rows.append(
+                    {
+                        "position": {"x": float(x), "y": float(y), "z": float(z)},
+                        "rss": float(noise.apply(reading.total, rng)),
+                    }
+                )
+            out[lamp_id] = rows
+        return out
+
     def scenario_json(
         self, seed: int | None, calibrations: list[dict[str, Any]], n_frames: int
     ) -> dict[str, Any]:
@@ -376,6 +402,7 @@ class _Writer:
                 "jpeg_quality": self.quality if self.frames and self.fmt == "jpg" else None,
             },
             "rooms": {str(k): r.to_body() for k, r in s.rooms.items()} or None,
+            "rss_survey": self.rss_survey_rows(),
             "identify_by": s.identify_by,
             "paper": copy.deepcopy(dict(s.paper)) if s.paper is not None else None,
             "algorithms": list(s.algorithms),

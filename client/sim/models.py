@@ -1,7 +1,7 @@
 """Frozen records of the things the simulator renders: lamps, their signals, cameras.
 
-Each record converts to and from the JSON body of the admin API (``/work/spec/API.md``,
-DESIGN section 6), so a scenario written by the simulator can be POSTed as it is and a captured
+Each record converts to and from the JSON body of the admin API (``openapi.yaml``, DESIGN
+section 6), so a scenario written by the simulator can be POSTed as it is and a captured
 data set in the same layout can be read back into the same objects.
 
 Conventions (DESIGN section 3): world frame in metres, x east, y north, z up; pixel origin at

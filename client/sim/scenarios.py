@@ -109,6 +109,9 @@ class Scenario:
     algorithms: tuple[str, ...] = ("auto",)
     identify_by: Literal["lamp_id", "signal"] = "lamp_id"
     notes: tuple[str, ...] = ()
+    #: Per lamp id, where an installer surveys its RSS before deployment (photodiode world
+    #: positions, facing up): ``onelamp eval --setup`` fits best mode's RSS model to them.
+    rss_survey: Mapping[str, tuple[tuple[float, float, float], ...]] = field(default_factory=dict)
 
     def lamps_on_level(self, level: int) -> tuple[Lamp, ...]:
         """Lamps of one level."""
@@ -348,6 +351,11 @@ _HOU_VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
+# Survey grid offsets from the test grid's first point: midway between the 0.2 m test steps,
+# so every survey point is at least 0.14 m from every test point.
+_HOU_SURVEY_OFFSETS = (-0.5, -0.1, 0.3, 0.7, 1.1)
+
+
 def hou2016(rng: np.random.Generator) -> Scenario:
     """Hou et al., IEEE Photonics J. 2016: RSS/AoA hybrid with a photodiode and a gyroscope.
 
@@ -376,6 +384,7 @@ def hou2016(rng: np.random.Generator) -> Scenario:
     levels: list[dict[str, Any]] = []
     rooms: dict[int, Room] = {}
     poses: list[PoseSpec] = []
+    survey: dict[str, tuple[tuple[float, float, float], ...]] = {}
     yaw = -90.0  # phone top (-v) toward -x: camera x_c = world -y, y_c = world +x
     R = euler_to_matrix(yaw, 0.0, 0.0)
     for ordinal, (variant, spec) in enumerate(_HOU_VARIANTS.items()):
@@ -396,6 +405,14 @@ def hou2016(rng: np.random.Generator) -> Scenario:
         )
         lamps.append(lamp)
         zr = elev + lz - 2.0
+        room = rooms[ordinal]
+        survey[lamp.lamp_id] = tuple(
+            (lx + dx, ly + spec["ys"][0] + dy, zr)
+            for dy in _HOU_SURVEY_OFFSETS
+            for dx in _HOU_SURVEY_OFFSETS
+            if room.x_min + 0.1 <= lx + dx <= room.x_max - 0.1
+            and room.y_min + 0.1 <= ly + spec["ys"][0] + dy <= room.y_max - 0.1
+        )
         for iy, dy in enumerate(spec["ys"]):
             for ix, dx in enumerate((0.0, 0.2, 0.4, 0.6, 0.8)):
                 centre = np.array([lx + dx, ly + dy, zr])
@@ -444,6 +461,7 @@ def hou2016(rng: np.random.Generator) -> Scenario:
         render=RenderSettings(lamp_level_dn=1500.0),
         paper=paper,
         algorithms=("rss-aoa", "auto"),
+        rss_survey=survey,
         notes=(
             "each variant is its own level, 10 m apart, so that its room, lamp and reflections "
             "are separate; room 4 x 6 x 3 m, walls and ceiling reflectivity 0.8 (Komine & "
@@ -456,6 +474,11 @@ def hou2016(rng: np.random.Generator) -> Scenario:
             "phone level, yaw -90 deg (its top toward -x), camera 5 cm toward the top from the "
             "receiver centre, PD 5 cm the other way, both facing up; so the whole 0.8 m grid "
             "stays in the 1280x960 frame",
+            "RSS survey (scenario.json rss_survey, what an installer would measure): per LED a "
+            "0.4 m grid on the receivers' plane, -0.5..1.1 m from the test grid's corner, "
+            "clipped 0.1 m inside the room, midway between test points (>= 0.14 m from each); "
+            "the PD level, same noise, NLoS on; best mode fits the RSS model to it, paper mode "
+            "keeps the paper's c and m",
         ),
     )
 

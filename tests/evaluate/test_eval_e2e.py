@@ -147,6 +147,34 @@ def test_chen2024_scenario_setup_eval_report_and_figures(server_url: str, tmp_pa
     }
 
 
+def test_hou2016_best_mode_fits_the_rss_survey_and_beats_the_paper(
+    server_url: str, tmp_path: Path
+) -> None:
+    # Seed 7, all 75 poses. Paper mode: Hou's method with the paper's c and m, biased short by
+    # the room's reflections; best mode: the same solver after the installer's survey fit.
+    from client.sim.dataset import simulate
+
+    dataset = tmp_path / "hou2016"
+    simulate("hou2016", dataset, seed=7, frames=False)
+    result = _eval(server_url, dataset, "--setup", "--mode", "both", "--no-figures")
+    assert result.exit_code == 0, result.output
+    report = _report(dataset / "eval")
+    assert report["meta"]["rss_models"]["best"].startswith("fitted on the server")
+    for variant in ("centre", "edge", "wall"):
+        paper = _row(report, "rss-aoa", "paper", f"variant={variant}")
+        best = _row(report, "rss-aoa", "best", f"variant={variant}")
+        assert paper["fixes"] == best["fixes"] == 25
+        mean = {m: r["spatial_3d"]["mean_cm"] for m, r in (("paper", paper), ("best", best))}
+        # better than our reproduction of the paper's method, and than the paper's own figure
+        assert mean["best"] < 0.8 * mean["paper"], (variant, mean)
+        assert mean["best"] < 0.5 * paper["paper"]["mean_cm"], (variant, mean)
+    # The next set-up restores the scenario's (the paper's) models on the lamps.
+    scenario = json.loads((dataset / "scenario.json").read_text())
+    with OneLampClient(server_url, ADMIN_KEY) as client:
+        again = setup_scenario(client, scenario)
+    assert {a.action for a in again.actions if a.kind == "lamp"} == {"replaced"}
+
+
 def test_an_interrupted_run_resumes_where_it_stopped(server_url: str, tmp_path: Path) -> None:
     data = write_pinhole_dataset(tmp_path / "resume", building_id="pinhole-resume")
     first = _eval(server_url, data.root, "--setup", "--mode", "best", "--limit", "5")

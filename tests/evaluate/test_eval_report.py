@@ -273,6 +273,23 @@ def test_phases_post_each_planes_calibration_in_paper_mode_only() -> None:
     assert [p.label for p in every] == ["height_m=2.0", "height_m=1.5", "once"]
 
 
+def test_best_modes_first_phase_fits_the_rss_survey_and_paper_mode_never_does() -> None:
+    tasks = [_task(str(i), mode=mode) for mode in ("paper", "best") for i in range(2)]
+    survey = {"rss_survey": {"L": [{"position": {"x": 0, "y": 0, "z": 0}, "rss": 1.0}]}}
+    phases = plan_phases(tasks, survey, modes=("paper", "best"))
+    assert [(p.mode, p.fit_rss_survey) for p in phases] == [("paper", False), ("best", True)]
+    assert not any(
+        p.fit_rss_survey for p in plan_phases(tasks, survey, modes=("paper", "best"), setup=False)
+    )
+    assert not any(p.fit_rss_survey for p in plan_phases(tasks, {}, modes=("paper", "best")))
+    cal = {"lamp_id": "L", "condition": {"height_m": 2.0}, "references": [2]}
+    both = {**survey, "calibration": cal, "calibrations": [cal]}
+    flagged = [
+        p.fit_rss_survey for p in plan_phases(tasks, both, modes=("best",), policy="per-condition")
+    ]
+    assert flagged[0] and not any(flagged[1:])
+
+
 def test_setup_compares_what_the_scenario_says_with_tolerance() -> None:
     stored = {"lamp_id": "L", "normal": [0.0, 0.0, -1.0000000000001], "version": 3, "x": None}
     assert matches({"lamp_id": "L", "normal": [0, 0, -1], "x": None}, stored)

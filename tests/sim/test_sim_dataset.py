@@ -163,6 +163,40 @@ def test_hou_has_rss_and_pd(tmp_path):
     assert ds.scenario["camera"]["photodiode"]["offset_m"] == {"x": 0.0, "y": 0.1, "z": 0.0}
 
 
+def test_hou_rss_survey_interleaves_the_test_points_and_sees_the_reflections(tmp_path):
+    simulate("hou2016", tmp_path, seed=2, frames=False)
+    ds = load_dataset(tmp_path)
+    survey = ds.scenario["rss_survey"]
+    lamps = {lp["lamp_id"]: lp for lp in ds.scenario["true_lamps"]}
+    assert {k: len(v) for k, v in survey.items()} == {
+        "XML-centre": 25,
+        "XML-edge": 20,
+        "XML-wall": 15,
+    }
+    tests = np.array([[f.truth["receiver_center"][k] for k in "xyz"] for f in ds])
+    for lamp_id, rows in survey.items():
+        pts = np.array([[r["position"][k] for k in "xyz"] for r in rows])
+        nearest = np.min(np.linalg.norm(pts[:, None, :] - tests[None, :, :], axis=2), axis=1)
+        assert nearest.min() > 0.14  # midway between test points, never on one
+        assert np.ptp(pts[:, 2]) == 0  # on the receivers' plane
+        # Reflections add light: readings exceed the LoS-only model of the true lamp, on average
+        # by more than the 2 % reading noise could.
+        lamp = lamps[lamp_id]
+        model = lamp["rss_model"]
+        L = np.array([lamp["position"][k] for k in "xyz"])
+        n = np.array(lamp["normal"], float)
+        d = pts - L
+        dist = np.linalg.norm(d, axis=1)
+        cos_phi = (d @ n) / dist
+        cos_psi = -d[:, 2] / dist
+        los = model["c"] * cos_phi ** (2 * model["lambertian_order"]) * cos_psi**2 / dist**4
+        excess = np.array([r["rss"] for r in rows]) / los
+        assert np.mean(excess) > 1.03, (lamp_id, np.mean(excess))
+    chen = tmp_path / "chen"
+    simulate("chen2024", chen, seed=2, frames=False, limit=2)
+    assert load_dataset(chen).scenario["rss_survey"] is None
+
+
 def test_building_identifies_by_signal_and_has_partial_lamps(tmp_path):
     simulate("building", tmp_path, seed=5, frames=False, limit=80)
     ds = load_dataset(tmp_path)
