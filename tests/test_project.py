@@ -1,8 +1,11 @@
-"""The README's two commands, CI and the Docker files agree with each other."""
+"""The README's two commands, CI and the Docker files agree with each other; the layers and the
+style hold."""
 
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -84,3 +87,12 @@ def test_sql_lives_in_repositories() -> None:
         if rel.startswith(("server/db/",)):
             continue
         assert not pattern.search(path.read_text()), rel
+
+
+def test_ruff_lint_and_format_are_clean() -> None:
+    # The style the repository keeps (pyproject [tool.ruff]); a failure names the file.
+    for args in (["check", "."], ["format", "--check", "."]):
+        done = subprocess.run(
+            [sys.executable, "-m", "ruff", *args], cwd=ROOT, capture_output=True, text=True
+        )
+        assert done.returncode == 0, done.stdout + done.stderr

@@ -137,7 +137,12 @@ SURVEY_CHECK = {
     "building_id": "lab", "ok": False, "lamps": 2, "counts": {"error": 1},
     "issues": [{"kind": "pwm-ambiguous", "severity": "error", "lamp_ids": ["A", "B"], "detail": "d"}],
 }  # fmt: skip
-GEOREFERENCE_RESULT = {"building_id": "lab", "georeference": GEOREFERENCE, "method": "origin", "version": 8}
+GEOREFERENCE_RESULT = {
+    "building_id": "lab",
+    "georeference": GEOREFERENCE,
+    "method": "origin",
+    "version": 8,
+}
 RSS_ROWS = [{"position": {"x": 0.0, "y": 0.0, "z": 0.5}, "rss": 10.0 + i} for i in range(5)]
 STATS = {"median": 0.05, "p90": 0.2, "rms": 0.1, "max": 0.3}
 RSS_FIT = {

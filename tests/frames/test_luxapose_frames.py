@@ -4,7 +4,6 @@ pose solved from all of them is a camera below the lamps, looking up (data in ..
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,8 +23,18 @@ pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/luxapo
 def _rig(client) -> None:
     rig = json.loads((DATA / "rig.json").read_text())
     camera = json.loads((DATA / "camera.json").read_text())
-    assert client.post("/v1/buildings", json={"building_id": rig["building_id"], "name": "Luxapose rig"}).status_code == 201
-    assert client.post(f"/v1/buildings/{rig['building_id']}/levels", json={"ordinal": 0, "short_name": "G"}).status_code == 201
+    assert (
+        client.post(
+            "/v1/buildings", json={"building_id": rig["building_id"], "name": "Luxapose rig"}
+        ).status_code
+        == 201
+    )
+    assert (
+        client.post(
+            f"/v1/buildings/{rig['building_id']}/levels", json={"ordinal": 0, "short_name": "G"}
+        ).status_code
+        == 201
+    )
     for lamp in rig["lamps"]:
         r = client.post(f"/v1/buildings/{rig['building_id']}/lamps", json={**lamp, "level": 0})
         assert r.status_code == 201, r.text
@@ -37,7 +46,11 @@ def test_real_frame_multi_lamp_pose(client, name: str) -> None:
     _rig(client)
     meta = {"building_id": "luxapose-rig", "camera_id": "lumia-1020-rear", "algorithm": "all"}
     data = (DATA / name).read_bytes()
-    r = client.post("/v1/locate/frame", files={"image": (name, data, "image/jpeg")}, data={"meta": json.dumps(meta)})
+    r = client.post(
+        "/v1/locate/frame",
+        files={"image": (name, data, "image/jpeg")},
+        data={"meta": json.dumps(meta)},
+    )
     assert r.status_code == 200, r.text
     out = r.json()
     assert {lamp["lamp_id"] for lamp in out["lamps"]} == FRAMES[name]
@@ -55,8 +68,17 @@ def test_a_frame_of_the_rig_with_an_unknown_building_lamp_set(client) -> None:
     # but one lamp cannot fix a pose without diameter, beacon or IMU.
     for lamp_id in ("f3000", "f3500"):
         tag = client.get(f"/v1/buildings/luxapose-rig/lamps/{lamp_id}").headers["ETag"]
-        assert client.delete(f"/v1/buildings/luxapose-rig/lamps/{lamp_id}", headers={"If-Match": tag}).status_code == 204
+        assert (
+            client.delete(
+                f"/v1/buildings/luxapose-rig/lamps/{lamp_id}", headers={"If-Match": tag}
+            ).status_code
+            == 204
+        )
     name = "2014-02-27--18-15-03-62.jpg"
     meta = {"building_id": "luxapose-rig", "camera_id": "lumia-1020-rear"}
-    r = client.post("/v1/locate/frame", files={"image": (name, (DATA / name).read_bytes(), "image/jpeg")}, data={"meta": json.dumps(meta)})
+    r = client.post(
+        "/v1/locate/frame",
+        files={"image": (name, (DATA / name).read_bytes(), "image/jpeg")},
+        data={"meta": json.dumps(meta)},
+    )
     assert_problem(r, 422, "insufficient-inputs")
