@@ -93,7 +93,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -193,7 +194,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -255,7 +257,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -342,7 +345,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -437,7 +441,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -521,7 +526,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -618,7 +624,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -686,7 +693,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -779,7 +787,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -886,7 +895,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -970,7 +980,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1067,7 +1078,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1161,7 +1173,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1261,7 +1274,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1354,7 +1368,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1465,7 +1480,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1566,7 +1582,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1627,7 +1644,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1723,7 +1741,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1785,7 +1804,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1872,7 +1892,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -1967,7 +1988,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2067,7 +2089,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2150,6 +2173,7 @@ paths:
                   type: string
                   description: 'JSON: camera_id, receiver_position and optional rotated_from (the JSON
                     body without center_px and beacon_px, which the frame pipeline measures).'
+              additionalProperties: false
     get:
       tags:
       - calibration
@@ -2220,7 +2244,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2281,7 +2306,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2410,7 +2436,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2465,7 +2492,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2567,7 +2595,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2625,7 +2654,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2712,7 +2742,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2761,12 +2792,6 @@ paths:
           title: X-Device-Id
         description: Optional pseudonymous id of the app installation, for the building's fix log and
           its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
-      requestBody:
-        required: true
-        content:
-          multipart/form-data:
-            schema:
-              $ref: '#/components/schemas/Body_locate_frame_v1_locate_frame_post'
       responses:
         '200':
           description: Successful Response
@@ -2817,7 +2842,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -2838,6 +2864,25 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required:
+              - image
+              - meta
+              properties:
+                image:
+                  type: string
+                  format: binary
+                  contentMediaType: application/octet-stream
+                  description: 'The camera frame: JPEG, PNG or WebP'
+                meta:
+                  type: string
+                  description: 'FrameMeta as JSON: the locate request without observations'
+              additionalProperties: false
   /v1/buildings/{building_id}/survey:check:
     get:
       tags:
@@ -2910,7 +2955,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3003,7 +3049,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3091,7 +3138,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3187,7 +3235,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3327,7 +3376,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3387,12 +3437,6 @@ paths:
           minLength: 1
           maxLength: 255
           pattern: ^[ -~]+$
-      requestBody:
-        required: true
-        content:
-          multipart/form-data:
-            schema:
-              $ref: '#/components/schemas/Body_calibrate_intrinsics_v1_cameras__camera_id__intrinsics_calibrate_post'
       responses:
         '200':
           description: Successful Response
@@ -3449,7 +3493,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3476,6 +3521,28 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required:
+              - image
+              - meta
+              properties:
+                image:
+                  type: array
+                  items:
+                    type: string
+                    format: binary
+                    contentMediaType: application/octet-stream
+                  description: Views of the board, JPEG, PNG or WebP.
+                meta:
+                  type: string
+                  maxLength: 10000
+                  description: 'JSON: the board (IntrinsicsMeta).'
+              additionalProperties: false
   /v1/cameras/{camera_id}/row-time:calibrate:
     post:
       tags:
@@ -3509,12 +3576,6 @@ paths:
           minLength: 1
           maxLength: 255
           pattern: ^[ -~]+$
-      requestBody:
-        required: true
-        content:
-          multipart/form-data:
-            schema:
-              $ref: '#/components/schemas/Body_calibrate_row_time_v1_cameras__camera_id__row_time_calibrate_post'
       responses:
         '200':
           description: Successful Response
@@ -3571,7 +3632,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3598,6 +3660,28 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required:
+              - image
+              - meta
+              properties:
+                image:
+                  type: array
+                  items:
+                    type: string
+                    format: binary
+                    contentMediaType: application/octet-stream
+                  description: Frames of PWM lamps, JPEG, PNG or WebP.
+                meta:
+                  type: string
+                  maxLength: 10000
+                  description: 'JSON: the known frequencies (RowTimeMeta).'
+              additionalProperties: false
   /v1/ping:
     get:
       tags:
@@ -3624,7 +3708,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3688,7 +3773,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3771,7 +3857,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3878,7 +3965,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -3937,7 +4025,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
         '429':
-          description: The key's rate limit for this scope is used up
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
           content:
             application/problem+json:
               schema:
@@ -4002,63 +4091,6 @@ components:
       - offset_m
       - diameter_m
       title: Beacon
-    Body_calibrate_intrinsics_v1_cameras__camera_id__intrinsics_calibrate_post:
-      properties:
-        image:
-          items:
-            type: string
-            format: binary
-            contentMediaType: application/octet-stream
-          type: array
-          title: Image
-          description: Views of the board, JPEG, PNG or WebP.
-        meta:
-          type: string
-          maxLength: 10000
-          title: Meta
-          description: 'JSON: the board (IntrinsicsMeta).'
-      type: object
-      required:
-      - image
-      - meta
-      title: Body_calibrate_intrinsics_v1_cameras__camera_id__intrinsics_calibrate_post
-    Body_calibrate_row_time_v1_cameras__camera_id__row_time_calibrate_post:
-      properties:
-        image:
-          items:
-            type: string
-            format: binary
-            contentMediaType: application/octet-stream
-          type: array
-          title: Image
-          description: Frames of PWM lamps, JPEG, PNG or WebP.
-        meta:
-          type: string
-          maxLength: 10000
-          title: Meta
-          description: 'JSON: the known frequencies (RowTimeMeta).'
-      type: object
-      required:
-      - image
-      - meta
-      title: Body_calibrate_row_time_v1_cameras__camera_id__row_time_calibrate_post
-    Body_locate_frame_v1_locate_frame_post:
-      properties:
-        image:
-          type: string
-          format: binary
-          contentMediaType: application/octet-stream
-          title: Image
-          description: 'The camera frame: JPEG, PNG or WebP'
-        meta:
-          type: string
-          title: Meta
-          description: 'FrameMeta as JSON: the locate request without observations'
-      type: object
-      required:
-      - image
-      - meta
-      title: Body_locate_frame_v1_locate_frame_post
     BuildingCreate:
       properties:
         building_id:

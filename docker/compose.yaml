@@ -25,6 +25,10 @@ services:
     build:
       context: ..
       dockerfile: docker/Dockerfile
+    # Client addresses (for the limit on failed authentication) come from the proxy's
+    # X-Forwarded-For, trusted only from this project's network; the api is not published.
+    command: ["--host", "0.0.0.0", "--port", "8000",
+              "--proxy-headers", "--forwarded-allow-ips", "172.28.0.0/16"]
     environment:
       ONELAMP_DATABASE_URL: postgresql+psycopg://onelamp:onelamp@db:5432/onelamp
       ONELAMP_ADMIN_KEY: ${ONELAMP_ADMIN_KEY:?set ONELAMP_ADMIN_KEY}
@@ -48,6 +52,12 @@ services:
       - "8000:8000"
     depends_on:
       - api
+
+networks:
+  default:
+    ipam:
+      config:
+        - subnet: 172.28.0.0/16
 
 volumes:
   pgdata:

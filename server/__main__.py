@@ -75,7 +75,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
         # its own access log, with route templates and request ids, instead of uvicorn's.
         log_config=uvicorn_log_config(settings.log_format, settings.log_level),
         access_log=False,
+        # Behind a proxy the client is taken from X-Forwarded-For only when the peer is one of
+        # forwarded_allow_ips (uvicorn's default: $FORWARDED_ALLOW_IPS, else 127.0.0.1); the
+        # per-address limit on failed authentication counts that client.
         proxy_headers=args.proxy_headers,
+        forwarded_allow_ips=args.forwarded_allow_ips,
     )
     return 0
 
@@ -126,6 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--data-dir", default=None)
     serve.add_argument("--no-demo", action="store_true", help="do not seed the demo building")
     serve.add_argument("--proxy-headers", action="store_true")
+    serve.add_argument(
+        "--forwarded-allow-ips",
+        default=None,
+        help="proxies (addresses or networks, comma-separated) trusted with --proxy-headers",
+    )
     serve.set_defaults(func=cmd_serve)
     sub.add_parser("migrate", help="bring the database to the newest schema").set_defaults(
         func=cmd_migrate

@@ -63,6 +63,12 @@ class Settings(BaseSettings):
     rate_survey_burst: int = Field(default=100, ge=1)
     rate_admin_per_s: float = Field(default=10.0, ge=0)
     rate_admin_burst: int = Field(default=50, ge=1)
+    # Failed authentication (no key, a wrong or revoked key) per client address: a bucket of
+    # `burst` failures refilled at `per_s`. Once it is empty the address is answered 429,
+    # whatever key it sends, until it has refilled a little. Keys never spend it, so only a
+    # client that keeps failing meets it; 0 disables it.
+    rate_unauthenticated_per_s: float = Field(default=5.0, ge=0)
+    rate_unauthenticated_burst: int = Field(default=100, ge=1)
     redis_url: str | None = Field(default=None, description="e.g. redis://127.0.0.1:6379/0")
     redis_prefix: str = "onelamp:"
     redis_timeout_s: float = 0.25

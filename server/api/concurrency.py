@@ -11,10 +11,11 @@ Use it on a route as a dependency (it is resolved first when listed in the decor
 
     from server.api.concurrency import cpu_slot
 
-    @router.post("/locate/frame", dependencies=[cpu_slot("frame")], ...)
-    def locate_frame(...): ...
+    @router.post("/locate", dependencies=[cpu_slot("locate")], ...)
+    def locate(...): ...
 
-or around a block of code, from any thread::
+or around a block of code, from any thread, as the upload route ``/v1/locate/frame`` does once
+its key is checked and its frame read (a slow upload must not hold a slot)::
 
     with request.app.state.cpu_pools.slot("frame"):
         ...

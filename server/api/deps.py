@@ -9,6 +9,11 @@ from fastapi import Depends, Header, Query, Request, Security
 from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
 
+from server.api.ratelimit import (
+    charge_failed_authentication,
+    client_address,
+    refuse_locked_out,
+)
 from server.api.ratelimit import enforce as enforce_rate_limit
 from server.errors import Forbidden, ServiceUnavailable, Unauthorized
 from server.services.cache import LampCache
@@ -17,7 +22,8 @@ from server.services.keys import Principal, authenticate
 from server.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+# Plain attribute reads are ``async``: a sync dependency costs a threadpool round trip.
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
@@ -42,7 +48,7 @@ def get_session(request: Request) -> Iterator[Session]:
             raise
 
 
-def get_lamp_cache(request: Request) -> LampCache:
+async def get_lamp_cache(request: Request) -> LampCache:
     cache: LampCache = request.app.state.lamp_cache
     return cache
 
@@ -65,10 +71,18 @@ def get_principal(
     session: SessionDep,
     x_api_key: Annotated[str | None, Security(api_key_header)] = None,
 ) -> Principal:
-    if not x_api_key:
-        raise Unauthorized("Send an API key in the X-API-Key header.")
-    principal = authenticate(session, x_api_key, request.app.state.admin_key_hash)
+    """The caller's key; a missing or refused one spends its client address's failures
+    (429 once they are used up; server/api/ratelimit.py)."""
+    limiter = getattr(request.app.state, "rate_limiter", None)
+    address = client_address(request.client.host if request.client else None)
+    refuse_locked_out(limiter, address)
+    principal = (
+        authenticate(session, x_api_key, request.app.state.admin_key_hash) if x_api_key else None
+    )
     if principal is None:
+        charge_failed_authentication(limiter, address)
+        if not x_api_key:
+            raise Unauthorized("Send an API key in the X-API-Key header.")
         raise Unauthorized("The API key is unknown or revoked.")
     request.state.principal = principal
     return principal

@@ -121,6 +121,6 @@ class FixObserver:
             path=self.path,
             outcome=outcome,
             algorithm=(self.result or {}).get("algorithm"),
-            inputs=fixlog.inputs_summary(self.body),
-            result=fixlog.result_summary(self.result) if self.result is not None else None,
+            body=self.body,
+            result=self.result,
         )

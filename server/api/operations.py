@@ -80,7 +80,11 @@ def document(doc: dict[str, Any]) -> dict[str, Any]:
             if path.startswith("/v1/"):
                 resp.setdefault(
                     "429",
-                    _problem("The key's rate limit for this scope is used up", True),
+                    _problem(
+                        "The key's rate limit for this scope, or the client address's failed "
+                        "authentications, are used up",
+                        True,
+                    ),
                 )
                 resp.setdefault(
                     "503",

@@ -15,10 +15,22 @@ single number, so it is one atomic Lua script in Redis.
 Rates come from settings per route scope (``rate_<scope>_per_s``, ``rate_<scope>_burst``).
 :func:`enforce` is called by the scope check in ``server.api.deps`` after authentication, so
 every scoped route is limited with its scope's rate.
+
+Requests that fail authentication (no key, a wrong or revoked key) spend the bucket of their
+client address instead (``rate_unauthenticated_*``, :func:`charge_failed_authentication`).
+An address that has emptied it is refused before its key is even looked up
+(:func:`refuse_locked_out`), for the ``Retry-After`` it was told: answering a right guess
+differently from the 429s would leave guessing unbounded. Valid keys never spend it.
+
+The client address is the connection's peer as uvicorn reports it: with ``--proxy-headers``
+that is the ``X-Forwarded-For`` client only when the peer is a proxy listed in
+``--forwarded-allow-ips``, so a client cannot pick its own bucket. IPv6 clients are limited
+per /64, the block one subscriber usually holds.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import math
 import threading
@@ -31,6 +43,9 @@ from server.errors import RateLimited
 from server.settings import Settings
 
 log = logging.getLogger("onelamp.ratelimit")
+
+UNAUTHENTICATED = "unauthenticated"
+IPV6_PREFIX = 64
 
 
 @dataclass(frozen=True)
@@ -145,13 +160,55 @@ class RedisBackend:
         self._client.close()
 
 
+def client_address(host: str | None) -> str:
+    """The address a client's failed authentications are counted by (IPv6: its /64)."""
+    if not host:
+        return "unknown"
+    try:
+        ip = ipaddress.ip_address(host)
+    except ValueError:  # not an IP (a test client, a unix socket): the name itself
+        return host
+    if isinstance(ip, ipaddress.IPv6Address):
+        if ip.ipv4_mapped is not None:
+            return str(ip.ipv4_mapped)
+        return str(ipaddress.ip_network(f"{ip}/{IPV6_PREFIX}", strict=False))
+    return str(ip)
+
+
+class LockedOut:
+    """Addresses this process was told are out of failures, with when they may try again
+    (monotonic): a bounded map, so a flood of addresses only forgets the oldest."""
+
+    def __init__(self, max_items: int = 100_000) -> None:
+        self._until: OrderedDict[str, float] = OrderedDict()
+        self._lock = threading.Lock()
+        self._max = max_items
+
+    def lock(self, address: str, for_s: float) -> None:
+        with self._lock:
+            self._until[address] = time.monotonic() + for_s
+            self._until.move_to_end(address)
+            while len(self._until) > self._max:
+                self._until.popitem(last=False)
+
+    def remaining_s(self, address: str) -> float:
+        with self._lock:
+            until = self._until.get(address)
+            if until is None:
+                return 0.0
+            left = until - time.monotonic()
+            if left <= 0:
+                del self._until[address]
+            return max(0.0, left)
+
+
 class RateLimiter:
     """The app's limiter: rates per scope and the backend that keeps the buckets."""
 
     def __init__(self, settings: Settings) -> None:
         self.enabled = settings.rate_limit_enabled
         self.rates: dict[str, Rate | None] = {}
-        for scope in ("locate", "survey", "admin"):
+        for scope in ("locate", "survey", "admin", UNAUTHENTICATED):
             per_s = float(getattr(settings, f"rate_{scope}_per_s"))
             burst = int(getattr(settings, f"rate_{scope}_burst"))
             self.rates[scope] = Rate(per_s, burst) if per_s > 0 else None
@@ -162,6 +219,7 @@ class RateLimiter:
                 settings.redis_url, settings.redis_prefix, settings.redis_timeout_s, self.memory
             )
         self.backend: Backend = self.redis or self.memory
+        self.locked_out = LockedOut()
 
     def check(self, scope: str, key_id: str) -> Decision:
         rate = self.rates.get(scope)
@@ -174,19 +232,48 @@ class RateLimiter:
             self.redis.close()
 
 
+def _retry_s(seconds: float) -> int:
+    return max(1, math.ceil(seconds))
+
+
+def _rate_limited(scope: str, retry: int, reason: str) -> RateLimited:
+    from server.observability.metrics import RATE_LIMITED
+
+    RATE_LIMITED.labels(scope=scope).inc()
+    return RateLimited(
+        f"{reason}; retry in {retry} s.", headers={"Retry-After": str(retry)}, retry_after_s=retry
+    )
+
+
 def enforce(limiter: RateLimiter | None, scope: str, key_id: str) -> None:
     """Raise 429 with ``Retry-After`` when the key has used up its scope's bucket."""
     if limiter is None:
         return
     decision = limiter.check(scope, key_id)
-    if decision.allowed:
-        return
-    from server.observability.metrics import RATE_LIMITED
+    if not decision.allowed:
+        reason = f"This key's '{scope}' rate limit is used up"
+        raise _rate_limited(scope, _retry_s(decision.retry_after_s), reason)
 
-    RATE_LIMITED.labels(scope=scope).inc()
-    retry = max(1, math.ceil(decision.retry_after_s))
-    raise RateLimited(
-        f"This key's '{scope}' rate limit is used up; retry in {retry} s.",
-        headers={"Retry-After": str(retry)},
-        retry_after_s=retry,
-    )
+
+_LOCKED_OUT = "Too many failed authentications from this address"
+
+
+def refuse_locked_out(limiter: RateLimiter | None, address: str) -> None:
+    """Raise 429 while ``address`` is locked out, before any key it sends is checked."""
+    if limiter is None:
+        return
+    left = limiter.locked_out.remaining_s(address)
+    if left > 0:
+        raise _rate_limited(UNAUTHENTICATED, _retry_s(left), _LOCKED_OUT)
+
+
+def charge_failed_authentication(limiter: RateLimiter | None, address: str) -> None:
+    """Spend one of ``address``'s failures; with none left, lock it out for the Retry-After
+    it is answered (429)."""
+    if limiter is None:
+        return
+    decision = limiter.check(UNAUTHENTICATED, address)
+    if not decision.allowed:
+        retry = _retry_s(decision.retry_after_s)
+        limiter.locked_out.lock(address, retry)
+        raise _rate_limited(UNAUTHENTICATED, retry, _LOCKED_OUT)

@@ -14,12 +14,12 @@ from typing import Any
 
 from fastapi import Request
 from pydantic import ValidationError
-from starlette.datastructures import UploadFile
 
 from server.api import schemas
 from server.api.bodies import media_type, parse_json, parse_part, read_limited
 from server.api.deps import SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import ReferenceFrameMeta
+from server.api.uploads import Part, form_schema, parse_upload
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 
 __all__ = ["REFERENCE_BODY", "ReferenceUpload", "reference_upload"]
@@ -29,32 +29,26 @@ _JSON_SCHEMA = schemas.ReferenceCreate.model_json_schema(
 )
 _JSON_SCHEMA.pop("$defs", None)  # Point3 is a component of the document already
 
+REFERENCE_PARTS = (
+    Part(
+        "image",
+        "The reference frame: JPEG, PNG or WebP, at the camera profile's size (or that turned "
+        "by 90°).",
+        file=True,
+    ),
+    Part(
+        "meta",
+        "JSON: camera_id, receiver_position and optional rotated_from (the JSON body without "
+        "center_px and beacon_px, which the frame pipeline measures).",
+    ),
+)
+
 REFERENCE_BODY: dict[str, Any] = {
     "requestBody": {
         "required": True,
         "content": {
             "application/json": {"schema": _JSON_SCHEMA},
-            "multipart/form-data": {
-                "schema": {
-                    "type": "object",
-                    "required": ["image", "meta"],
-                    "properties": {
-                        "image": {
-                            "type": "string",
-                            "format": "binary",
-                            "contentMediaType": "application/octet-stream",
-                            "description": "The reference frame: JPEG, PNG or WebP, at the "
-                            "camera profile's size (or that turned by 90°).",
-                        },
-                        "meta": {
-                            "type": "string",
-                            "description": "JSON: camera_id, receiver_position and optional "
-                            "rotated_from (the JSON body without center_px and beacon_px, "
-                            "which the frame pipeline measures).",
-                        },
-                    },
-                }
-            },
+            "multipart/form-data": {"schema": form_schema(REFERENCE_PARTS)},
         },
     }
 }
@@ -90,10 +84,6 @@ def _json_body(raw: bytes) -> schemas.ReferenceCreate:
         raise ValidationFailed(detail, errors=errors) from None
 
 
-def _parts(form: Any, name: str) -> list[Any]:
-    return [v for k, v in form.multi_items() if k == name]
-
-
 async def reference_upload(
     request: Request, settings: SettingsDep, _: SurveyKey
 ) -> ReferenceUpload:
@@ -108,44 +98,9 @@ async def reference_upload(
             f"Content-Type '{media}' is not accepted here; send JSON features, or a frame as "
             "multipart/form-data (image + meta)."
         )
-    async with request.form(
-        max_files=4, max_fields=8, max_part_size=settings.max_json_bytes
-    ) as form:
-        unknown = sorted({k for k, _ in form.multi_items()} - {"image", "meta"})
-        if unknown:
-            raise ValidationFailed(
-                f"Unknown multipart part(s): {', '.join(unknown)}; send image and meta.",
-                errors=[
-                    {"loc": ["body", k], "msg": "unknown part", "type": "extra_forbidden"}
-                    for k in unknown
-                ],
-            )
-        images = _parts(form, "image")
-        metas = _parts(form, "meta")
-        if len(images) != 1 or not isinstance(images[0], UploadFile):
-            raise ValidationFailed(
-                "Send exactly one image part (the frame as a file) with the meta part.",
-                errors=[
-                    {
-                        "loc": ["body", "image"],
-                        "msg": "one image file required",
-                        "type": "missing" if not images else "value_error",
-                    }
-                ],
-            )
-        if len(metas) != 1 or not isinstance(metas[0], str):
-            raise ValidationFailed(
-                "Send exactly one meta part: JSON text with camera_id and receiver_position.",
-                errors=[
-                    {
-                        "loc": ["body", "meta"],
-                        "msg": "one JSON text field required",
-                        "type": "missing" if not metas else "value_error",
-                    }
-                ],
-            )
-        meta = parse_part(metas[0], ReferenceFrameMeta)
-        upload = images[0]
+    async with parse_upload(request, settings, REFERENCE_PARTS) as form:
+        meta = parse_part(form.text("meta"), ReferenceFrameMeta)
+        upload = form.file("image")
         data = await upload.read(settings.max_image_bytes + 1)
         if len(data) > settings.max_image_bytes:
             raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")

@@ -12,7 +12,7 @@ import uuid
 from collections.abc import Sequence
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import bindparam, func, select, update
 from sqlalchemy.orm import Session, selectinload
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -36,6 +36,27 @@ def new_public_id(prefix: str) -> str:
     return f"{prefix}_{secrets.token_hex(8)}"
 
 
+# The camera profile columns the locate path turns into intrinsics.
+_LOCATE_CAMERA_COLUMNS = (
+    CameraProfile.camera_id,
+    CameraProfile.width,
+    CameraProfile.height,
+    CameraProfile.fx,
+    CameraProfile.fy,
+    CameraProfile.cx,
+    CameraProfile.cy,
+    CameraProfile.distortion,
+    CameraProfile.photodiode,
+)
+# Built once, so SQLAlchemy computes its cache key once; executed as Core on the session's
+# connection, as the ORM's per-statement work costs several times the query's own here.
+_VERSION_AND_CAMERA = (
+    select(Building.id.label("building_pk"), Building.lamp_db_version, *_LOCATE_CAMERA_COLUMNS)
+    .outerjoin(CameraProfile, CameraProfile.camera_id == bindparam("camera_id"))
+    .where(Building.building_id == bindparam("building_id"))
+)
+
+
 class BuildingRepository:
     def __init__(self, session: Session) -> None:
         self.session = session
@@ -47,11 +68,23 @@ class BuildingRepository:
         stmt = select(Building).where(Building.building_id == building_id).with_for_update()
         return self.session.scalar(stmt)
 
-    def lamp_db_version(self, building_id: str) -> tuple[int, str] | None:
-        row = self.session.execute(
-            select(Building.id, Building.lamp_db_version).where(Building.building_id == building_id)
-        ).first()
-        return (row[0], row[1]) if row else None
+    def version_and_camera(
+        self, building_id: str, camera_id: str | None
+    ) -> tuple[int, str, dict[str, Any] | None] | None:
+        """The building's pk and ``lamp_db_version`` and, in the same round trip, the columns
+        of camera profile ``camera_id`` (None when there is none, or no id is given); None
+        when the building does not exist. The locate path's only read on a cache hit."""
+        row = (
+            self.session.connection()
+            .execute(_VERSION_AND_CAMERA, {"building_id": building_id, "camera_id": camera_id})
+            .first()
+        )
+        if row is None:
+            return None
+        camera = None
+        if row.camera_id is not None:
+            camera = {c.key: getattr(row, c.key) for c in _LOCATE_CAMERA_COLUMNS}
+        return row.building_pk, row.lamp_db_version, camera
 
     def list(self, *, limit: int, offset: int) -> tuple[Sequence[Building], int]:
         total = self.session.scalar(select(func.count()).select_from(Building)) or 0
@@ -335,6 +368,21 @@ class ApiKeyRepository:
 
     def get(self, key_id: str) -> ApiKey | None:
         return self.session.scalar(select(ApiKey).where(ApiKey.key_id == key_id))
+
+    def get_with_revocations(self, key_id: str) -> tuple[ApiKey, int] | None:
+        """The key and, from the same snapshot, how many keys have been revoked so far: a
+        count that only grows, as a revocation is never undone and keys are never deleted."""
+        revoked = (
+            select(func.count())
+            .select_from(ApiKey)
+            .where(ApiKey.revoked_at.is_not(None))
+            .correlate(None)
+            .scalar_subquery()
+        )
+        row = self.session.execute(
+            select(ApiKey, revoked).where(ApiKey.key_id == key_id)
+        ).one_or_none()
+        return None if row is None else (row[0], int(row[1]))
 
     def list(self, *, limit: int, offset: int) -> tuple[Sequence[ApiKey], int]:
         total = self.session.scalar(select(func.count()).select_from(ApiKey)) or 0

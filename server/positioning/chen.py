@@ -48,6 +48,7 @@ from .types import (
     ChenCalibration,
     ChenReference,
     Ellipse,
+    FloatArray,
     InputSigmas,
     Lamp,
     Observation,
@@ -404,7 +405,7 @@ def beacon_linear(
     """
     mode = "improved" if (scale_with_height or imu_derotation) else "paper"
     try:
-        est, fun, x0, sig = _beacon_linear(
+        (est, fun, x0, sig), lamp_cov = _beacon_linear(
             obs,
             lamp,
             calibration,
@@ -420,7 +421,7 @@ def beacon_linear(
         return PoseEstimate.failure(ALGORITHM, str(e), mode)
     if fun is None or x0 is None or sig is None:
         return est
-    return with_covariance(est, fun, x0, sig)
+    return with_covariance(est, fun, x0, sig, lamp_cov)
 
 
 def _beacon_linear(
@@ -434,7 +435,8 @@ def _beacon_linear(
     derotate: bool,
     sigmas: InputSigmas | None,
     mode: str,
-) -> Solved:
+) -> tuple[Solved, FloatArray | None]:
+    """The fix, its flat-input solve and, apart, the covariance the lamp's survey adds."""
     if not cal.ok:
         raise SolveError(f"calibration is not usable: {cal.reason}")
     lu, lv = vec2(obs.center_px, "center_px")
@@ -506,52 +508,64 @@ def _beacon_linear(
         diagnostics={"vertical_distance_m": H},
     )
     if sigmas is None:
-        return est, None, None, None
+        return (est, None, None, None), None
 
     # Input vector: lamp u, v, beacon u, v, tilt x, y (world-frame increments of R, or a tilt
     # of the assumed-level camera in paper mode), lamp x, y, z, receiver height,
     # ellipse u, v, major, minor, angle.
+    # An input _fix does not read here keeps a zero sigma, so it is skipped rather than
+    # solved for twice: the lamp pixel when the de-rotated outline gives the centre, and the
+    # outline's centre and angle when only its axes (the imaged diameter) are used.
     e0 = ell
+    outline_centre = derotate and e0 is not None
     x_in = [lu, lv, bu, bv, 0.0, 0.0, *L, rxh if rxh is not None else 0.0]
     # without a focal length the level assumption's pixel effect cannot be modelled
-    s_in = [sigmas.pixel_px] * 4 + [sigmas.tilt_rad if f is not None else 0.0] * 2
-    s_in += [sigmas.lamp_position_m] * 3 if scale else [0.0, 0.0, sigmas.lamp_position_m]
+    s_in = [0.0 if outline_centre else sigmas.pixel_px] * 2 + [sigmas.pixel_px] * 2
+    s_in += [sigmas.tilt_rad if f is not None else 0.0] * 2
+    # The fix moves one to one with the lamp in x, y (when scaling) and z (unless a receiver
+    # height ties H to the lamp's z): those survey errors add to the covariance directly.
+    sl = sigmas.lamp_position_m
+    lamp_cov = np.diag([sl**2 if scale else 0.0] * 2 + [sl**2 if rxh is None else 0.0])
+    s_in += [0.0, 0.0, 0.0 if rxh is None else sl]
     s_in += [sigmas.receiver_height_m if rxh is not None else 0.0]
     if e0 is not None:
         x_in += [float(e0.center[0]), float(e0.center[1]), e0.major_px, e0.minor_px, e0.angle_rad]
-        s_in += [sigmas.pixel_px] * 2 + [sigmas.axis_px] * 2 + [sigmas.ellipse_angle_rad]
+        s_in += [sigmas.pixel_px if derotate else 0.0] * 2 + [sigmas.axis_px] * 2
+        s_in += [sigmas.ellipse_angle_rad if derotate else 0.0]
     focal = f or 1.0
     x0c, y0c = float(cal.optical_center[0]), float(cal.optical_center[1])
 
     def fun(p: np.ndarray) -> np.ndarray:
-        d = rotvec_to_R((p[4], p[5], 0.0))
+        q = p.tolist()  # Python floats: the scalar arithmetic below is several times faster
+        plu, plv, pbu, pbv = q[0], q[1], q[2], q[3]
+        rt = None
+        # Most differences leave the tilt at zero: the identity needs no rotation.
+        d = None if q[4] == q[5] == 0.0 else rotvec_to_R((q[4], q[5], 0.0))
         if R is not None:
-            rt = tilt_matrix(d @ R)
-            plu, plv, pbu, pbv = p[0], p[1], p[2], p[3]
-        else:
+            rt = tilt_matrix(R if d is None else d @ R)
+        elif d is not None:
             # paper mode: the camera is assumed level; a real tilt moves both pixels
-            rt = None
-            di = d.T.ravel().tolist()
-            plu, plv = _derotate_point(p[0], p[1], tuple(di), x0c, y0c, focal)
-            pbu, pbv = _derotate_point(p[2], p[3], tuple(di), x0c, y0c, focal)
+            di = tuple(d.T.ravel().tolist())
+            plu, plv = _derotate_point(plu, plv, di, x0c, y0c, focal)
+            pbu, pbv = _derotate_point(pbu, pbv, di, x0c, y0c, focal)
         pe = None
         if e0 is not None:
-            pe = Ellipse(np.array([p[10], p[11]]), p[12], p[13], p[14])
+            pe = Ellipse(np.array([q[10], q[11]]), q[12], q[13], q[14])
         res = _fix(
             plu,
             plv,
             pbu,
             pbv,
             cal,
-            (p[6], p[7], p[8]),
+            (q[6], q[7], q[8]),
             phi_b,
             focal,
             rt,
             pe,
             diameter,
-            p[9] if rxh is not None else None,
+            q[9] if rxh is not None else None,
             scale,
         )
         return np.array(res[:3])
 
-    return est, fun, np.array(x_in), np.array(s_in)
+    return (est, fun, np.array(x_in), np.array(s_in)), lamp_cov

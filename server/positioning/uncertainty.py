@@ -36,10 +36,12 @@ Solved = tuple[
 # Probabilists' Gauss-Hermite rule: E[f(Z)] for Z ~ N(0, 1) = sum w_i f(x_i).
 _GH_X, _GH_W = np.polynomial.hermite_e.hermegauss(48)
 _GH_W = _GH_W / math.sqrt(2.0 * math.pi)
+_GH_X2 = _GH_X * _GH_X
 # Gauss-Legendre nodes on [-pi/2, pi/2] for the clipped case of the conditional form.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(64)
 _GL_X = 0.5 * math.pi * _GL_X
 _GL_W = 0.5 * math.pi * _GL_W
+_GL_SIN, _GL_COS = np.sin(_GL_X), np.cos(_GL_X)
 # Midpoint nodes on a quarter period for the polar form (spectrally accurate, periodic integrand).
 _N_POLAR = 128
 _T = (np.arange(_N_POLAR) + 0.5) * (0.5 * math.pi / _N_POLAR)
@@ -128,24 +130,33 @@ def propagate(
     return 0.5 * (cov + cov.T)
 
 
-def _p_inside_polar(r: float, l1: float, l2: float) -> float:
+# Each form returns P(r) for one covariance, its r-independent part computed once: the root
+# find below evaluates it about ten times.
+
+
+def _p_inside_polar(l1: float, l2: float) -> Callable[[float], float]:
     # P(|X| <= r) = (2/pi) int_0^{pi/2} [1 - exp(-r^2 / (2 g(t)))] dt with g = l1 cos^2 + l2 sin^2:
     # in whitened polar coordinates the radius is Rayleigh and the angle uniform.
-    g = l1 * _COS2 + l2 * _SIN2
-    return float(np.mean(1.0 - np.exp(-(r * r) / (2.0 * g))))
+    minus_half_over_g = -0.5 / (l1 * _COS2 + l2 * _SIN2)
+    return lambda r: 1.0 - float(np.exp((r * r) * minus_half_over_g).sum()) / _N_POLAR
 
 
-def _p_inside_conditional(r: float, l1: float, l2: float) -> float:
+def _p_inside_conditional(l1: float, l2: float) -> Callable[[float], float]:
     # Condition on the minor component: P = E_z[ erf( sqrt((r^2 - l2 z^2) / (2 l1)) ) ] over
     # |z| <= zc = r / sqrt(l2). Smooth in z when l2 << l1, where the polar integrand is sharp.
-    zc = r / math.sqrt(l2)
-    if zc > 12.0:  # the cut-off lies beyond every Gauss-Hermite node that carries weight
-        w = np.maximum(r * r - l2 * _GH_X * _GH_X, 0.0) / (2.0 * l1)
-        return float(_GH_W @ erf(np.sqrt(w)))
-    # z = zc sin(s) removes the square-root kink at the cut-off (Gauss-Legendre in s).
-    z = zc * np.sin(_GL_X)
-    f = np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi) * erf(r * np.cos(_GL_X) / math.sqrt(2 * l1))
-    return float(_GL_W @ (f * zc * np.cos(_GL_X)))
+    s1, s2 = math.sqrt(2.0 * l1), math.sqrt(l2)
+
+    def p(r: float) -> float:
+        zc = r / s2
+        if zc > 12.0:  # the cut-off lies beyond every Gauss-Hermite node that carries weight
+            w = np.maximum(r * r - l2 * _GH_X2, 0.0) / (2.0 * l1)
+            return float(_GH_W @ erf(np.sqrt(w)))
+        # z = zc sin(s) removes the square-root kink at the cut-off (Gauss-Legendre in s).
+        z = zc * _GL_SIN
+        f = np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi) * erf(r * _GL_COS / s1)
+        return float(_GL_W @ (f * zc * _GL_COS))
+
+    return p
 
 
 def horizontal_radius(cov: ArrayLike, confidence: float = 0.95) -> float:
@@ -192,15 +203,15 @@ def horizontal_radius(cov: ArrayLike, confidence: float = 0.95) -> float:
         return k * math.sqrt(l1)
     if ratio < 1e-12:
         return math.sqrt(l1) * float(ndtri(0.5 * (1.0 + confidence)))
-    p = _p_inside_polar if ratio >= 0.09 else _p_inside_conditional
+    p = (_p_inside_polar if ratio >= 0.09 else _p_inside_conditional)(l1, l2)
     lo = math.sqrt(l1) * float(ndtri(0.5 * (1.0 + confidence)))  # 1-D: smallest possible
     hi = k * math.sqrt(l1)  # both axes as large as the major one
-    flo, fhi = p(lo, l1, l2) - confidence, p(hi, l1, l2) - confidence
+    flo, fhi = p(lo) - confidence, p(hi) - confidence
     if flo >= 0.0:
         return lo
     if fhi <= 0.0:
         return hi
-    return float(brentq(lambda r: p(r, l1, l2) - confidence, lo, hi, xtol=1e-12, rtol=1e-12))
+    return float(brentq(lambda r: p(r) - confidence, lo, hi, xtol=1e-12, rtol=1e-12))
 
 
 def with_covariance(

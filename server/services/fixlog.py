@@ -181,17 +181,22 @@ def record_fix(
     path: str,
     outcome: str,
     algorithm: str | None,
-    inputs: dict[str, Any],
+    body: Any,
     result: dict[str, Any] | None,
 ) -> bool:
-    """Write one fix log row if the building opted in (own transaction); whether it did."""
+    """Write one fix log row if the building opted in (own transaction); whether it did.
+
+    ``body`` and ``result`` are the request and the answer; they are summarised
+    (:func:`inputs_summary`, :func:`result_summary`) only for a building that logs.
+    """
     known, policy = policies.get(building_id, lamp_db_version)
-    with factory() as session:
-        if not known:
+    if not known:
+        with factory() as session:
             policy = _load_policy(session, building_id, default_retention_days)
-            policies.put(building_id, lamp_db_version, policy)
-        if policy is None or not policy.fix_log_enabled:
-            return False
+        policies.put(building_id, lamp_db_version, policy)
+    if policy is None or not policy.fix_log_enabled:
+        return False
+    with factory() as session:
         repo = FixLogRepository(session)
         now = utcnow()
         repo.add(
@@ -204,8 +209,8 @@ def record_fix(
                 path=path,
                 outcome=outcome[:40],
                 algorithm=algorithm,
-                inputs=inputs,
-                result=result,
+                inputs=inputs_summary(body),
+                result=result_summary(result) if result is not None else None,
                 lamp_db_version=lamp_db_version,
             )
         )

@@ -14,34 +14,59 @@ from sqlalchemy.orm import Session
 from server.api import schemas
 from server.db.repositories import BuildingRepository, CalibrationRepository, LampRepository
 from server.errors import AmbiguousLamp, NotFound, UnknownLamp
+from server.positioning.types import CameraIntrinsics
 from server.services import resilience
 from server.services.cache import BuildingSnapshot, CachedLamp, LampCache
-from server.services.convert import calibration_from_record, lamp_from_record
+from server.services.convert import calibration_from_record, camera_intrinsics, lamp_from_record
 from server.services.views import modulation_view
 
 
 def load_snapshot(session: Session, cache: LampCache, building_id: str) -> BuildingSnapshot:
-    """The building's lamps, from the cache when its ``lamp_db_version`` still holds.
+    """The building's lamps, as :func:`load_for_locate` reads them."""
+    return load_for_locate(session, cache, building_id, None)[0]
 
-    When the version query fails because the database does not answer, the cached snapshot
-    is used if its version was confirmed within the cache's ``max_stale_s``, and the request
-    is flagged ``stale-lamp-db``; otherwise the error propagates (503).
+
+def load_for_locate(
+    session: Session, cache: LampCache, building_id: str, camera_id: str | None
+) -> tuple[BuildingSnapshot, tuple[CameraIntrinsics, str] | None]:
+    """The building's lamps and camera profile ``camera_id`` (None: none wanted), in one
+    round trip that also reads the building's ``lamp_db_version``.
+
+    The lamps come from the cache when that version still holds. When the read fails because
+    the database does not answer, the cached snapshot and this worker's last read of the
+    camera are used if both were confirmed within the outage grace (the cache's
+    ``max_stale_s``), and the request is flagged ``stale-lamp-db``; otherwise the error
+    propagates (503).
     """
     try:
-        found = BuildingRepository(session).lamp_db_version(building_id)
+        found = BuildingRepository(session).version_and_camera(building_id, camera_id)
     except Exception as exc:
-        stale = cache.recent(building_id) if resilience.is_db_down(exc) else None
-        if stale is None:
+        if not resilience.is_db_down(exc):
+            raise
+        snap = cache.recent(building_id)
+        camera = resilience.recent_camera(camera_id) if camera_id is not None else None
+        if snap is None or (camera_id is not None and camera is None):
             raise
         resilience.reset_session(session)
         resilience.flag_degraded(resilience.STALE_FLAG)
-        return stale
+        return snap, camera
     if found is None:
         raise NotFound(f"Building '{building_id}' does not exist.")
-    building_pk, version = found
+    building_pk, version, camera_columns = found
+    camera = None
+    if camera_id is not None:
+        if camera_columns is None:
+            raise NotFound(f"Camera profile '{camera_id}' does not exist.")
+        camera = resilience.confirm_camera(camera_id, camera_intrinsics(**camera_columns))
     snap = cache.get(building_id, version)
-    if snap is not None:
-        return snap
+    if snap is None:
+        snap = _read_snapshot(session, cache, building_id, building_pk, version)
+    return snap, camera
+
+
+def _read_snapshot(
+    session: Session, cache: LampCache, building_id: str, building_pk: int, version: str
+) -> BuildingSnapshot:
     lamps = {}
     levels: dict[int, str] = {}
     for row in LampRepository(session).all_for_building(building_pk):

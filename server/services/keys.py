@@ -60,7 +60,8 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
 
     Looked up on every request (one indexed query), so a revoked key stops working at once
     on every worker. Only while the database does not answer is a key accepted from this
-    worker's last confirmed read, for ``db_outage_grace_s`` (``server.services.resilience``).
+    worker's last confirmed read, for ``db_outage_grace_s`` and only if no revocation has been
+    read since (``server.services.resilience``).
     """
     if admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash):
         return Principal(BOOTSTRAP, BOOTSTRAP, frozenset({"admin"}))
@@ -70,7 +71,7 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
     digest = hash_secret(secret)
     fallbacks = resilience.current()
     try:
-        row = ApiKeyRepository(session).get(parts[1])
+        found = ApiKeyRepository(session).get_with_revocations(parts[1])
     except Exception as exc:
         # The database did not answer: a key this worker confirmed recently still locates.
         cached = fallbacks.keys.recent(digest, fallbacks.grace_s) if fallbacks else None
@@ -78,7 +79,12 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
             raise
         resilience.reset_session(session)
         return replace(cached, degraded=True)
-    if row is None or row.revoked_at is not None:
+    if found is None:
+        return None
+    row, revocations = found
+    if fallbacks is not None:
+        fallbacks.keys.saw_revocations(revocations)
+    if row.revoked_at is not None:
         if fallbacks is not None:
             fallbacks.keys.forget(digest)
         return None
@@ -86,5 +92,5 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
         return None
     principal = Principal(row.key_id, row.name, frozenset(row.scopes))
     if fallbacks is not None:
-        fallbacks.keys.confirm(digest, principal)
+        fallbacks.keys.confirm(digest, principal, revocations)
     return principal

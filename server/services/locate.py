@@ -30,10 +30,10 @@ from server.positioning.types import (
     Observation,
     PoseEstimate,
 )
-from server.services import georef, resilience, solvers
+from server.services import georef, solvers
 from server.services.cache import BuildingSnapshot, CachedLamp, LampCache
 from server.services.convert import camera_intrinsics
-from server.services.identify import Tolerances, identify, load_snapshot, signal_disagrees
+from server.services.identify import Tolerances, identify, load_for_locate, signal_disagrees
 from server.settings import Settings
 
 
@@ -109,13 +109,14 @@ def observation_model(obs: schemas.ObservationIn) -> Observation:
     )
 
 
-def _camera(session: Session, body: schemas.LocateCommon) -> tuple[CameraIntrinsics, str | None]:
+def _camera(
+    body: schemas.LocateCommon, stored: tuple[CameraIntrinsics, str] | None
+) -> tuple[CameraIntrinsics, str | None]:
     if body.camera is not None:
         cam = body.camera
         return camera_intrinsics(**cam.model_dump(mode="json")), cam.camera_id
-    assert body.camera_id is not None
-    # From the database; through an outage from the last confirmed read (flagged stale).
-    return resilience.camera_for_locate(session, body.camera_id)
+    assert stored is not None  # the body names a stored profile (schemas.LocateCommon)
+    return stored
 
 
 def _position(p: np.ndarray, building_id: str) -> dict[str, Any]:
@@ -145,7 +146,8 @@ def _heading_deg(est: PoseEstimate) -> float | None:
 
 
 def _estimate_view(est: PoseEstimate, lamp: CachedLamp, building_id: str) -> dict[str, Any]:
-    assert est.position is not None
+    position = est.position
+    assert position is not None
     flags = list(est.quality_flags)
     cov = None if est.covariance is None else np.asarray(est.covariance, dtype=float)
     if cov is not None and not np.all(np.isfinite(cov)):
@@ -157,7 +159,7 @@ def _estimate_view(est: PoseEstimate, lamp: CachedLamp, building_id: str) -> dic
         "algorithm": est.algorithm,
         "mode": est.mode,
         "lamp_id": lamp.lamp_id,
-        "position": _position(est.position, building_id),
+        "position": _position(position, building_id),
         "accuracy": _accuracy(est),
         "covariance": None if cov is None else {"order": ["x", "y", "z"], "matrix": cov.tolist()},
         "heading_deg": _heading_deg(est),
@@ -191,8 +193,10 @@ def locate(
             f"At most {settings.max_observations} observations per request.",
             errors=[{"loc": ["body", "observations"], "msg": "too many", "type": "too_long"}],
         )
-    snap = load_snapshot(session, cache, body.building_id)
-    camera, camera_id = _camera(session, body)
+    # The lamps and the stored camera profile (unless the body has its own) in one round trip;
+    # through an outage from this worker's last confirmed reads, flagged stale.
+    snap, stored = load_for_locate(session, cache, body.building_id, body.camera_id)
+    camera, camera_id = _camera(body, stored)
     ctx = LocateContext(
         camera=camera,
         camera_id=camera_id,
@@ -262,9 +266,10 @@ def _calibration(
     lamp: CachedLamp,
     ctx: LocateContext,
     obs: Observation | None = None,
-) -> ChenCalibration | None:
+) -> tuple[ChenCalibration | None, str | None]:
     """The newest Chen calibration of this lamp with this camera; in best mode, else one made
-    with this camera on another lamp (preferring one of the same diameter, i.e. lamp model).
+    with this camera on another lamp (preferring one of the same diameter, i.e. lamp model),
+    and that other lamp's id (None for the lamp's own calibration or none).
 
     Borrowing is sound because best mode's beacon-linear uses only what the calibration
     measured of the camera (optical centre, effective focal length) together with this lamp's
@@ -272,26 +277,26 @@ def _calibration(
     done when the receiver height or the lamp's imaged size gives it.
     """
     if ctx.camera_id is None:
-        return None
+        return None, None
     own = snap.calibrations.get((lamp.lamp_id, ctx.camera_id))
     if own is not None or ctx.mode == "paper" or ctx.options.get("scale_with_height") is False:
-        return own
+        return own, None
     sized = obs is not None and obs.ellipse is not None and lamp.model.diameter_m is not None
     if ctx.receiver_height_m is None and not sized:
-        return None
+        return None, None
     others = [
         (lamp_id, cal)
         for (lamp_id, camera_id), cal in snap.calibrations.items()
         if camera_id == ctx.camera_id and cal.ok and lamp_id in snap.lamps
     ]
     if not others:
-        return None
+        return None, None
 
     def same_model(item: tuple[str, ChenCalibration]) -> bool:
         return snap.lamps[item[0]].model.diameter_m == lamp.model.diameter_m
 
     lamp_id, cal = max(others, key=same_model)
-    return replace(cal, residuals={**cal.residuals, "borrowed_from_lamp": lamp_id})
+    return cal, lamp_id
 
 
 def _algorithms_to_try(
@@ -355,7 +360,7 @@ def _solve_multi(
         (undistort_observation(observation_model(obs_in), ctx.camera), lamp.model)
         for obs_in, lamp in identified
     ]
-    calibrations = [_calibration(snap, lamp, ctx) for _, lamp in identified]
+    calibrations = [_calibration(snap, lamp, ctx)[0] for _, lamp in identified]
     multi_ctx = _calibrated_context(ctx, next((c for c in calibrations if c is not None), None))
     est = solvers.solve_multi(pairs, multi_ctx)
     names = [lamp.lamp_id for _, lamp in identified]
@@ -395,7 +400,7 @@ def _solve_all(
     for obs_in, lamp in identified:
         # The algorithms work on the undistorted pinhole image.
         obs = undistort_observation(observation_model(obs_in), ctx.camera)
-        calibration = _calibration(snap, lamp, ctx, obs)
+        calibration, borrowed = _calibration(snap, lamp, ctx, obs)
         lamp_ctx = _with_rss_model_error(_calibrated_context(ctx, calibration), lamp)
         for name in _algorithms_to_try(algorithm, ctx, calibration):
             missing = solvers.missing_inputs(name, obs, lamp.model, lamp_ctx, calibration)
@@ -407,9 +412,6 @@ def _solve_all(
             est = solvers.solve(name, obs, lamp.model, lamp_ctx, calibration)
             if est.ok and est.position is not None and np.all(np.isfinite(est.position)):
                 view = _estimate_view(est, lamp, snap.building_id)
-                borrowed = (
-                    (calibration.residuals or {}).get("borrowed_from_lamp") if calibration else None
-                )
                 if borrowed and name == "beacon-linear":
                     view["quality_flags"].append(f"calibration-from-lamp:{borrowed}")
                 view["first_for_lamp"] = not any(v["lamp_id"] == lamp.lamp_id for v in views)

@@ -1,8 +1,9 @@
 """Answering locate requests through a database outage, for a bounded time.
 
 A locate request reads three things from the database: the API key, the building's
-``lamp_db_version`` (to validate the per-process lamp snapshot) and the camera profile. Each
-is read from the database on every request while it answers — so a revoked key or a changed
+``lamp_db_version`` (to validate the per-process lamp snapshot) and the camera profile (the
+last two in one round trip, ``server.services.identify.load_for_locate``). Each is read from
+the database on every request while it answers — so a revoked key or a changed
 lamp is seen at once — and each successful read is remembered, with the time it was last
 confirmed, by this worker. When a read fails because the database does not answer
 (connection refused, pool exhausted, connection lost), the worker uses what it last confirmed
@@ -10,9 +11,15 @@ if that is younger than ``db_outage_grace_s``, and the answer carries the qualit
 ``stale-lamp-db``; otherwise the request is answered 503 with ``Retry-After``.
 
 Only the locate scope is served this way (admin and survey routes need the database and get
-503, with nothing written). A key revoked while the database is up is refused at once on
-every worker; a key revoked less than ``db_outage_grace_s`` before an outage, and not used
-on a worker since, may keep locating on that worker until its grace runs out.
+503, with nothing written). A key is refused on every worker as soon as its revocation is
+committed, whenever the database answers. Through an outage a worker honours a key only if
+it knows of no revocation since it confirmed the key (:class:`ConfirmedKeys`): every key
+lookup also reads how many keys have ever been revoked. Revocation is a database write, so
+none can happen during the outage; the one left open is a revocation committed after the
+worker's last successful key lookup (of any key) and before the outage, which the worker
+had no chance to read: that key may locate on that worker until its grace runs out. A worker
+under traffic looks keys up on every request, so for it that is the last moments before the
+outage; an idle worker's window reaches back to its last request (at most the grace).
 """
 
 from __future__ import annotations
@@ -129,34 +136,60 @@ class LastKnownGood(Generic[K, V]):
             self._items.clear()
 
 
+class ConfirmedKeys:
+    """The keys this worker confirmed valid, each with the number of keys the database had
+    revoked at that read, and the highest such number any key lookup of this worker has read.
+
+    Through an outage a key is honoured only if that number has not grown since the key was
+    confirmed: the revocation the worker saw may have been this key's. (A key looked up again
+    while the database answers is confirmed afresh, so only keys idle since a revocation
+    wait for the database.)"""
+
+    def __init__(self) -> None:
+        self._confirmed: LastKnownGood[str, tuple[object, int]] = LastKnownGood()
+        self._revocations_seen = 0
+        self._lock = threading.Lock()
+
+    def saw_revocations(self, revocations: int) -> None:
+        with self._lock:
+            self._revocations_seen = max(self._revocations_seen, revocations)
+
+    def confirm(self, digest: str, principal: object, revocations: int) -> None:
+        """``revocations``: the count read with the key (given to saw_revocations too)."""
+        self._confirmed.confirm(digest, (principal, revocations))
+
+    def forget(self, digest: str) -> None:
+        self._confirmed.forget(digest)
+
+    def recent(self, digest: str, max_age_s: float) -> object | None:
+        """The principal confirmed within ``max_age_s``, unless a revocation came after it."""
+        item = self._confirmed.recent(digest, max_age_s)
+        if item is None:
+            return None
+        principal, revocations = item
+        with self._lock:
+            return principal if revocations >= self._revocations_seen else None
+
+
 class Fallbacks:
     """The worker's last-known-good reads (``app.state.fallbacks``)."""
 
     def __init__(self, grace_s: float) -> None:
         self.grace_s = grace_s
-        self.keys: LastKnownGood[str, object] = LastKnownGood()
+        self.keys = ConfirmedKeys()
         self.cameras: LastKnownGood[str, tuple[CameraIntrinsics, str]] = LastKnownGood()
 
 
-def camera_for_locate(session: Session, camera_id: str) -> tuple[CameraIntrinsics, str]:
-    """The camera profile as intrinsics: from the database, or through an outage from the
-    last confirmed read (flagged stale)."""
-    from server.services import admin
-    from server.services.convert import camera_from_record
-
+def confirm_camera(camera_id: str, camera: CameraIntrinsics) -> tuple[CameraIntrinsics, str]:
+    """Remember a camera profile just read from the database; returns ``(camera, camera_id)``."""
+    value = (camera, camera_id)
     fb = current()
-    try:
-        record = admin.get_camera(session, camera_id)
-    except Exception as exc:
-        if fb is None or not is_db_down(exc):
-            raise
-        cached = fb.cameras.recent(camera_id, fb.grace_s)
-        if cached is None:
-            raise
-        reset_session(session)
-        flag_degraded()
-        return cached
-    value = (camera_from_record(record), record.camera_id)
     if fb is not None:
         fb.cameras.confirm(camera_id, value)
     return value
+
+
+def recent_camera(camera_id: str) -> tuple[CameraIntrinsics, str] | None:
+    """Through an outage: the camera profile as last confirmed within the grace, or None."""
+    fb = current()
+    return fb.cameras.recent(camera_id, fb.grace_s) if fb is not None else None

@@ -76,7 +76,9 @@ def _concrete(path: str) -> str:
 
 
 def test_every_scoped_route_refuses_no_key_bad_key_and_wrong_scope(url: str) -> None:
-    app = create_app(settings_for(url))
+    # The walk fails authentication ~3 times per route from one address: more than that
+    # address's default budget (tests/reliability/test_unauthenticated.py tests the limit).
+    app = create_app(settings_for(url, rate_unauthenticated_burst=10_000))
     with TestClient(app, raise_server_exceptions=False) as c:
         c.headers["X-API-Key"] = ADMIN_KEY
         keys = {s: new_key(c, s)[1] for s in ("locate", "survey")}

@@ -1,8 +1,8 @@
 """The database going away and coming back, on a PostgreSQL cluster the tests own.
 
 While it is down: /readyz is 503; locate keeps answering from this worker's cache (lamp
-snapshot, camera, key confirmed within ``db_outage_grace_s``) flagged ``stale-lamp-db``, and
-otherwise gets 503 problems; admin writes get 503 and nothing is half-written. After it
+snapshot, camera, key confirmed within ``db_outage_grace_s`` and after any revocation the
+worker has read) flagged ``stale-lamp-db``, and otherwise gets 503 problems; admin writes get 503 and nothing is half-written. After it
 restarts the same app recovers by itself (``pool_pre_ping``).
 """
 
@@ -113,6 +113,41 @@ def test_outage_serves_locate_from_cache_refuses_writes_and_recovers(
         assert c.get("/v1/buildings/lab/lamps/L-9").status_code == 404
         assert c.get("/v1/buildings/lab/lamps/L-017").json()["optical_power_w"] == 20.0
         assert c.post("/v1/buildings", json={"building_id": "b2", "name": "B"}).status_code == 201
+
+
+def test_a_revocation_a_worker_has_read_is_honoured_through_an_outage(
+    cluster: PgCluster, db: str
+) -> None:
+    with app_client(db, db_outage_grace_s=30) as a, app_client(db, db_outage_grace_s=30) as b:
+        make_lab(a)
+        names = ("revoked", "idle", "unseen", "other")
+        keys = {name: new_key(a, "locate", name=name) for name in names}
+        heads = {name: {"X-API-Key": secret} for name, (_, secret) in keys.items()}
+
+        def locate(name: str) -> Any:
+            return b.post("/v1/locate", json=locate_body(), headers=heads[name])
+
+        # Worker b confirms two keys; worker a revokes one of them, which b never sees again.
+        assert [locate(n).status_code for n in ("revoked", "idle")] == [200, 200]
+        assert a.delete(f"/v1/keys/{keys['revoked'][0]}").status_code == 204
+        # b's next lookups (of other keys) read that a revocation has happened since.
+        assert [locate(n).status_code for n in ("unseen", "other")] == [200, 200]
+        # The residual window: a revocation after b's last lookup, just before the outage.
+        assert a.delete(f"/v1/keys/{keys['unseen'][0]}").status_code == 204
+
+        cluster.stop()
+        try:
+            # Confirmed before a revocation b has read: it may have been theirs, so 503.
+            for name in ("revoked", "idle"):
+                assert_problem(locate(name), 503, "service-unavailable")
+            for name in ("other", "unseen"):
+                r = locate(name)
+                assert r.status_code == 200, (name, r.text)
+                assert "stale-lamp-db" in r.json()["quality_flags"]
+        finally:
+            cluster.start()
+        _wait_ready(b)
+        assert [locate(n).status_code for n in names] == [401, 200, 401, 200]
 
 
 def test_cache_is_served_only_for_a_bounded_time(cluster: PgCluster, db: str) -> None:

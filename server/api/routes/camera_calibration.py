@@ -12,12 +12,14 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Response, UploadFile
+from fastapi import APIRouter, Depends, Response
 from sqlalchemy.orm import Session
+from starlette.datastructures import UploadFile
 
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.db.models import CameraProfile
 from server.errors import (
     Forbidden,
@@ -51,6 +53,14 @@ CALIBRATION_PROBLEMS = (
 )
 
 
+def calibration_parts(images: str, meta: str) -> tuple[Part, ...]:
+    """The multipart body of a frame-based calibration: repeated ``image`` files + ``meta``."""
+    return (
+        Part("image", images, file=True, many=True),
+        Part("meta", meta, max_length=10_000),
+    )
+
+
 def camera_to_calibrate(
     session: Session,
     settings: Settings,
@@ -73,29 +83,33 @@ def camera_to_calibrate(
     return cam
 
 
+INTRINSICS_PARTS = calibration_parts(
+    "Views of the board, JPEG, PNG or WebP.", "JSON: the board (IntrinsicsMeta)."
+)
+IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS_PARTS))]
+
+
 @router.post(
     "/{camera_id}/intrinsics:calibrate",
     response_model=ss.IntrinsicsOut,
     responses=responses(*CALIBRATION_PROBLEMS),
     summary="Calibrate the camera's intrinsics and distortion from checkerboard views",
+    openapi_extra=openapi_body(*INTRINSICS_PARTS),
 )
 def calibrate_intrinsics(
     camera_id: str,
-    image: Annotated[list[UploadFile], File(description="Views of the board, JPEG, PNG or WebP.")],
-    meta: Annotated[
-        str,
-        Form(max_length=10_000, description="JSON: the board (IntrinsicsMeta)."),
-    ],
+    upload: IntrinsicsUpload,
     session: SessionDep,
     settings: SettingsDep,
     _: SurveyKey,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    body = parse_part(meta, ss.IntrinsicsMeta)
+    body = parse_part(upload.text("meta"), ss.IntrinsicsMeta)
+    images = upload.files("image")
     cam = camera_to_calibrate(
-        session, settings, camera_id, image, apply=body.apply, if_match=if_match
+        session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = calibrate_camera(session, cam, body, [(part.filename, part.file) for part in image])
+    out = calibrate_camera(session, cam, body, [(part.filename, part.file) for part in images])
     response.headers["ETag"] = etag(cam.version)
     return out

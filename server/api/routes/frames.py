@@ -5,13 +5,13 @@ from __future__ import annotations
 import time
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Request, UploadFile
+from fastapi import APIRouter, Depends, Request
 
 from server.api import schemas
 from server.api.bodies import parse_part
-from server.api.concurrency import cpu_slot
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
 from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
     AmbiguousLamp,
     Forbidden,
@@ -29,6 +29,12 @@ from server.services import frames
 from server.services import locate as locate_service
 
 router = APIRouter(prefix="/v1", tags=["locate"])
+
+FRAME_PARTS = (
+    Part("image", "The camera frame: JPEG, PNG or WebP", file=True),
+    Part("meta", "FrameMeta as JSON: the locate request without observations"),
+)
+FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
 
 
 @router.post(
@@ -48,9 +54,7 @@ router = APIRouter(prefix="/v1", tags=["locate"])
         locate_service.NoFix,
     ),
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
-    # A bounded pool per worker: past it the frame is refused with 503 + Retry-After rather
-    # than queued behind other decodes.
-    dependencies=[cpu_slot("frame")],
+    openapi_extra=openapi_body(*FRAME_PARTS),
 )
 def locate_frame(
     request: Request,
@@ -58,19 +62,21 @@ def locate_frame(
     settings: SettingsDep,
     cache: LampCacheDep,
     principal: LocateKey,
-    image: Annotated[UploadFile, File(description="The camera frame: JPEG, PNG or WebP")],
-    meta: Annotated[
-        str, Form(description="FrameMeta as JSON: the locate request without observations")
-    ],
+    upload: FrameUpload,
     device_id: DeviceIdHeader = None,
 ) -> dict:
-    body = parse_part(meta, schemas.FrameMeta)
-    data = image.file.read(settings.max_image_bytes + 1)
+    body = parse_part(upload.text("meta"), schemas.FrameMeta)
+    data = upload.file("image").file.read(settings.max_image_bytes + 1)
     if len(data) > settings.max_image_bytes:
         raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")
-    # Outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
+    # A bounded pool per worker, taken once the upload is in (a slow upload must not hold
+    # it): past it the frame is refused with 503 + Retry-After rather than queued. Then the
+    # outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
     # fix log keeps the echoed features, never the frame (server/services/fixlog.py).
-    with FixObserver(request, body, principal, device_id, path="frame") as fix:
+    with (
+        request.app.state.cpu_pools.slot("frame"),
+        FixObserver(request, body, principal, device_id, path="frame") as fix,
+    ):
         result = frames.locate_frame(
             session,
             cache,

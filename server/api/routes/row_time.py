@@ -14,17 +14,27 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Response, UploadFile
+from fastapi import APIRouter, Depends, Response
 
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
-from server.api.routes.camera_calibration import CALIBRATION_PROBLEMS, camera_to_calibrate
+from server.api.routes.camera_calibration import (
+    CALIBRATION_PROBLEMS,
+    calibration_parts,
+    camera_to_calibrate,
+)
+from server.api.uploads import Upload, openapi_body, upload_after
 from server.errors import responses
 from server.services import row_time as row_time_service
 from server.services.views import etag
 
 router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
+
+ROW_TIME_PARTS = calibration_parts(
+    "Frames of PWM lamps, JPEG, PNG or WebP.", "JSON: the known frequencies (RowTimeMeta)."
+)
+RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PARTS))]
 
 
 @router.post(
@@ -32,26 +42,24 @@ router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
     response_model=RowTimeOut,
     responses=responses(*CALIBRATION_PROBLEMS),
     summary="Calibrate the rolling-shutter row time from frames of PWM lamps",
+    openapi_extra=openapi_body(*ROW_TIME_PARTS),
 )
 def calibrate_row_time(
     camera_id: str,
-    image: Annotated[list[UploadFile], File(description="Frames of PWM lamps, JPEG, PNG or WebP.")],
-    meta: Annotated[
-        str,
-        Form(max_length=10_000, description="JSON: the known frequencies (RowTimeMeta)."),
-    ],
+    upload: RowTimeUpload,
     session: SessionDep,
     settings: SettingsDep,
     _: SurveyKey,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    body = parse_part(meta, RowTimeMeta)
+    body = parse_part(upload.text("meta"), RowTimeMeta)
+    images = upload.files("image")
     cam = camera_to_calibrate(
-        session, settings, camera_id, image, apply=body.apply, if_match=if_match
+        session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
     out = row_time_service.calibrate_row_time(
-        session, settings, cam, body, [(part.filename, part.file) for part in image]
+        session, settings, cam, body, [(part.filename, part.file) for part in images]
     )
     response.headers["ETag"] = etag(cam.version)
     return out

@@ -1,0 +1,157 @@
+"""Multipart uploads, read only after the caller's key has been checked.
+
+FastAPI reads and parses a route's ``File``/``Form`` parameters before it solves any of the
+route's dependencies, so such a route would spool an unauthenticated upload, up to the body
+limit, before answering 401. Upload routes therefore declare their parts as :class:`Part`s
+instead: :func:`openapi_body` documents them, and :func:`upload_after` gives a dependency that
+resolves the key first and only then parses the body, closing its files after the route::
+
+    FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
+"""
+
+# No ``from __future__ import annotations``: the dependency built by upload_after() is
+# annotated with the key alias it is given, which FastAPI must see as an object.
+
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from fastapi import Request
+from starlette.datastructures import UploadFile
+
+from server.api.bodies import media_type
+from server.api.deps import SettingsDep
+from server.errors import UnsupportedMediaType, ValidationFailed
+from server.settings import Settings
+
+
+@dataclass(frozen=True)
+class Part:
+    """One named part of a multipart body: a file or a text field, once or repeated."""
+
+    name: str
+    description: str
+    file: bool = False
+    many: bool = False
+    max_length: int | None = None
+
+    def schema(self) -> dict[str, Any]:
+        one: dict[str, Any] = {"type": "string"}
+        if self.file:
+            one.update(format="binary", contentMediaType="application/octet-stream")
+        elif self.max_length is not None:
+            one["maxLength"] = self.max_length
+        out: dict[str, Any] = {"type": "array", "items": one} if self.many else one
+        return {**out, "description": self.description}
+
+
+def form_schema(parts: tuple[Part, ...]) -> dict[str, Any]:
+    return {
+        "type": "object",
+        "required": [p.name for p in parts],
+        "properties": {p.name: p.schema() for p in parts},
+        "additionalProperties": False,
+    }
+
+
+def openapi_body(*parts: Part) -> dict[str, Any]:
+    """The route's ``openapi_extra``: the body FastAPI would have inferred from File/Form."""
+    return {
+        "requestBody": {
+            "required": True,
+            "content": {"multipart/form-data": {"schema": form_schema(parts)}},
+        }
+    }
+
+
+@dataclass(frozen=True)
+class Upload:
+    """The validated parts of a multipart body, by name."""
+
+    parts: dict[str, list[Any]]
+
+    def text(self, name: str) -> str:
+        value: str = self.parts[name][0]
+        return value
+
+    def file(self, name: str) -> UploadFile:
+        value: UploadFile = self.parts[name][0]
+        return value
+
+    def files(self, name: str) -> list[UploadFile]:
+        return list(self.parts[name])
+
+
+def _invalid(name: str, detail: str, msg: str, type_: str) -> ValidationFailed:
+    return ValidationFailed(detail, errors=[{"loc": ["body", name], "msg": msg, "type": type_}])
+
+
+def _validated(form: Any, parts: tuple[Part, ...]) -> Upload:
+    declared = {p.name for p in parts}
+    unknown = sorted({k for k, _ in form.multi_items()} - declared)
+    if unknown:
+        raise ValidationFailed(
+            f"Unknown multipart part(s): {', '.join(unknown)}; send "
+            f"{' and '.join(p.name for p in parts)}.",
+            errors=[
+                {"loc": ["body", k], "msg": "unknown part", "type": "extra_forbidden"}
+                for k in unknown
+            ],
+        )
+    out: dict[str, list[Any]] = {}
+    for part in parts:
+        values = form.getlist(part.name)
+        kind = "file" if part.file else "text field"
+        if not values:
+            raise _invalid(part.name, f"The '{part.name}' part is required.", "missing", "missing")
+        if not part.many and len(values) > 1:
+            raise _invalid(
+                part.name, f"Send exactly one '{part.name}' part.", "one part", "value_error"
+            )
+        if not all(isinstance(v, UploadFile) == part.file for v in values):
+            raise _invalid(
+                part.name, f"The '{part.name}' part must be a {kind}.", f"a {kind}", "value_error"
+            )
+        if part.max_length is not None and any(len(v) > part.max_length for v in values):
+            raise _invalid(
+                part.name,
+                f"The '{part.name}' part is longer than {part.max_length} characters.",
+                "too long",
+                "string_too_long",
+            )
+        out[part.name] = values
+    return Upload(out)
+
+
+@asynccontextmanager
+async def parse_upload(
+    request: Request, settings: Settings, parts: tuple[Part, ...]
+) -> AsyncIterator[Upload]:
+    """The body's parts, validated against ``parts``; their files are closed on exit."""
+    media = media_type(request)
+    if media != "multipart/form-data":
+        raise UnsupportedMediaType(
+            f"Content-Type '{media or 'none'}' is not accepted here; send multipart/form-data "
+            f"({' + '.join(p.name for p in parts)})."
+        )
+    # Parser bounds: one file past the most any route takes (its own check answers that 422),
+    # a few text fields, each held to the JSON limit. The body limit bounds the rest.
+    async with request.form(
+        max_files=settings.max_calibration_images + 1,
+        max_fields=len(parts) + 4,
+        max_part_size=settings.max_json_bytes,
+    ) as form:
+        yield _validated(form, parts)
+
+
+def upload_after(key: Any, *parts: Part) -> Callable[..., AsyncIterator[Upload]]:
+    """A dependency yielding the route's parts, parsed only once ``key`` (a scope alias such as
+    ``LocateKey``, the one the route uses, so the key is checked once) has accepted the caller.
+    """
+
+    async def read_upload(request: Request, settings: SettingsDep, _: key) -> AsyncIterator[Upload]:
+        async with parse_upload(request, settings, parts) as upload:
+            yield upload
+
+    return read_upload
