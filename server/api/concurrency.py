@@ -3,9 +3,10 @@
 A worker's threadpool would otherwise accept every request and queue it, so under overload
 latency grows without bound and every client times out together. Instead each CPU-heavy
 route takes a slot of a named pool *before* anything else runs (authentication, the body's
-validation, the threadpool); when the pool is full the request waits at most
-``cpu_queue_wait_s`` for a slot and is then answered ``503 /problems/overloaded`` with
-``Retry-After``. Accepted requests therefore see at most ``limit`` requests ahead of them.
+validation, the threadpool); when the pool is full the request queues, first come first
+served, for at most ``cpu_queue_wait_s`` and is then answered ``503 /problems/overloaded``
+with ``Retry-After``. Accepted requests therefore see at most ``limit`` requests ahead of them
+plus those that queued before them within ``cpu_queue_wait_s``.
 
 Use it on a route as a dependency (it is resolved first when listed in the decorator)::
 
@@ -33,8 +34,8 @@ from __future__ import annotations
 
 import asyncio
 import threading
-import time
-from collections.abc import AsyncIterator, Iterator
+from collections import deque
+from collections.abc import AsyncIterator, Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -50,29 +51,78 @@ class Overloaded(OneLampError):
     status, slug, title = 503, "overloaded", "The server is at capacity"
 
 
+class _Waiter:
+    """One request queued for a slot; ``state`` changes only under its pool's lock."""
+
+    __slots__ = ("state", "wake")
+
+    def __init__(self, wake: Callable[[], None]) -> None:
+        self.state = "waiting"  # -> "granted" (by release) or "gave-up" (by its own timeout)
+        self.wake = wake
+
+
 class Pool:
-    """A non-blocking counting semaphore, usable from the event loop and from threads."""
+    """A counting semaphore with a first-come-first-served queue, usable from the event loop
+    and from threads.
+
+    A released slot is handed to the longest-waiting request, and a newcomer gets a free slot
+    only when nobody waits: at exactly capacity, polling waiters lost to newcomers and timed
+    out as 503s although the pool kept up.
+    """
 
     def __init__(self, name: str, limit: int) -> None:
         self.name = name
         self.limit = max(1, int(limit))
         self._in_use = 0
+        self._queue: deque[_Waiter] = deque()
         self._lock = threading.Lock()
 
     @property
     def in_use(self) -> int:
         return self._in_use
 
+    @property
+    def waiting(self) -> int:
+        return len(self._queue)
+
     def try_acquire(self) -> bool:
         with self._lock:
-            if self._in_use >= self.limit:
-                return False
-            self._in_use += 1
-            return True
+            return self._take_free()
+
+    def _take_free(self) -> bool:
+        if self._in_use >= self.limit or self._queue:
+            return False
+        self._in_use += 1
+        return True
 
     def release(self) -> None:
         with self._lock:
+            while self._queue:
+                waiter = self._queue.popleft()
+                if waiter.state == "waiting":
+                    waiter.state = "granted"  # the slot passes on: in_use stays
+                    waiter.wake()
+                    return
             self._in_use = max(0, self._in_use - 1)
+
+    def enqueue(self, wake: Callable[[], None]) -> _Waiter | None:
+        """A free slot now (None), or a place in the queue; ``wake`` runs when it is granted."""
+        with self._lock:
+            if self._take_free():
+                return None
+            waiter = _Waiter(wake)
+            self._queue.append(waiter)
+            return waiter
+
+    def give_up(self, waiter: _Waiter) -> bool:
+        """After a timeout: True if the waiter left the queue without a slot, False if it was
+        granted one meanwhile (the caller then holds it)."""
+        with self._lock:
+            if waiter.state == "granted":
+                return False
+            waiter.state = "gave-up"
+            self._queue.remove(waiter)  # a waiting waiter is always queued
+            return True
 
 
 class CpuPools:
@@ -102,25 +152,36 @@ class CpuPools:
         )
 
     async def acquire_async(self, name: str) -> Pool:
+        """A slot of ``name`` (waiting in turn up to ``wait_s``), else 503."""
         pool = self.pool(name)
-        if pool.try_acquire():
+        loop = asyncio.get_running_loop()
+        granted = loop.create_future()
+
+        def wake() -> None:  # may run on a thread that released the slot
+            loop.call_soon_threadsafe(lambda: granted.done() or granted.set_result(None))
+
+        waiter = pool.enqueue(wake)
+        if waiter is None:
             return pool
-        deadline = time.monotonic() + self.wait_s
-        while time.monotonic() < deadline:
-            await asyncio.sleep(0.002)
-            if pool.try_acquire():
-                return pool
-        raise self.overloaded(name)
+        try:
+            await asyncio.wait_for(asyncio.shield(granted), self.wait_s)
+        except TimeoutError:
+            if pool.give_up(waiter):
+                raise self.overloaded(name) from None
+        except asyncio.CancelledError:  # the client went away while waiting
+            if not pool.give_up(waiter):
+                pool.release()  # granted just then: pass it on
+            raise
+        return pool
 
     @contextmanager
     def slot(self, name: str) -> Iterator[None]:
-        """Hold a slot of ``name`` for the block (blocking wait up to ``wait_s``), else 503."""
+        """Hold a slot of ``name`` for the block (waiting in turn up to ``wait_s``), else 503."""
         pool = self.pool(name)
-        deadline = time.monotonic() + self.wait_s
-        while not pool.try_acquire():
-            if time.monotonic() >= deadline:
-                raise self.overloaded(name)
-            time.sleep(0.002)
+        event = threading.Event()
+        waiter = pool.enqueue(event.set)
+        if waiter is not None and not event.wait(self.wait_s) and pool.give_up(waiter):
+            raise self.overloaded(name)
         try:
             yield
         finally:

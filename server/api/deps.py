@@ -18,7 +18,7 @@ from server.api.ratelimit import enforce as enforce_rate_limit
 from server.errors import Forbidden, ServiceUnavailable, Unauthorized
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
-from server.services.keys import Principal, authenticate
+from server.services.keys import Principal, authenticate, known_to_this_worker
 from server.settings import Settings
 
 
@@ -75,10 +75,10 @@ def get_principal(
     (429 once they are used up; server/api/ratelimit.py)."""
     limiter = getattr(request.app.state, "rate_limiter", None)
     address = client_address(request.client.host if request.client else None)
-    refuse_locked_out(limiter, address)
-    principal = (
-        authenticate(session, x_api_key, request.app.state.admin_key_hash) if x_api_key else None
-    )
+    admin_key_hash = request.app.state.admin_key_hash
+    if not (x_api_key and known_to_this_worker(x_api_key, admin_key_hash)):
+        refuse_locked_out(limiter, address)
+    principal = authenticate(session, x_api_key, admin_key_hash) if x_api_key else None
     if principal is None:
         charge_failed_authentication(limiter, address)
         if not x_api_key:

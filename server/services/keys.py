@@ -55,6 +55,23 @@ def issue_key(session: Session, name: str, scopes: list[str]) -> tuple[ApiKey, s
     return row, secret
 
 
+#: How long a key this worker confirmed still passes a lockout of its client address.
+KNOWN_KEY_WINDOW_S = 3600.0
+
+
+def known_to_this_worker(secret: str, admin_key_hash: str | None) -> bool:
+    """Whether ``secret`` is the admin key or one this worker confirmed valid within
+    :data:`KNOWN_KEY_WINDOW_S`, no revocation having been read since: a client address locked
+    out for failed authentications still lets such a key through to the normal per-request
+    check, so phones behind the same NAT as a misbehaving client keep working. No database
+    read: a guess matches a known key only by finding a secret."""
+    digest = hash_secret(secret)
+    if admin_key_hash is not None and hmac.compare_digest(digest, admin_key_hash):
+        return True
+    fallbacks = resilience.current()
+    return fallbacks is not None and fallbacks.keys.recent(digest, KNOWN_KEY_WINDOW_S) is not None
+
+
 def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> Principal | None:
     """The principal a presented secret stands for, or None.
 

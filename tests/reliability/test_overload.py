@@ -178,3 +178,65 @@ def test_worker_bounds_all_requests_in_flight(url: str, monkeypatch) -> None:
             release.set()
             assert held.result(timeout=20).status_code == 200
         assert c.get("/v1/buildings").status_code == 200
+
+
+def test_cpu_pool_serves_waiters_first_come_first_served_and_leaks_no_slot() -> None:
+    import asyncio
+
+    from server.api.concurrency import CpuPools, Overloaded
+    from server.settings import Settings
+
+    pools = CpuPools(Settings(cpu_concurrency={"frame": 1}, cpu_queue_wait_s=5.0))
+    pool = pools.pool("frame")
+    order: list[str] = []
+
+    def worker(name: str) -> None:
+        with pools.slot("frame"):
+            order.append(name)
+
+    def wait_for(cond) -> None:
+        deadline = time.monotonic() + 5
+        while not cond():
+            assert time.monotonic() < deadline
+            time.sleep(0.001)
+
+    threads = [threading.Thread(target=worker, args=(n,)) for n in "ABC"]
+    with pools.slot("frame"):
+        for k, t in enumerate(threads, start=1):
+            t.start()
+            wait_for(lambda k=k: pool.waiting == k)
+        assert not pool.try_acquire()  # a newcomer does not jump the queue
+    for t in threads:
+        t.join(5)
+    assert order == ["A", "B", "C"] and pool.in_use == 0 and pool.waiting == 0
+
+    async def scenario() -> list[str]:
+        got: list[str] = []
+
+        async def task(name: str) -> None:
+            held = await pools.acquire_async("frame")
+            got.append(name)
+            held.release()
+
+        assert pool.try_acquire()
+        tasks = []
+        for k, name in enumerate("xyz", start=1):
+            tasks.append(asyncio.create_task(task(name)))
+            while pool.waiting < k:
+                await asyncio.sleep(0.001)
+        # A slot released on another thread wakes the first async waiter.
+        await asyncio.to_thread(pool.release)
+        await asyncio.gather(*tasks)
+        # Timing out in the queue leaves it, and leaks nothing.
+        assert pool.try_acquire()
+        pools.wait_s = 0.02
+        try:
+            await pools.acquire_async("frame")
+        except Overloaded:
+            got.append("503")
+        assert pool.waiting == 0 and pool.in_use == 1
+        pool.release()
+        return got
+
+    assert asyncio.run(scenario()) == ["x", "y", "z", "503"]
+    assert pool.in_use == 0

@@ -63,9 +63,17 @@ def test_failed_authentications_are_limited_per_address(url: str) -> None:
         assert int(r.headers["Retry-After"]) == body["retry_after_s"] >= 1
         assert "failed authentications" in body["detail"]
         assert_problem(a.post("/v1/locate/frame"), 429)
-        # Locked out, the address is refused before its key is looked up: a right guess is
-        # answered like a wrong one.
+        # Locked out, the address is refused before its key is looked up: a right guess (a
+        # valid key this worker has not seen) is answered like a wrong one ...
         assert_problem(a.get("/v1/ping", headers={"X-API-Key": phone}), 429)
+        # ... while a key this worker confirmed lately, and the admin key, still pass: phones
+        # behind the same NAT as the guesser keep working. Revoked, it is refused again.
+        known_id, known = new_key(admin, "locate", name="known")
+        assert admin.get("/v1/ping", headers={"X-API-Key": known}).status_code == 200
+        assert a.get("/v1/ping", headers={"X-API-Key": known}).status_code == 200
+        assert a.get("/v1/buildings", headers={"X-API-Key": ADMIN_KEY}).status_code == 200
+        assert admin.delete(f"/v1/keys/{known_id}").status_code == 204
+        assert_problem(a.get("/v1/ping", headers={"X-API-Key": known}), 429)
         # Another address has its own budget, and keys work from it.
         b = _from(admin.app, "198.51.100.9")
         assert_problem(b.get("/v1/ping", headers=WRONG), 401)
@@ -83,10 +91,12 @@ def test_valid_keys_never_spend_the_budget_and_a_lockout_ends(url: str) -> None:
             assert c.get("/v1/buildings").status_code == 200  # the admin key
         statuses = [c.get("/v1/ping", headers=WRONG).status_code for _ in range(4)]
         assert statuses == [401, 401, 401, 429]
-        r = c.get("/v1/ping", headers=h)
+        assert c.get("/v1/ping", headers=h).status_code == 200  # known here: passes
+        _, fresh = new_key(c, "locate", name="fresh")
+        r = c.get("/v1/ping", headers={"X-API-Key": fresh})  # never seen here: locked out
         assert_problem(r, 429)
         time.sleep(int(r.headers["Retry-After"]) + 0.05)
-        assert c.get("/v1/ping", headers=h).status_code == 200
+        assert c.get("/v1/ping", headers={"X-API-Key": fresh}).status_code == 200
 
 
 def test_the_budget_is_shared_by_workers_through_redis(url: str) -> None:
