@@ -4,7 +4,7 @@ A script, not a test (DESIGN section 10): it starts its own server, drives it, p
 report and stops everything by itself; every loop is bounded in count and time, and all
 traffic goes to 127.0.0.1.
 
-    .venv/bin/python tests/benchmarks/load_test.py                 # ~1.5 minutes
+    .venv/bin/python tests/benchmarks/load_test.py                 # ~2 minutes
     .venv/bin/python tests/benchmarks/load_test.py --workers 4 --duration 20 \\
         --database-url postgresql+psycopg://postgres@127.0.0.1:5432/test
 
@@ -22,9 +22,11 @@ What it does, all in one run against one server:
      authentication (one key lookup), scope check and rate limit as locate, but no work.
      This is the fair baseline: an endpoint without the key check would compare locate
      against a bare HTTP round trip.
-   Closed loop with ``--concurrency`` requests in flight, alternating feature/ping twice
-   for ``--duration`` seconds each, so drift affects both alike. Reports requests/s and
-   p50/p95/p99 latency, and the ratio feature/ping (target >= 70 %).
+   Closed loop with ``--concurrency`` requests in flight, alternating feature/ping
+   ``--pairs`` times (3) for ``--duration`` seconds each, on fresh connections every 2 s (so
+   that the kernel's deal of connections to workers averages out). Reports requests/s and
+   p50/p95/p99 latency, the ratio feature/ping of each pair and their median (target
+   >= 70 %).
 3. Overload: an open loop offering **twice** the measured feature capacity for
    ``--duration`` seconds. Every answer must be 200, 429 or 503 (with ``Retry-After``); it
    reports the mix, p50/p99 of the accepted (200) requests and their throughput.
@@ -167,21 +169,30 @@ async def _send(client: httpx.AsyncClient, kind: str, key: str) -> tuple[int, fl
         return -2, time.perf_counter() - started, False
 
 
-async def closed_loop(base: str, key: str, kind: str, concurrency: int, duration: float) -> dict:
+async def closed_loop(
+    base: str, key: str, kind: str, concurrency: int, duration: float, round_s: float = 2.0
+) -> dict:
+    """``concurrency`` requests in flight for ``duration`` seconds, in rounds of ``round_s``
+    seconds, each on fresh connections: uvicorn's workers share one listening socket, and the
+    kernel may give one worker most of a burst of new connections, which then stay pinned to
+    it for as long as they are kept alive (one worker busy, the other idle). Fresh rounds
+    re-deal them, so a phase is not decided by one unlucky deal."""
     limits = httpx.Limits(
         max_connections=concurrency, max_keepalive_connections=concurrency, keepalive_expiry=2.0
     )
     results: list[tuple[int, float, bool]] = []
-    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30) as client:
-        deadline = time.perf_counter() + duration
+    started = time.perf_counter()
+    end = started + duration
+    while time.perf_counter() < end:
+        deadline = min(end, time.perf_counter() + round_s)
+        async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30) as client:
 
-        async def worker() -> None:
-            while time.perf_counter() < deadline:
-                results.append(await _send(client, kind, key))
+            async def worker(client: httpx.AsyncClient = client, until: float = deadline) -> None:
+                while time.perf_counter() < until:
+                    results.append(await _send(client, kind, key))
 
-        started = time.perf_counter()
-        await asyncio.gather(*(worker() for _ in range(concurrency)))
-        elapsed = time.perf_counter() - started
+            await asyncio.gather(*(worker() for _ in range(concurrency)))
+    elapsed = time.perf_counter() - started
     ok = [lat for status, lat, _ in results if status == 200]
     return {
         "kind": kind,
@@ -355,13 +366,17 @@ def report(results: list[dict], args: argparse.Namespace) -> dict:
     ping = [r for r in results if r["kind"] == "ping" and r["mode"] == "closed"]
     feat_rps = statistics.mean(r["ok_per_s"] for r in feat)
     ping_rps = statistics.mean(r["ok_per_s"] for r in ping)
-    ratio = feat_rps / ping_rps
+    # Each feature phase against the ping phase right after it: drift cancels within a pair.
+    pair_ratios = [f["ok_per_s"] / p["ok_per_s"] for f, p in zip(feat, ping, strict=True)]
+    ratio = statistics.median(pair_ratios)
     over = next(r for r in results if r["name"] == "overload 2x")
     rec = next(r for r in results if r["name"] == "recovery 0.5x")
     unexpected = {s: n for s, n in over["statuses"].items() if s not in (200, 429, 503)}
     first_second = rec["ok_share_per_second"].get(0)
     print(f"\nfeature path  {feat_rps:8.1f} req/s   trivial endpoint (/v1/ping, same auth) "
-          f"{ping_rps:8.1f} req/s   ratio {ratio:.1%} (target >= 70 %)")  # fmt: skip
+          f"{ping_rps:8.1f} req/s   (means over {len(feat)} pairs of phases)")  # fmt: skip
+    print(f"ratio feature/ping per pair {', '.join(f'{x:.1%}' for x in pair_ratios)}; "
+          f"median {ratio:.1%} (target >= 70 %)")  # fmt: skip
     print(f"overload at 2x ({over['offered_per_s']:.0f} req/s offered): accepted "
           f"{over['ok_per_s']:.1f} req/s, p99 of accepted {_fmt(over['latency_ms']['p99']).strip()} ms, "
           f"refused {over['refusals']} (with Retry-After: {over['refusals_with_retry_after']}), "
@@ -377,6 +392,7 @@ def report(results: list[dict], args: argparse.Namespace) -> dict:
         "feature_rps": feat_rps,
         "ping_rps": ping_rps,
         "ratio": ratio,
+        "pair_ratios": pair_ratios,
         "overload": over,
         "recovery": rec,
         "phases": results,
@@ -397,6 +413,9 @@ def main(argv: list[str] | None = None) -> int:
         help="closed-loop requests in flight (workers x locate pool)",
     )
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument(
+        "--pairs", type=int, default=3, help="alternating feature/ping capacity phase pairs"
+    )
     parser.add_argument("--rate", type=float, default=100_000.0, help="per-key locate rate limit")
     parser.add_argument("--database-url", default=None)
     parser.add_argument("--cpu-pool", type=int, default=None, help="locate slots per worker")
@@ -414,12 +433,13 @@ def main(argv: list[str] | None = None) -> int:
             check.raise_for_status()
             d, c = args.duration, args.concurrency
             closed = [
-                {"name": "warm-up", "kind": "locate", "mode": "closed", "concurrency": c, "duration": 2.0},
-                {"name": "feature (1)", "kind": "locate", "mode": "closed", "concurrency": c, "duration": d},
-                {"name": "ping (1)", "kind": "ping", "mode": "closed", "concurrency": c, "duration": d},
-                {"name": "feature (2)", "kind": "locate", "mode": "closed", "concurrency": c, "duration": d},
-                {"name": "ping (2)", "kind": "ping", "mode": "closed", "concurrency": c, "duration": d},
+                {"name": "warm-up", "kind": "locate", "mode": "closed", "concurrency": c, "duration": 2.0}
             ]  # fmt: skip
+            for i in range(1, args.pairs + 1):
+                closed += [
+                    {"name": f"feature ({i})", "kind": "locate", "mode": "closed", "concurrency": c, "duration": d},
+                    {"name": f"ping ({i})", "kind": "ping", "mode": "closed", "concurrency": c, "duration": d},
+                ]  # fmt: skip
             results = run_plan(closed, base, key)
             # Server-side time per answer in the capacity phases (warm-up included).
             server_ms = server_side_means(httpx.get(f"{base}/metrics").text)
