@@ -157,8 +157,12 @@ class CpuPools:
         loop = asyncio.get_running_loop()
         granted = loop.create_future()
 
+        def grant() -> None:
+            if not granted.done():
+                granted.set_result(None)
+
         def wake() -> None:  # may run on a thread that released the slot
-            loop.call_soon_threadsafe(lambda: granted.done() or granted.set_result(None))
+            loop.call_soon_threadsafe(grant)
 
         waiter = pool.enqueue(wake)
         if waiter is None:
