@@ -174,19 +174,17 @@ def identify(
     return matches[0]
 
 
-def signal_disagrees(lamp: CachedLamp, obs: schemas.ObservationIn, tol: Tolerances) -> bool:
-    return obs.signal is not None and not _signal_matches(lamp, obs.signal, tol)
-
-
-def _signal_matches(
-    lamp: CachedLamp, sig: schemas.PwmSignal | schemas.ItfSignal, tol: Tolerances
+def signal_disagrees(
+    snap: BuildingSnapshot, lamp: CachedLamp, obs: schemas.ObservationIn, tol: Tolerances
 ) -> bool:
+    """Whether the observation's signal, on its own, would not name ``lamp`` among its
+    candidates: the rule :func:`identify` applies (PWM frequency first, the duty only to
+    separate lamps whose frequencies both match), so a frame's echoed features, which carry
+    both the lamp id and the decoded signal, never disagree with themselves."""
+    sig = obs.signal
+    if sig is None:
+        return False
     if isinstance(sig, schemas.ItfSignal):
-        return lamp.scheme == "itf" and lamp.itf_code == sig.code
-    if lamp.scheme != "pwm" or lamp.pwm_frequency_hz is None:
-        return False
-    if abs(sig.frequency_hz - lamp.pwm_frequency_hz) > tol.frequency_rel * lamp.pwm_frequency_hz:
-        return False
-    return (
-        sig.duty is None or lamp.pwm_duty is None or abs(sig.duty - lamp.pwm_duty) <= tol.duty_abs
-    )
+        return not (lamp.scheme == "itf" and lamp.itf_code == sig.code)
+    candidates = pwm_candidates(snap, sig.frequency_hz, sig.duty, tol)
+    return all(c.lamp_id != lamp.lamp_id for c in candidates)

@@ -214,7 +214,7 @@ def locate(
         if any(lamp.lamp_id == seen.lamp_id for _, seen in identified):
             raise ValidationFailed(f"Lamp '{lamp.lamp_id}' is observed twice in one request.")
         identified.append((obs, lamp))
-        if signal_disagrees(lamp, obs, tol):
+        if signal_disagrees(snap, lamp, obs, tol):
             request_flags.append(f"signal-mismatch:{lamp.lamp_id}")
 
     solve_started = time.perf_counter()

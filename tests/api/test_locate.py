@@ -200,6 +200,31 @@ def test_pwm_identity_with_tolerance_and_ambiguity(client) -> None:
     assert body["candidates"] == ["L-020", "L-021"]
 
 
+def test_a_lamp_id_with_its_signal_is_checked_by_the_identification_rule(client) -> None:
+    # A frame echoes lamp_id and the decoded signal; real frames bias the duty by 0.1-0.2.
+    # The signal disagrees only if on its own it would not name the lamp.
+    make_lab(client)
+    obs = observation(PWM_LAMP, (3.1, 0.4, 0.0), by="lamp_id")
+    obs["signal"] = {"scheme": "pwm", "frequency_hz": 2010.0, "duty": 0.68}
+    out = _locate(client, obs).json()
+    assert not [f for f in out["quality_flags"] if f.startswith("signal-mismatch")]
+    obs["signal"] = {"scheme": "pwm", "frequency_hz": 2500.0, "duty": 0.5}
+    assert "signal-mismatch:L-020" in _locate(client, obs).json()["quality_flags"]
+    # With a second lamp in frequency tolerance, the duty decides, as identification would.
+    near = lamp(
+        lamp_id="L-021",
+        position={"x": 5, "y": 0.5, "z": 1.8},
+        modulation={"scheme": "pwm", "frequency_hz": 2030, "duty": 0.7},
+    )
+    assert client.post("/v1/buildings/lab/lamps", json=near).status_code == 201
+    assert "signal-mismatch:L-020" in _locate(client, obs).json()["quality_flags"]
+    obs["signal"] = {"scheme": "pwm", "frequency_hz": 2010.0, "duty": 0.68}
+    assert "signal-mismatch:L-020" in _locate(client, obs).json()["quality_flags"]
+    obs["signal"] = {"scheme": "pwm", "frequency_hz": 2010.0, "duty": 0.52}
+    flags = _locate(client, obs).json()["quality_flags"]
+    assert not [f for f in flags if f.startswith("signal-mismatch")]
+
+
 def test_itf_identity(client) -> None:
     make_lab(client)
     obs = observation(ITF_LAMP, (0.5, 0.5, 0.0), by="signal")

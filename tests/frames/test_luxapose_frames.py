@@ -60,6 +60,13 @@ def test_real_frame_multi_lamp_pose(client, name: str) -> None:
     assert R[2, 2] > 0.5, "the camera's optical axis must point up at the ceiling"
     assert ("frame-turned-90" in out["quality_flags"]) == name.startswith("2014")
     assert out["timing_ms"]["decode"] > 0 and out["timing_ms"]["vision"] > 0
+    # The echoed features give the same fix through /v1/locate, and agree with themselves
+    # (lamp ids and decoded signals, duties biased as real frames bias them).
+    again = client.post("/v1/locate", json=out["features"])
+    assert again.status_code == 200, again.text
+    same = again.json()
+    assert not [f for f in same["quality_flags"] if f.startswith("signal-mismatch")]
+    assert all(abs(same["position"][k] - out["position"][k]) < 1e-9 for k in "xyz")
 
 
 def test_a_frame_of_the_rig_with_an_unknown_building_lamp_set(client) -> None:
