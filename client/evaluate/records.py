@@ -320,12 +320,8 @@ def result_from_response(
         if isinstance(f, Mapping)
     )
     timing = response.get("timing_ms") or {}
-    return FrameResult(
-        frame_id=task.frame_id,
-        mode=task.mode,
-        algorithm=task.algorithm,
-        path=task.path,
-        condition=task.condition,
+    return _result(
+        task,
         truth=truth,
         ok=True,
         status=200,
@@ -333,6 +329,19 @@ def result_from_response(
         failed=failed,
         server_ms=_float(timing.get("total")),
         elapsed_ms=elapsed_ms,
+    )
+
+
+def _result(task: FrameTask, **outcome: Any) -> FrameResult:
+    """A result that carries its task's identity (and its truth, unless ``outcome`` says)."""
+    outcome.setdefault("truth", task.truth)
+    return FrameResult(
+        frame_id=task.frame_id,
+        mode=task.mode,
+        algorithm=task.algorithm,
+        path=task.path,
+        condition=task.condition,
+        **outcome,
     )
 
 
@@ -358,13 +367,8 @@ def result_from_error(
         status = error.response.status_code
     else:
         problem, transient = type(error).__name__, False
-    return FrameResult(
-        frame_id=task.frame_id,
-        mode=task.mode,
-        algorithm=task.algorithm,
-        path=task.path,
-        condition=task.condition,
-        truth=task.truth,
+    return _result(
+        task,
         ok=False,
         status=status,
         problem=problem,
@@ -376,13 +380,8 @@ def result_from_error(
 
 def result_without_request(task: FrameTask, problem: str, detail: str) -> FrameResult:
     """The result of a task not worth sending (e.g. no lamp in view: no observations)."""
-    return FrameResult(
-        frame_id=task.frame_id,
-        mode=task.mode,
-        algorithm=task.algorithm,
-        path=task.path,
-        condition=task.condition,
-        truth=task.truth,
+    return _result(
+        task,
         ok=False,
         problem=problem,
         detail=detail,
