@@ -270,6 +270,17 @@ def _calibrate(
     )
 
 
+# An imaged outline as _fix reads it: centre u, v, full major and minor axes (px), angle (rad).
+# Plain floats, not an Ellipse: the covariance's differences rebuild it for every step.
+Outline = tuple[float, float, float, float, float]
+
+
+def _outline(e: Ellipse | None) -> Outline | None:
+    if e is None:
+        return None
+    return float(e.center[0]), float(e.center[1]), e.major_px, e.minor_px, e.angle_rad
+
+
 def _derotate_point(
     u: float, v: float, Rt: tuple[float, ...], x0: float, y0: float, f: float
 ) -> tuple[float, float]:
@@ -284,16 +295,14 @@ def _derotate_point(
 
 
 def _derotate_ellipse(
-    e: Ellipse, Rt: np.ndarray, x0: float, y0: float, f: float
+    e: Outline, Rt: np.ndarray, x0: float, y0: float, f: float
 ) -> tuple[float, float, float]:
     """Centre and mean full diameter of the ellipse as a level camera would see it.
 
     The outline's cone ``Q`` (normalised coordinates about ``O``) becomes ``R_t Q R_t^T`` for
     the level camera's rays ``x_l = R_t x_c``; noise-free it is a circle.
     """
-    q00, q01, q02, q11, q12, q22 = _cone(
-        float(e.center[0]), float(e.center[1]), e.major_px, e.minor_px, e.angle_rad, (f, f, x0, y0)
-    )
+    q00, q01, q02, q11, q12, q22 = _cone(*e, (f, f, x0, y0))
     Q = np.array([[q00, q01, q02], [q01, q11, q12], [q02, q12, q22]])
     try:
         ev = ellipse_from_conic(Rt @ Q @ Rt.T)
@@ -316,7 +325,7 @@ def _fix(
     phi_b: float,
     f: float,
     Rt: np.ndarray | None,
-    ell: Ellipse | None,
+    ell: Outline | None,
     diameter: float | None,
     rx_height: float | None,
     scale: bool,
@@ -332,7 +341,7 @@ def _fix(
             lu, lv = _derotate_point(lu, lv, rt, x0, y0, f)
         bu, bv = _derotate_point(bu, bv, rt, x0, y0, f)
     elif ell is not None:
-        d_img = 0.5 * (ell.major_px + ell.minor_px)
+        d_img = 0.5 * (ell[2] + ell[3])
     xc, yc, theta = _correct(lu, lv, bu, bv, x0, y0)
     heading = wrap_angle(phi_b - theta)
     if not scale:
@@ -472,7 +481,7 @@ def _beacon_linear(
         tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(np.asarray(R_wc)[2, 2])))))
         if tilt > 2.0:
             flags.append("tilt-ignored")
-    ell = obs.ellipse if (scale or derotate) else None
+    ell = _outline(obs.ellipse) if (scale or derotate) else None
     if derotate and ell is not None:
         used.append("ellipse")
     diameter = lamp.diameter_m
@@ -529,7 +538,7 @@ def _beacon_linear(
     s_in += [0.0, 0.0, 0.0 if rxh is None else sl]
     s_in += [sigmas.receiver_height_m if rxh is not None else 0.0]
     if e0 is not None:
-        x_in += [float(e0.center[0]), float(e0.center[1]), e0.major_px, e0.minor_px, e0.angle_rad]
+        x_in += list(e0)
         s_in += [sigmas.pixel_px if derotate else 0.0] * 2 + [sigmas.axis_px] * 2
         s_in += [sigmas.ellipse_angle_rad if derotate else 0.0]
     focal = f or 1.0
@@ -548,9 +557,7 @@ def _beacon_linear(
             di = tuple(d.T.ravel().tolist())
             plu, plv = _derotate_point(plu, plv, di, x0c, y0c, focal)
             pbu, pbv = _derotate_point(pbu, pbv, di, x0c, y0c, focal)
-        pe = None
-        if e0 is not None:
-            pe = Ellipse(np.array([q[10], q[11]]), q[12], q[13], q[14])
+        pe = None if e0 is None else (q[10], q[11], q[12], q[13], q[14])
         res = _fix(
             plu,
             plv,

@@ -228,7 +228,7 @@ def available_inputs_multi(
         have.add("several_lamps")
     if len(points) >= 3:
         X = np.array(points)
-        if np.all(np.isfinite(X)):
+        if np.isfinite(X).all():
             sv = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
             if sv[1] > 1e-3 * sv[0]:
                 have.add("lamp_triangle")

@@ -173,13 +173,22 @@ def quaternion_from_R(R: ArrayLike) -> FloatArray:
 
 def rotvec_to_R(w: ArrayLike) -> FloatArray:
     """Rodrigues: rotation by ``|w|`` radians about ``w / |w|``."""
-    v = np.asarray(w, dtype=float)
-    th = float(np.linalg.norm(v))
+    # R = cos(th) I + sin(th) [k]x + (1 - cos(th)) k k^T, in scalars: the covariance's
+    # differences call this for every tilt step, where numpy's per-call overhead dominated.
+    wx, wy, wz = np.asarray(w, dtype=float).tolist()
+    th = math.sqrt(wx * wx + wy * wy + wz * wz)
     if th < 1e-15:
         return np.eye(3)
-    k = v / th
-    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(th) * Kx + (1.0 - math.cos(th)) * (Kx @ Kx)
+    kx, ky, kz = wx / th, wy / th, wz / th
+    c, s = math.cos(th), math.sin(th)
+    v = 1.0 - c
+    return np.array(
+        [
+            [c + v * kx * kx, v * kx * ky - s * kz, v * kx * kz + s * ky],
+            [v * ky * kx + s * kz, c + v * ky * ky, v * ky * kz - s * kx],
+            [v * kz * kx - s * ky, v * kz * ky + s * kx, c + v * kz * kz],
+        ]
+    )
 
 
 def perturb_world(R: ArrayLike, dx: float, dy: float, dz: float) -> FloatArray:

@@ -69,18 +69,18 @@ def numerical_jacobian(
     """
     x = np.asarray(x0, dtype=float)
     h = np.asarray(steps, dtype=float)
-    y0 = None
-    cols: list[FloatArray | None] = []
-    for i in range(x.size):
-        if h[i] == 0.0:
-            cols.append(None)
-            continue
-        step = h[i]
+    y0: FloatArray | None = None
+    J: FloatArray | None = None
+    # Only the stepped inputs are solved for; the loop's own overhead matters because the
+    # locate path calls this on every fix.
+    for i in np.flatnonzero(h).tolist():
+        xi = float(x[i])
+        step = float(h[i])
         col = None
         for _ in range(3):
             xp, xm = x.copy(), x.copy()
-            xp[i] += step
-            xm[i] -= step
+            xp[i] = xi + step
+            xm[i] = xi - step
             try:
                 col = (fun(xp) - fun(xm)) / (2.0 * step)
                 break
@@ -88,10 +88,10 @@ def numerical_jacobian(
                 step *= 0.1
         if col is None:
             if y0 is None:
-                y0 = fun(x)
+                y0 = np.asarray(fun(x), dtype=float)
             for sgn in (1.0, -1.0):
                 xs = x.copy()
-                xs[i] += sgn * step
+                xs[i] = xi + sgn * step
                 try:
                     col = (fun(xs) - y0) / (sgn * step)
                     break
@@ -99,11 +99,12 @@ def numerical_jacobian(
                     continue
         if col is None:
             raise SolveError(f"covariance: solve fails around input {i}")
-        cols.append(np.asarray(col, dtype=float))
-    m = next((c.size for c in cols if c is not None), None)
-    if m is None:
-        m = np.asarray(fun(x)).size
-    return np.stack([np.zeros(m) if c is None else c for c in cols], axis=1)
+        if J is None:
+            J = np.zeros((np.size(col), x.size))
+        J[:, i] = col
+    if J is None:
+        J = np.zeros((np.asarray(fun(x)).size, x.size))
+    return J
 
 
 def propagate(
@@ -130,15 +131,25 @@ def propagate(
     return 0.5 * (cov + cov.T)
 
 
-# Each form returns P(r) for one covariance, its r-independent part computed once: the root
-# find below evaluates it about ten times.
+# Each form's r-independent part is computed once: the root find evaluates it several times.
 
 
-def _p_inside_polar(l1: float, l2: float) -> Callable[[float], float]:
+def _radius_polar(l1: float, l2: float, confidence: float, k: float) -> float:
     # P(|X| <= r) = (2/pi) int_0^{pi/2} [1 - exp(-r^2 / (2 g(t)))] dt with g = l1 cos^2 + l2 sin^2:
-    # in whitened polar coordinates the radius is Rayleigh and the angle uniform.
-    minus_half_over_g = -0.5 / (l1 * _COS2 + l2 * _SIN2)
-    return lambda r: 1.0 - float(np.exp((r * r) * minus_half_over_g).sum()) / _N_POLAR
+    # in whitened polar coordinates the radius is Rayleigh and the angle uniform. As a function
+    # of u = r^2 it is increasing and concave, so every Newton step from any start lands at or
+    # below the root and the steps then climb to it monotonically. The start, the circular
+    # radius of the mean variance, is exact for circles and a few steps off otherwise.
+    a = 0.5 / (l1 * _COS2 + l2 * _SIN2)
+    u = k * k * 0.5 * (l1 + l2)
+    for _ in range(50):
+        e = np.exp(-u * a)
+        deficit = confidence - (1.0 - float(e.sum()) / _N_POLAR)
+        du = deficit * _N_POLAR / float(a @ e)
+        u += du
+        if abs(du) <= 1e-13 * u:
+            break
+    return math.sqrt(u)
 
 
 def _p_inside_conditional(l1: float, l2: float) -> Callable[[float], float]:
@@ -168,12 +179,12 @@ def horizontal_radius(cov: ArrayLike, confidence: float = 0.95) -> float:
 
     * ``l2 / l1 >= 0.09``: whitened polar coordinates, ``P(r) = (2/pi) int_0^{pi/2}
       [1 - exp(-r^2 / (2 (l1 cos^2 t + l2 sin^2 t)))] dt`` (the Rayleigh integral generalised),
-      midpoint rule on 128 nodes (spectrally accurate for this smooth periodic integrand);
+      midpoint rule on 128 nodes (spectrally accurate for this smooth periodic integrand),
+      solved by Newton's method in ``r^2`` (concave there, so it converges from below);
     * more elongated: ``P(r) = E_Z[erf(sqrt((r^2 - l2 Z^2) / (2 l1)))]`` by 48-node
-      Gauss-Hermite quadrature;
-    * ``l2 = 0``: the 1-D quantile ``sqrt(l1) Phi^-1((1 + confidence) / 2)``;
-
-    then a bracketed root find (Brent) between the radii of the two axes' circular cases.
+      Gauss-Hermite quadrature, solved by a bracketed root find (Brent) between the radii of
+      the two axes' circular cases;
+    * ``l2 = 0``: the 1-D quantile ``sqrt(l1) Phi^-1((1 + confidence) / 2)``.
 
     Parameters
     ----------
@@ -189,21 +200,25 @@ def horizontal_radius(cov: ArrayLike, confidence: float = 0.95) -> float:
     """
     if not 0.0 < confidence < 1.0:
         raise ValueError("confidence must be in (0, 1)")
-    c = np.asarray(cov, dtype=float)[:2, :2]
-    if not np.all(np.isfinite(c)):
+    c = np.asarray(cov, dtype=float)
+    sxx, sxy, syy = float(c[0, 0]), 0.5 * float(c[0, 1] + c[1, 0]), float(c[1, 1])
+    if not (math.isfinite(sxx) and math.isfinite(sxy) and math.isfinite(syy)):
         raise ValueError("covariance is not finite")
-    c = 0.5 * (c + c.T)
-    ev = np.linalg.eigvalsh(c)
-    l2, l1 = max(float(ev[0]), 0.0), max(float(ev[1]), 0.0)
+    # the 2x2 eigenvalues in closed form; the minor one from the determinant, which keeps its
+    # relative accuracy when the ellipse is very elongated
+    l1 = 0.5 * (sxx + syy) + math.hypot(0.5 * (sxx - syy), sxy)
     if l1 <= 0.0:
         return 0.0
+    l2 = max((sxx * syy - sxy * sxy) / l1, 0.0)
     k = math.sqrt(-2.0 * math.log1p(-confidence))  # circular (Rayleigh) quantile per sigma
     ratio = l2 / l1
     if ratio >= 1.0 - 1e-12:
         return k * math.sqrt(l1)
     if ratio < 1e-12:
         return math.sqrt(l1) * float(ndtri(0.5 * (1.0 + confidence)))
-    p = (_p_inside_polar if ratio >= 0.09 else _p_inside_conditional)(l1, l2)
+    if ratio >= 0.09:
+        return _radius_polar(l1, l2, confidence, k)
+    p = _p_inside_conditional(l1, l2)
     lo = math.sqrt(l1) * float(ndtri(0.5 * (1.0 + confidence)))  # 1-D: smallest possible
     hi = k * math.sqrt(l1)  # both axes as large as the major one
     flo, fhi = p(lo) - confidence, p(hi) - confidence
@@ -234,7 +249,7 @@ def with_covariance(
         return replace(estimate, quality_flags=(*estimate.quality_flags, "covariance-unavailable"))
     if extra is not None:
         cov = cov + extra
-    if not np.all(np.isfinite(cov)):
+    if not np.isfinite(cov).all():
         return replace(estimate, quality_flags=(*estimate.quality_flags, "covariance-unavailable"))
     return replace(estimate, covariance=cov)
 

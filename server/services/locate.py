@@ -150,7 +150,7 @@ def _estimate_view(est: PoseEstimate, lamp: CachedLamp, building_id: str) -> dic
     assert position is not None
     flags = list(est.quality_flags)
     cov = None if est.covariance is None else np.asarray(est.covariance, dtype=float)
-    if cov is not None and not np.all(np.isfinite(cov)):
+    if cov is not None and not np.isfinite(cov).all():
         # A degenerate Jacobian (e.g. at a singular geometry): say so rather than guess.
         cov = None
         est = replace(est, covariance=None)
@@ -364,7 +364,7 @@ def _solve_multi(
     multi_ctx = _calibrated_context(ctx, next((c for c in calibrations if c is not None), None))
     est = solvers.solve_multi(pairs, multi_ctx)
     names = [lamp.lamp_id for _, lamp in identified]
-    if est.ok and est.position is not None and np.all(np.isfinite(est.position)):
+    if est.ok and est.position is not None and np.isfinite(est.position).all():
         view = _estimate_view(est, identified[0][1], snap.building_id)
         view.update(lamp_id=None, lamp_ids=names, first_for_lamp=True)
         return view
@@ -410,7 +410,7 @@ def _solve_all(
                 )
                 continue
             est = solvers.solve(name, obs, lamp.model, lamp_ctx, calibration)
-            if est.ok and est.position is not None and np.all(np.isfinite(est.position)):
+            if est.ok and est.position is not None and np.isfinite(est.position).all():
                 view = _estimate_view(est, lamp, snap.building_id)
                 if borrowed and name == "beacon-linear":
                     view["quality_flags"].append(f"calibration-from-lamp:{borrowed}")

@@ -66,6 +66,15 @@ def test_radius_matches_monte_carlo_for_elongated_errors(ratio, confidence):
     assert np.mean(np.hypot(*x.T) <= r) == pytest.approx(confidence, abs=0.004)
 
 
+@pytest.mark.parametrize("confidence", [0.5, 0.95, 0.99])
+def test_radius_is_continuous_where_its_two_quadratures_meet(confidence):
+    # Above l2/l1 = 0.09 Newton on the polar form, below it Brent on the conditional form:
+    # two independent computations that must agree across the switch.
+    below = horizontal_radius(np.diag([1.0, 0.09 * (1 - 1e-12)]), confidence)
+    above = horizontal_radius(np.diag([1.0, 0.09]), confidence)
+    assert above == pytest.approx(below, rel=1e-9)
+
+
 def test_radius_rejects_bad_input():
     with pytest.raises(ValueError):
         horizontal_radius(np.eye(2), 1.0)
