@@ -28,6 +28,7 @@ from server.api.routes import (
     row_time,
     survey,
 )
+from server.api.routing import KeyFirstRoute, key_first
 from server.db.session import make_engine, make_session_factory
 from server.errors import (
     PreconditionFailed,
@@ -138,10 +139,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.add_middleware(ObservabilityMiddleware, access_log_enabled=settings.access_log)
 
+    # Every route that needs a key screens it before its body is read (server/api/routing.py),
+    # routes added to the app itself included.
+    app.router.route_class = KeyFirstRoute
     for module in (health, buildings, lamps, cameras, calibrations, keys, locate, frames):
-        app.include_router(module.router)
+        app.include_router(key_first(module.router))
     for module in (survey, camera_calibration, row_time):
-        app.include_router(module.router)
+        app.include_router(key_first(module.router))
     for router in operations.routers(settings):
-        app.include_router(router)
+        app.include_router(key_first(router))
     return app

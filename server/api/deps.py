@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 from fastapi import Depends, Header, Query, Request, Security
 from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
 
 from server.api.ratelimit import (
+    RateLimiter,
     charge_failed_authentication,
     client_address,
+    lockout_remaining_s,
     refuse_locked_out,
 )
 from server.api.ratelimit import enforce as enforce_rate_limit
@@ -58,12 +60,57 @@ SessionDep = Annotated[Session, Depends(get_session, scope="function")]
 LampCacheDep = Annotated[LampCache, Depends(get_lamp_cache)]
 
 
+API_KEY_HEADER = "X-API-Key"
 # Declared as an OpenAPI security scheme, so docs and the fuzzer know how to authenticate.
 api_key_header = APIKeyHeader(
-    name="X-API-Key",
+    name=API_KEY_HEADER,
     auto_error=False,
     description="An API key: the bootstrap admin key or a secret from POST /v1/keys.",
 )
+
+# Set on the request's state by the Idempotency-Key middleware when it looked the key up and
+# found none, so the route charges that one failure without looking the key up again.
+KEY_REFUSED = "api_key_refused"
+
+
+def _limiter(request: Request) -> RateLimiter | None:
+    return getattr(request.app.state, "rate_limiter", None)
+
+
+def _address(request: Request) -> str:
+    return client_address(request.client.host if request.client else None)
+
+
+def lockout_for(request: Request, secret: str | None) -> float:
+    """Seconds the caller's address stays locked out for failed authentications, for a request
+    sending ``secret``: 0 for the admin key or a key this worker confirmed lately, which pass a
+    lockout (``server.services.keys.known_to_this_worker``). No database read."""
+    left = lockout_remaining_s(_limiter(request), _address(request))
+    if left > 0 and secret and known_to_this_worker(secret, request.app.state.admin_key_hash):
+        return 0.0
+    return left
+
+
+def _refuse(request: Request, detail: str) -> NoReturn:
+    """Spend one of the address's failures (429 once they are used up), else answer 401."""
+    charge_failed_authentication(_limiter(request), _address(request))
+    raise Unauthorized(detail)
+
+
+def screen_key(request: Request, secret: str | None) -> str:
+    """The part of authentication that needs neither the database nor the body: refuse a
+    locked-out address (429), a missing key, and a key the Idempotency-Key middleware already
+    found unknown (401). Returns the secret to look up.
+
+    Every route that needs a key runs it before FastAPI reads the body
+    (``server.api.routing.KeyFirstRoute``) and :func:`get_principal` runs it again; a failure
+    it charges ends the request, so each failure is charged once."""
+    refuse_locked_out(lockout_for(request, secret))
+    if not secret:
+        _refuse(request, "Send an API key in the X-API-Key header.")
+    if getattr(request.state, KEY_REFUSED, False):
+        _refuse(request, "The API key is unknown or revoked.")
+    return secret
 
 
 def get_principal(
@@ -73,17 +120,10 @@ def get_principal(
 ) -> Principal:
     """The caller's key; a missing or refused one spends its client address's failures
     (429 once they are used up; server/api/ratelimit.py)."""
-    limiter = getattr(request.app.state, "rate_limiter", None)
-    address = client_address(request.client.host if request.client else None)
-    admin_key_hash = request.app.state.admin_key_hash
-    if not (x_api_key and known_to_this_worker(x_api_key, admin_key_hash)):
-        refuse_locked_out(limiter, address)
-    principal = authenticate(session, x_api_key, admin_key_hash) if x_api_key else None
+    secret = screen_key(request, x_api_key)
+    principal = authenticate(session, secret, request.app.state.admin_key_hash)
     if principal is None:
-        charge_failed_authentication(limiter, address)
-        if not x_api_key:
-            raise Unauthorized("Send an API key in the X-API-Key header.")
-        raise Unauthorized("The API key is unknown or revoked.")
+        _refuse(request, "The API key is unknown or revoked.")
     request.state.principal = principal
     return principal
 

@@ -5,6 +5,10 @@ locate routes) that carries ``Idempotency-Key``, it verifies the API key, hashes
 and lets :mod:`server.services.idempotency` decide: run it (reserving the key), replay the
 stored response (``Idempotent-Replayed: true``), or refuse with a problem. Requests without
 the header are untouched. See that module for the table of answers.
+
+The key check respects the per-address limit on failed authentications: a locked-out address
+is not looked up at all, and a key found unknown is left to the route to charge (once) and
+refuse, before it reads the body.
 """
 
 from __future__ import annotations
@@ -15,7 +19,9 @@ from typing import Any
 
 import anyio
 from sqlalchemy.exc import SQLAlchemyError
+from starlette.requests import Request
 
+from server.api.deps import KEY_REFUSED, lockout_for
 from server.services import idempotency as svc
 from server.services.keys import authenticate
 
@@ -82,6 +88,11 @@ class IdempotencyMiddleware:
         if idem_key is None or not secret:
             await self.app(scope, receive, send)  # no key: untouched; no API key: 401 below
             return
+        request = Request(scope)
+        if lockout_for(request, secret) > 0:
+            # A locked-out address costs no lookup: the route refuses it (429) unread.
+            await self.app(scope, receive, send)
+            return
         app_state = scope["app"].state
         factory = app_state.session_factory
         try:
@@ -89,9 +100,13 @@ class IdempotencyMiddleware:
                 _principal, factory, secret, app_state.admin_key_hash
             )
         except SQLAlchemyError:
-            principal = None  # the route's own authentication answers (503)
+            await self.app(scope, receive, send)  # the route's own authentication answers (503)
+            return
         if principal is None:
-            await self.app(scope, receive, send)  # unknown key: the route answers 401
+            # Unknown key: the route charges this one failure and answers 401 before reading
+            # the body, without a second lookup.
+            setattr(request.state, KEY_REFUSED, True)
+            await self.app(scope, receive, send)
             return
 
         if not svc.valid_key(idem_key):

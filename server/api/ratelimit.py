@@ -258,13 +258,15 @@ def enforce(limiter: RateLimiter | None, scope: str, key_id: str) -> None:
 _LOCKED_OUT = "Too many failed authentications from this address"
 
 
-def refuse_locked_out(limiter: RateLimiter | None, address: str) -> None:
-    """Raise 429 while ``address`` is locked out, before any key it sends is checked."""
-    if limiter is None:
-        return
-    left = limiter.locked_out.remaining_s(address)
-    if left > 0:
-        raise _rate_limited(UNAUTHENTICATED, _retry_s(left), _LOCKED_OUT)
+def lockout_remaining_s(limiter: RateLimiter | None, address: str) -> float:
+    """Seconds ``address`` stays locked out for its failed authentications (0: it is not)."""
+    return 0.0 if limiter is None else limiter.locked_out.remaining_s(address)
+
+
+def refuse_locked_out(remaining_s: float) -> None:
+    """Raise 429 for a lockout with ``remaining_s`` left, before any key it sends is checked."""
+    if remaining_s > 0:
+        raise _rate_limited(UNAUTHENTICATED, _retry_s(remaining_s), _LOCKED_OUT)
 
 
 def charge_failed_authentication(limiter: RateLimiter | None, address: str) -> None:

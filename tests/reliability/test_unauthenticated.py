@@ -1,6 +1,6 @@
 """What a client without a valid key can cost: its failed authentications are limited per
-client address (429 + Retry-After, memory and Redis), and an upload is not read before its
-key is checked."""
+client address (429 + Retry-After, memory and Redis), also when the Idempotency-Key middleware
+looks the key up, and neither an upload nor a JSON body is read before its key is screened."""
 
 from __future__ import annotations
 
@@ -14,13 +14,17 @@ from typing import Any
 import httpx
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import event
 from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
+from server.api.operations import PUBLIC_PATHS
 from server.api.ratelimit import client_address
+from server.api.routing import KeyFirstRoute
 from server.app import create_app
 from tests.api.bodies import assert_problem, make_lab
 from tests.conftest import ADMIN_KEY
 from tests.reliability.helpers import app_client, migrate, new_key, settings_for
+from tests.reliability.test_auth_scopes import _concrete, _is_api, _routes
 from tests.reliability.test_overload import REDIS_URL, _redis_or_skip
 
 WRONG = {"X-API-Key": "olk.key_0123456789ab.a-guess"}
@@ -187,3 +191,152 @@ def test_an_upload_is_refused_before_its_body_is_read(url: str, path: str) -> No
         r, pulled = asyncio.run(_post_counting(c.app, path, {"X-API-Key": ADMIN_KEY}, chunks=4))
         assert r.status_code not in (401, 403, 500), r.text
         assert pulled == 6
+
+
+PAD_CHUNKS = 14  # x 64 KiB: a 900 kB JSON body, under the 1 MB limit
+JSON_ROUTES = ["/v1/locate", "/v1/buildings", "/v1/keys"]
+
+
+async def _json_counting(
+    app: Any,
+    path: str,
+    headers: dict[str, str],
+    *,
+    method: str = "POST",
+    chunks: int = PAD_CHUNKS,
+    host: str = "127.0.0.1",
+    content_type: str | None = "application/json",
+) -> Any:
+    """Send a JSON object padded to ``chunks`` x 64 KiB, streamed without a Content-Length
+    from ``host``, and count how many of its chunks the app pulled."""
+    pulled = {"chunks": 0}
+
+    async def body() -> AsyncIterator[bytes]:
+        pulled["chunks"] += 1
+        yield b'{"building_id": "lab", "pad": "'
+        for _ in range(chunks):
+            pulled["chunks"] += 1
+            yield b"x" * 65536
+        pulled["chunks"] += 1
+        yield b'"}'
+
+    ctype = {"Content-Type": content_type} if content_type else {}
+    transport = httpx.ASGITransport(app=app, client=(host, 40000))
+    async with httpx.AsyncClient(transport=transport, base_url="http://test") as client:
+        r = await client.request(method, path, content=body(), headers={**ctype, **headers})
+    return r, pulled["chunks"]
+
+
+@pytest.mark.parametrize("path", JSON_ROUTES)
+def test_a_json_body_without_a_key_is_refused_before_it_is_read(url: str, path: str) -> None:
+    with app_client(url) as c:
+        r, pulled = asyncio.run(_json_counting(c.app, path, {}))
+        body = assert_problem(r, 401, "unauthorized")
+        assert body["detail"] == "Send an API key in the X-API-Key header."
+        assert r.headers["X-Request-ID"] == body["request_id"]
+        assert pulled == 0, f"{pulled} chunks of a keyless JSON body were read"
+        # A wrong key that is not locked out is looked up after the body is read (bounded by
+        # the lockout) ...
+        r, pulled = asyncio.run(_json_counting(c.app, path, WRONG))
+        assert_problem(r, 401, "unauthorized")
+        assert pulled == PAD_CHUNKS + 2
+        # ... unless the Idempotency-Key middleware (not on /v1/locate) looked it up first.
+        if path != "/v1/locate":
+            h = {**WRONG, "Idempotency-Key": "k-1"}
+            r, pulled = asyncio.run(_json_counting(c.app, path, h))
+            assert_problem(r, 401, "unauthorized")
+            assert pulled == 0
+        # A right key gets the whole body read, and judged (an unknown field).
+        r, pulled = asyncio.run(_json_counting(c.app, path, {"X-API-Key": ADMIN_KEY}))
+        assert_problem(r, 422, "validation-error")
+        assert pulled == PAD_CHUNKS + 2
+
+
+def test_a_locked_out_address_is_refused_before_its_json_body_is_read(url: str) -> None:
+    locked = "203.0.113.7"
+    with app_client(url, **LIMIT) as admin:
+        _, unseen = new_key(admin, "locate", "survey", "admin")
+        a = _from(admin.app, locked)
+        statuses = [a.get("/v1/ping", headers=WRONG).status_code for _ in range(4)]
+        assert statuses == [401, 401, 401, 429]
+        idem = {"Idempotency-Key": "locked-1"}
+        for path in JSON_ROUTES:
+            for headers in ({}, WRONG, {"X-API-Key": unseen}, {**WRONG, **idem}):
+                r, pulled = asyncio.run(_json_counting(admin.app, path, headers, host=locked))
+                body = assert_problem(r, 429, "rate-limited")
+                assert int(r.headers["Retry-After"]) == body["retry_after_s"] >= 1
+                assert r.headers["X-Request-ID"] == body["request_id"]
+                assert pulled == 0, (path, headers, pulled)
+            # The admin key passes the lockout and is read as usual.
+            h = {"X-API-Key": ADMIN_KEY}
+            r, pulled = asyncio.run(_json_counting(admin.app, path, h, host=locked))
+            assert_problem(r, 422, "validation-error")
+            assert pulled == PAD_CHUNKS + 2
+
+
+def test_every_route_with_a_body_screens_the_key_before_reading_it(url: str) -> None:
+    with app_client(url, rate_unauthenticated_burst=10_000) as c:
+        checked = 0
+        for route in _routes(c.app):
+            if not _is_api(route) or route.path in PUBLIC_PATHS:
+                continue
+            original = route.original_route
+            for method in sorted(route.methods & {"POST", "PUT", "PATCH"}):
+                where = f"{method} {route.path}"
+                assert isinstance(original, KeyFirstRoute), f"{where}: not a KeyFirstRoute"
+                assert original.screens_key_first, f"{where} does not screen its key first"
+
+                # No Content-Type: a multipart-only route would otherwise be refused 415 by
+                # the body limit, and an unscreened JSON route reads the body all the same.
+                path = _concrete(route.path)
+                r, pulled = asyncio.run(
+                    _json_counting(c.app, path, {}, method=method, chunks=2, content_type=None)
+                )
+                assert_problem(r, 401, "unauthorized")
+                assert pulled == 0, f"{where}: {pulled} chunks read without a key"
+                checked += 1
+        assert checked >= 20
+
+
+def _count_key_lookups(app: Any) -> dict[str, int]:
+    """How many statements read the api_keys table, from now on."""
+    seen = {"lookups": 0}
+
+    def count(conn: Any, cursor: Any, statement: str, *args: Any) -> None:
+        if "api_keys" in statement:
+            seen["lookups"] += 1
+
+    event.listen(app.state.engine, "before_cursor_execute", count)
+    return seen
+
+
+def test_idempotency_key_lookups_respect_the_lockout_and_are_charged_once(url: str) -> None:
+    building = {"building_id": "lab", "name": "Lab"}
+    with app_client(url, **LIMIT) as admin:
+        _, unseen = new_key(admin, "survey")
+        seen = _count_key_lookups(admin.app)
+        a = _from(admin.app, "203.0.113.7")
+
+        def post(headers: dict[str, str], idem: str) -> Any:
+            return a.post(
+                "/v1/buildings", json=building, headers={**headers, "Idempotency-Key": idem}
+            )
+
+        # Each wrong key is looked up once (by the middleware, not again by the route) and
+        # charged once: three failures, then the lockout.
+        answers = [post(WRONG, f"guess-{i}") for i in range(4)]
+        assert [r.status_code for r in answers] == [401, 401, 401, 429]
+        assert answers[0].json()["detail"] == "The API key is unknown or revoked."
+        assert seen["lookups"] == 4
+        # Locked out, the address costs no lookup, with a wrong key or a right guess (which
+        # the middleware's lookup would also have made known here, passing the lockout) ...
+        for headers in (WRONG, {"X-API-Key": unseen}):
+            r = post(headers, "guess-locked")
+            assert_problem(r, 429, "rate-limited")
+            assert int(r.headers["Retry-After"]) >= 1
+        assert seen["lookups"] == 4
+        # ... while the admin key still creates, once.
+        r = post({"X-API-Key": ADMIN_KEY}, "create-lab")
+        assert r.status_code == 201, r.text
+        again = post({"X-API-Key": ADMIN_KEY}, "create-lab")
+        assert again.headers["Idempotent-Replayed"] == "true"

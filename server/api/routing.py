@@ -1,0 +1,79 @@
+"""Routes that screen the caller's key before their body is read.
+
+FastAPI reads and parses a route's JSON body (up to the body limit) in its request handler,
+before it solves any dependency, so the key check in ``get_principal`` would come only after
+a keyless or locked-out client had made the worker parse up to a megabyte. A
+:class:`KeyFirstRoute` that needs a key runs :func:`server.api.deps.screen_key` first (header
+present, address not locked out: no database read, no body read); the full lookup stays in
+``get_principal``. ``create_app`` includes every router through :func:`key_first`, so a new
+route gets the check without declaring anything.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Coroutine
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from fastapi.dependencies.models import Dependant
+from fastapi.routing import APIRoute
+
+from server.api.deps import API_KEY_HEADER, get_principal, screen_key
+
+Handler = Callable[[Request], Coroutine[Any, Any, Response]]
+
+
+def needs_key(dependant: Dependant) -> bool:
+    """Whether ``get_principal`` is among the dependencies, however deep."""
+    stack = list(dependant.dependencies)
+    while stack:
+        dep = stack.pop()
+        if dep.call is get_principal:
+            return True
+        stack.extend(dep.dependencies)
+    return False
+
+
+class KeyFirstRoute(APIRoute):
+    """An ``APIRoute`` whose handler, when the route needs a key, screens the caller before
+    FastAPI reads the body. Routes without a key (health, metrics, docs) are left as they are.
+    """
+
+    @property
+    def screens_key_first(self) -> bool:
+        return needs_key(self.dependant)
+
+    def get_route_handler(self) -> Handler:
+        handler = super().get_route_handler()
+        if not self.screens_key_first:
+            return handler
+
+        async def screened(request: Request) -> Response:
+            # Raises the same Unauthorized / RateLimited the dependency would, rendered by the
+            # app's problem handler like any other.
+            screen_key(request, request.headers.get(API_KEY_HEADER))
+            return await handler(request)
+
+        return screened
+
+
+# Every argument of APIRoute's constructor, read back from a built route under its own name
+# (resolved values, as FastAPI's include machinery copies routes too).
+_ROUTE_ARGUMENTS = tuple(inspect.signature(APIRoute.__init__).parameters)[1:]
+
+
+def key_first(router: APIRouter) -> APIRouter:
+    """``router`` with its plain ``APIRoute``s rebuilt as :class:`KeyFirstRoute`s.
+
+    FastAPI builds an included route's handler from the route object's own class, so the
+    check has to be on the route itself: rebuilding here installs it once for every router the
+    app includes, with no module declaring ``route_class``, and leaves the module-level
+    routers (shared by every app ``create_app`` builds) untouched."""
+    routes = [
+        KeyFirstRoute(**{arg: getattr(route, arg) for arg in _ROUTE_ARGUMENTS})
+        if type(route) is APIRoute
+        else route
+        for route in router.routes
+    ]
+    return APIRouter(routes=routes, route_class=KeyFirstRoute)
