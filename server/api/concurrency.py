@@ -2,21 +2,26 @@
 
 A worker's threadpool would otherwise accept every request and queue it, so under overload
 latency grows without bound and every client times out together. Instead each CPU-heavy
-route takes a slot of a named pool *before* anything else runs (authentication, the body's
-validation, the threadpool); when the pool is full the request queues, first come first
-served, for at most ``cpu_queue_wait_s`` and is then answered ``503 /problems/overloaded``
-with ``Retry-After``. Accepted requests therefore see at most ``limit`` requests ahead of them
-plus those that queued before them within ``cpu_queue_wait_s``.
+route takes a slot of a named pool once its body has arrived and *before* anything else runs
+(the body's validation, the key lookup, the threadpool); when the pool is full the request
+queues, first come first served, for at most ``cpu_queue_wait_s`` and is then answered
+``503 /problems/overloaded`` with ``Retry-After``. Accepted requests therefore see at most
+``limit`` requests ahead of them plus those that queued before them within
+``cpu_queue_wait_s``.
 
-Use it on a route as a dependency (it is resolved first when listed in the decorator)::
+Mark the endpoint; its route (``server.api.routing.KeyFirstRoute``) reads the body, takes the
+slot and holds it until the endpoint has returned::
 
-    from server.api.concurrency import cpu_slot
+    from server.api.concurrency import cpu_bound
 
-    @router.post("/locate", dependencies=[cpu_slot("locate")], ...)
+    @router.post("/locate", ...)
+    @cpu_bound("locate")
     def locate(...): ...
 
-or around a block of code, from any thread, as the upload route ``/v1/locate/frame`` does once
-its key is checked and its frame read (a slow upload must not hold a slot)::
+(The route does it rather than a generator dependency: FastAPI's per-request cost of one of
+those is a fifth of the whole locate service.) Or hold a slot around a block of code, from any
+thread, as the upload route ``/v1/locate/frame`` does once its key is checked and its frame
+read (a slow upload must not hold a slot)::
 
     with request.app.state.cpu_pools.slot("frame"):
         ...
@@ -35,11 +40,11 @@ from __future__ import annotations
 import asyncio
 import threading
 from collections import deque
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TypeVar
 
-from fastapi import Depends, Request
+from fastapi import Request
 
 from server.errors import OneLampError
 from server.settings import Settings
@@ -197,18 +202,25 @@ def get_cpu_pools(request: Request) -> CpuPools:
     return pools
 
 
-def cpu_slot(name: str) -> Any:
-    """A route dependency holding a slot of pool ``name`` until the route has returned."""
+CPU_POOL_ATTRIBUTE = "cpu_pool"
 
-    async def _slot(request: Request) -> AsyncIterator[None]:
-        pool = await get_cpu_pools(request).acquire_async(name)
-        try:
-            yield
-        finally:
-            pool.release()
+Endpoint = TypeVar("Endpoint", bound=Callable[..., Any])
 
-    _slot.__name__ = f"cpu_slot_{name}"
-    return Depends(_slot, scope="function")
+
+def cpu_bound(name: str) -> Callable[[Endpoint], Endpoint]:
+    """Mark an endpoint as holding a slot of pool ``name`` while it runs (see the module
+    notes); the endpoint itself is returned unchanged."""
+
+    def mark(endpoint: Endpoint) -> Endpoint:
+        setattr(endpoint, CPU_POOL_ATTRIBUTE, name)
+        return endpoint
+
+    return mark
+
+
+def cpu_pool_of(endpoint: Callable[..., Any]) -> str | None:
+    """The pool an endpoint was marked with by :func:`cpu_bound`, or None."""
+    return getattr(endpoint, CPU_POOL_ATTRIBUTE, None)
 
 
 class InFlightLimit:

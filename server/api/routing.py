@@ -1,12 +1,15 @@
-"""Routes that screen the caller's key before their body is read.
+"""Routes that screen the caller's key before their body is read, and take their CPU slot
+once it has been read.
 
 FastAPI reads and parses a route's JSON body (up to the body limit) in its request handler,
 before it solves any dependency, so the key check in ``get_principal`` would come only after
 a keyless or locked-out client had made the worker parse up to a megabyte. A
 :class:`KeyFirstRoute` that needs a key runs :func:`server.api.deps.screen_key` first (header
 present, address not locked out: no database read, no body read); the full lookup stays in
-``get_principal``. ``create_app`` includes every router through :func:`key_first`, so a new
-route gets the check without declaring anything.
+``get_principal``. An endpoint marked :func:`server.api.concurrency.cpu_bound` then has its
+body read and a slot of its pool taken (503 past the pool's bound) before FastAPI validates
+anything. ``create_app`` includes every router through :func:`key_first`, so a new route gets
+this without declaring anything.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from fastapi import APIRouter, Request, Response
 from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
+from server.api.concurrency import CpuPools, cpu_pool_of
 from server.api.deps import API_KEY_HEADER, get_principal, screen_key
 
 Handler = Callable[[Request], Coroutine[Any, Any, Response]]
@@ -44,18 +48,33 @@ class KeyFirstRoute(APIRoute):
     def screens_key_first(self) -> bool:
         return needs_key(self.dependant)
 
+    @property
+    def cpu_pool(self) -> str | None:
+        return cpu_pool_of(self.endpoint)
+
     def get_route_handler(self) -> Handler:
         handler = super().get_route_handler()
-        if not self.screens_key_first:
+        screens, pool_name = self.screens_key_first, self.cpu_pool
+        if not screens and pool_name is None:
             return handler
 
-        async def screened(request: Request) -> Response:
-            # Raises the same Unauthorized / RateLimited the dependency would, rendered by the
-            # app's problem handler like any other.
-            screen_key(request, request.headers.get(API_KEY_HEADER))
-            return await handler(request)
+        async def guarded(request: Request) -> Response:
+            if screens:
+                # Raises the same Unauthorized / RateLimited the dependency would, rendered by
+                # the app's problem handler like any other.
+                screen_key(request, request.headers.get(API_KEY_HEADER))
+            if pool_name is None:
+                return await handler(request)
+            # The body first (Starlette keeps it for the handler): a slow upload holds no slot.
+            await request.body()
+            pools: CpuPools = request.app.state.cpu_pools
+            pool = await pools.acquire_async(pool_name)
+            try:
+                return await handler(request)
+            finally:
+                pool.release()
 
-        return screened
+        return guarded
 
 
 # Every argument of APIRoute's constructor, read back from a built route under its own name

@@ -7,7 +7,7 @@ import time
 from fastapi import APIRouter, Request
 
 from server.api import schemas
-from server.api.concurrency import cpu_slot
+from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.errors import (
@@ -42,9 +42,9 @@ router = APIRouter(prefix="/v1", tags=["locate"])
         locate_service.NoFix,
     ),
     summary="Position from the features a phone extracted",
-    # Bounded CPU work per worker: past the pool's size, 503 + Retry-After (not a queue).
-    dependencies=[cpu_slot("locate")],
 )
+# Bounded CPU work per worker: past the pool's size, 503 + Retry-After (not a queue).
+@cpu_bound("locate")
 def locate(
     body: schemas.LocateRequest,
     request: Request,
