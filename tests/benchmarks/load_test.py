@@ -78,6 +78,9 @@ LOCATE_BODY: dict[str, Any] = {
     "orientation": {"euler_deg": {"yaw": 0, "pitch": 0, "roll": 0}},
     "algorithm": "auto",
 }
+# Encoded once: the generator shares the server's cores, so its per-request work is kept to
+# what a ping costs it too (a phone's JSON encoding is not the server's throughput).
+LOCATE_BYTES = json.dumps(LOCATE_BODY).encode()
 
 
 # ----------------------------------------------------------------------------- server
@@ -157,7 +160,11 @@ async def _send(client: httpx.AsyncClient, kind: str, key: str) -> tuple[int, fl
     started = time.perf_counter()
     try:
         if kind == "locate":
-            r = await client.post("/v1/locate", json=LOCATE_BODY, headers={"X-API-Key": key})
+            r = await client.post(
+                "/v1/locate",
+                content=LOCATE_BYTES,
+                headers={"X-API-Key": key, "Content-Type": "application/json"},
+            )
         else:
             path = "/healthz" if kind == "healthz" else "/v1/ping"
             r = await client.get(path, headers={"X-API-Key": key})
