@@ -4,11 +4,13 @@ Use it in a locate route (features or frame)::
 
     with FixObserver(request, body, principal, device_id, path="frame") as fix:
         result = locate_service.locate(...)
-        return fix.done(result)
+        return fix.respond(result)
 
-- ``done`` adds the request's degradation flags (``stale-lamp-db`` when the lamp snapshot,
+- ``respond`` adds the request's degradation flags (``stale-lamp-db`` when the lamp snapshot,
   camera or key came from this worker's cache during a database outage) to
-  ``quality_flags``.
+  ``quality_flags``, then validates the answer against ``LocateResponse`` and serialises it
+  right there, in the endpoint's thread: a returned dict would be validated by FastAPI in a
+  second threadpool round trip, a tenth of the locate path's cost.
 - On exit it counts ``onelamp_locate_requests_total{path, outcome}`` (``fix`` or the
   problem's slug), ``onelamp_fixes_total{algorithm}``, ``onelamp_no_fix_total`` and
   ``onelamp_decode_failures_total``, and writes the building's fix log row when it opted in
@@ -21,8 +23,10 @@ import logging
 from types import TracebackType
 from typing import Annotated, Any
 
-from fastapi import Header, Request
+from fastapi import Header, Request, Response
+from pydantic import TypeAdapter
 
+from server.api.schemas import LocateResponse
 from server.errors import OneLampError
 from server.observability import metrics
 from server.services import fixlog, resilience
@@ -30,6 +34,7 @@ from server.services import fixlog, resilience
 log = logging.getLogger("onelamp.fixlog")
 
 NO_FIX_OUTCOMES = {"no-fix", "insufficient-inputs"}
+_LOCATE_RESPONSE = TypeAdapter(LocateResponse)
 
 DeviceIdHeader = Annotated[
     str | None,
@@ -63,13 +68,14 @@ class FixObserver:
     def __enter__(self) -> FixObserver:
         return self
 
-    def done(self, result: dict[str, Any]) -> dict[str, Any]:
+    def respond(self, result: dict[str, Any]) -> Response:
         flags = resilience.degraded_flags()
         if flags:
             qf = result.setdefault("quality_flags", [])
             qf.extend(f for f in flags if f not in qf)
+        answer = _LOCATE_RESPONSE.validate_python(result)
         self.result = result
-        return result
+        return Response(_LOCATE_RESPONSE.dump_json(answer), media_type="application/json")
 
     def __exit__(
         self,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Request, Response
 
 from server.api import schemas
 from server.api.bodies import parse_part
@@ -64,7 +64,7 @@ def locate_frame(
     principal: LocateKey,
     upload: FrameUpload,
     device_id: DeviceIdHeader = None,
-) -> dict:
+) -> Response:
     body = parse_part(upload.text("meta"), schemas.FrameMeta)
     data = upload.file("image").file.read(settings.max_image_bytes + 1)
     if len(data) > settings.max_image_bytes:
@@ -86,4 +86,4 @@ def locate_frame(
             request_id=request.state.request_id,
             started=getattr(request.state, "started", time.perf_counter()),
         )
-        return fix.done(result)
+        return fix.respond(result)

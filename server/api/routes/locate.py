@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Request, Response
 
 from server.api import schemas
 from server.api.concurrency import cpu_bound
@@ -53,7 +53,7 @@ def locate(
     cache: LampCacheDep,
     principal: LocateKey,
     device_id: DeviceIdHeader = None,
-) -> dict:
+) -> Response:
     # Outcome metrics, the stale-lamp-db flag and the opt-in fix log (server/api/observe.py).
     with FixObserver(request, body, principal, device_id, path="features") as fix:
         result = locate_service.locate(
@@ -64,4 +64,4 @@ def locate(
             request_id=request.state.request_id,
             started=getattr(request.state, "started", time.perf_counter()),
         )
-        return fix.done(result)
+        return fix.respond(result)
