@@ -4,7 +4,7 @@ A script, not a test (DESIGN section 10): it starts its own server, drives it, p
 report and stops everything by itself; every loop is bounded in count and time, and all
 traffic goes to 127.0.0.1.
 
-    .venv/bin/python tests/benchmarks/load_test.py                 # ~2 minutes
+    .venv/bin/python tests/benchmarks/load_test.py                 # ~3 minutes
     .venv/bin/python tests/benchmarks/load_test.py --workers 4 --duration 20 \\
         --database-url postgresql+psycopg://postgres@127.0.0.1:5432/test
 
@@ -32,6 +32,14 @@ What it does, all in one run against one server:
    reports the mix, p50/p99 of the accepted (200) requests and their throughput.
 4. Recovery: drops the offered load to half the capacity and reports, per second, the share
    of requests answered 200 — the service should be back to 100 % in the first second.
+5. The frame path: renders ``--frames`` (4) frames of ``--frame-scenario`` (``chen2024``,
+   13 MP JPEGs, seed ``--seed``) with the simulator, sets up that scenario's building, lamps,
+   camera and calibration through the API (as ``onelamp eval --setup`` does), and runs a
+   closed loop of ``POST /v1/locate/frame`` uploads, workers x 2 in flight (the frame pool),
+   reporting frames/s, p50/p95/p99 and the server's CPU per frame.
+
+Server CPU per request (all worker processes, from ``/proc``) is printed for every phase next
+to the throughput: with the generator on the same cores it is the steadier of the two ratios.
 
 The load generator shares the machine with the server: on a small machine its own CPU use
 caps what it can offer, most visibly for the cheap ping (so the ratio is, if anything,
@@ -43,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import json
 import math
 import multiprocessing as mp
@@ -142,6 +151,28 @@ def start_server(args: argparse.Namespace, workdir: Path) -> tuple[subprocess.Po
     raise SystemExit("server did not become ready")
 
 
+def prepare_frames(base: str, workdir: Path, scenario: str, seed: int, n: int) -> Path:
+    """Render ``n`` frames of ``scenario`` with the simulator, set up its building through the
+    API (as ``onelamp eval --setup`` does) and write the uploads' manifest; returns its path."""
+    from client import OneLampClient
+    from client.evaluate.setup import setup_scenario
+    from client.sim.dataset import load_dataset, simulate
+
+    out = workdir / f"{scenario}-frames"
+    simulate(scenario, out, seed, limit=n)
+    dataset = load_dataset(out)
+    with OneLampClient(base, ADMIN) as admin:
+        setup_scenario(admin, dataset.scenario)
+    manifest = [
+        {"image": str(f.path), "meta": {**f.meta_body(), "algorithm": "auto", "mode": "best"}}
+        for f in dataset.frames
+        if f.path is not None
+    ]
+    path = workdir / "frames.json"
+    path.write_text(json.dumps(manifest))
+    return path
+
+
 # ----------------------------------------------------------------------------- generator
 
 
@@ -156,10 +187,29 @@ def _percentiles(values: list[float]) -> dict[str, float | None]:
     return {"p50": q(0.50), "p95": q(0.95), "p99": q(0.99), "max": s[-1] * 1e3}
 
 
+# The frame path's uploads, (image bytes, meta JSON), read by the generator process from the
+# manifest prepare_frames wrote; requests take them in turn.
+_FRAMES: list[tuple[bytes, str]] = []
+_frame_turn = itertools.count()
+
+
+def _load_frames(manifest: Path) -> None:
+    entries = json.loads(manifest.read_text())
+    _FRAMES[:] = [(Path(e["image"]).read_bytes(), json.dumps(e["meta"])) for e in entries]
+
+
 async def _send(client: httpx.AsyncClient, kind: str, key: str) -> tuple[int, float, bool]:
     started = time.perf_counter()
     try:
-        if kind == "locate":
+        if kind == "frame":
+            image, meta = _FRAMES[next(_frame_turn) % len(_FRAMES)]
+            r = await client.post(
+                "/v1/locate/frame",
+                files={"image": ("frame.jpg", image, "image/jpeg")},
+                data={"meta": meta},
+                headers={"X-API-Key": key},
+            )
+        elif kind == "locate":
             r = await client.post(
                 "/v1/locate",
                 content=LOCATE_BYTES,
@@ -204,6 +254,7 @@ async def closed_loop(
     return {
         "kind": kind,
         "mode": "closed",
+        "concurrency": concurrency,
         "requests": len(results),
         "ok_per_s": len(ok) / elapsed,
         "statuses": dict(Counter(status for status, _, _ in results)),
@@ -282,10 +333,44 @@ async def open_loop(
     }
 
 
-def _generator(plan: list[dict], base: str, key: str, out: mp.Queue) -> None:
+def _descendants(pid: int) -> list[int]:
+    """``pid`` and every process below it (uvicorn's workers), from /proc."""
+    found, stack = [], [pid]
+    while stack:
+        p = stack.pop()
+        found.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*/children"):
+            try:
+                stack += [int(c) for c in task.read_text().split()]
+            except OSError:
+                continue
+    return found
+
+
+def server_cpu_s(pid: int) -> float | None:
+    """CPU seconds (user + system) used so far by the server's processes; None off Linux."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    if not Path(f"/proc/{pid}/stat").exists():
+        return None
+    total = 0.0
+    for p in _descendants(pid):
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # exited meanwhile
+        total += (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+    return total
+
+
+def _generator(plan: list[dict], base: str, key: str, server_pid: int, out: mp.Queue) -> None:
+    for step in plan:
+        if step.get("frames"):
+            _load_frames(Path(step["frames"]))
+
     async def run() -> list[dict]:
         results = []
         for step in plan:
+            cpu_before = server_cpu_s(server_pid)
             if step["mode"] == "closed":
                 res = await closed_loop(
                     base, key, step["kind"], step["concurrency"], step["duration"]
@@ -296,16 +381,21 @@ def _generator(plan: list[dict], base: str, key: str, out: mp.Queue) -> None:
                     base, key, step["kind"], rate, step["duration"], step["max_in_flight"]
                 )
             res["name"] = step["name"]
+            cpu_after = server_cpu_s(server_pid)
+            sent = res.get("requests", res.get("sent", 0))
+            if cpu_before is not None and cpu_after is not None and sent:
+                # Every request the phase sent, whatever its answer, spent this CPU.
+                res["server_cpu_ms_per_request"] = (cpu_after - cpu_before) / sent * 1e3
             results.append(res)
         return results
 
     out.put(asyncio.run(run()))
 
 
-def run_plan(plan: list[dict], base: str, key: str) -> list[dict]:
+def run_plan(plan: list[dict], base: str, key: str, server_pid: int) -> list[dict]:
     ctx = mp.get_context("spawn")
     out: mp.Queue = ctx.Queue()
-    proc = ctx.Process(target=_generator, args=(plan, base, key, out))
+    proc = ctx.Process(target=_generator, args=(plan, base, key, server_pid, out))
     proc.start()
     results: list[dict] = out.get(timeout=sum(s["duration"] for s in plan) + 300)
     proc.join(timeout=30)
@@ -384,6 +474,15 @@ def report(results: list[dict], args: argparse.Namespace) -> dict:
           f"{ping_rps:8.1f} req/s   (means over {len(feat)} pairs of phases)")  # fmt: skip
     print(f"ratio feature/ping per pair {', '.join(f'{x:.1%}' for x in pair_ratios)}; "
           f"median {ratio:.1%} (target >= 70 %)")  # fmt: skip
+    cpu_feat = [r.get("server_cpu_ms_per_request") for r in feat]
+    cpu_ping = [r.get("server_cpu_ms_per_request") for r in ping]
+    cpu_ratio = None
+    if None not in cpu_feat + cpu_ping:
+        cpu_ratio = statistics.median(p / f for f, p in zip(cpu_feat, cpu_ping, strict=True))  # type: ignore[operator]
+        print(f"server CPU per request (all workers, /proc): feature "
+              f"{', '.join(f'{x:.2f}' for x in cpu_feat)} ms, ping "
+              f"{', '.join(f'{x:.2f}' for x in cpu_ping)} ms; ping/feature median "
+              f"{cpu_ratio:.1%} (about the ratio a generator on its own machine would see)")  # fmt: skip
     print(f"overload at 2x ({over['offered_per_s']:.0f} req/s offered): accepted "
           f"{over['ok_per_s']:.1f} req/s, p99 of accepted {_fmt(over['latency_ms']['p99']).strip()} ms, "
           f"refused {over['refusals']} (with Retry-After: {over['refusals_with_retry_after']}), "
@@ -395,17 +494,51 @@ def report(results: list[dict], args: argparse.Namespace) -> dict:
           f"p50 <= {srv.get('p50_le')} ms, p99 <= {srv.get('p99_le')} ms")  # fmt: skip
     print(f"recovery at 0.5x: share answered 200 per second {rec['ok_share_per_second']} "
           f"(first second {first_second})")  # fmt: skip
+    frame = next((r for r in results if r["name"] == "frame path"), None)
+    if frame is not None:
+        lat = frame["latency_ms"]
+        cpu = frame.get("server_cpu_ms_per_request")
+        print(f"frame path ({args.frame_scenario} frames, {frame['concurrency']} uploads in flight): "
+              f"{frame['ok_per_s']:.1f} frames/s, p50/p95/p99 {_fmt(lat['p50']).strip()} / "
+              f"{_fmt(lat['p95']).strip()} / {_fmt(lat['p99']).strip()} ms, "
+              f"server CPU {'-' if cpu is None else f'{cpu:.1f}'} ms per frame, "
+              f"statuses {frame['statuses']}")  # fmt: skip
     summary = {
         "feature_rps": feat_rps,
         "ping_rps": ping_rps,
         "ratio": ratio,
         "pair_ratios": pair_ratios,
+        "server_cpu_ratio": cpu_ratio,
         "overload": over,
         "recovery": rec,
+        "frame": frame,
         "phases": results,
         "ok": ratio >= 0.7 and not unexpected and (first_second or 0) >= 0.99,
     }
     return summary
+
+
+def frame_phases(
+    args: argparse.Namespace, base: str, key: str, server_pid: int, workdir: Path
+) -> list[dict]:
+    """The frame path at capacity: rendered JPEGs through ``POST /v1/locate/frame``."""
+    manifest = prepare_frames(base, workdir, args.frame_scenario, args.seed, args.frames)
+    entry = json.loads(manifest.read_text())[0]
+    check = httpx.post(
+        f"{base}/v1/locate/frame",
+        files={"image": ("frame.jpg", Path(entry["image"]).read_bytes(), "image/jpeg")},
+        data={"meta": json.dumps(entry["meta"])},
+        headers={"X-API-Key": key},
+        timeout=60,
+    )
+    check.raise_for_status()
+    c = args.frame_concurrency or 2 * args.workers
+    step = {"kind": "frame", "mode": "closed", "concurrency": c, "frames": str(manifest)}
+    plan = [
+        {**step, "name": "warm-up", "duration": 3.0},
+        {**step, "name": "frame path", "duration": max(args.duration, 10.0)},
+    ]
+    return run_plan(plan, base, key, server_pid)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -427,6 +560,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--database-url", default=None)
     parser.add_argument("--cpu-pool", type=int, default=None, help="locate slots per worker")
     parser.add_argument("--queue-wait", type=float, default=None, help="seconds to wait for a slot")
+    parser.add_argument(
+        "--frame-scenario",
+        default="chen2024",
+        help="simulator scenario whose frames load the frame path (13 MP); 'none' skips it",
+    )
+    parser.add_argument("--frames", type=int, default=4, help="frames rendered for the frame path")
+    parser.add_argument(
+        "--frame-concurrency",
+        type=int,
+        default=None,
+        help="frame uploads in flight (default: workers x the frame pool of 2)",
+    )
+    parser.add_argument("--seed", type=int, default=7, help="simulator seed of the frames")
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="onelamp-load-") as tmp:
@@ -447,7 +593,7 @@ def main(argv: list[str] | None = None) -> int:
                     {"name": f"feature ({i})", "kind": "locate", "mode": "closed", "concurrency": c, "duration": d},
                     {"name": f"ping ({i})", "kind": "ping", "mode": "closed", "concurrency": c, "duration": d},
                 ]  # fmt: skip
-            results = run_plan(closed, base, key)
+            results = run_plan(closed, base, key, proc.pid)
             # Server-side time per answer in the capacity phases (warm-up included).
             server_ms = server_side_means(httpx.get(f"{base}/metrics").text)
             capacity = statistics.mean(
@@ -460,13 +606,15 @@ def main(argv: list[str] | None = None) -> int:
                  "duration": max(5.0, d / 2), "max_in_flight": 512},
             ]  # fmt: skip
             before = server_buckets(httpx.get(f"{base}/metrics").text, "/v1/locate")
-            results += run_plan(overload[:1], base, key)
+            results += run_plan(overload[:1], base, key, proc.pid)
             after = server_buckets(httpx.get(f"{base}/metrics").text, "/v1/locate")
-            results += run_plan(overload[1:], base, key)
+            results += run_plan(overload[1:], base, key, proc.pid)
             results[-2]["server_2xx_ms"] = {
                 "p50_le": bucket_quantile(before, after, 0.50),
                 "p99_le": bucket_quantile(before, after, 0.99),
             }
+            if args.frame_scenario != "none":
+                results += frame_phases(args, base, key, proc.pid, Path(tmp))
             results = [r for r in results if r["name"] != "warm-up"]
         finally:
             proc.terminate()
@@ -478,8 +626,8 @@ def main(argv: list[str] | None = None) -> int:
     summary["server_mean_ms"] = server_ms
     loc, png = server_ms.get("/v1/locate"), server_ms.get("/v1/ping")
     if loc and png:
-        print(f"server-side mean time per answer in the capacity phases (from /metrics): "
-              f"locate {loc:.2f} ms, ping {png:.2f} ms -> per-request cost ratio {png / loc:.1%}")  # fmt: skip
+        print(f"server-side mean wall time per answer in the capacity phases (from /metrics, "
+              f"waiting for a slot included): locate {loc:.2f} ms, ping {png:.2f} ms")  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2, default=str))
     return 0
