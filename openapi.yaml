@@ -29,6 +29,12 @@ paths:
                 additionalProperties: true
                 type: object
                 title: Response Healthz Healthz Get
+        '429':
+          description: Too many requests
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /readyz:
     get:
       tags:
@@ -41,6 +47,12 @@ paths:
           content:
             application/json:
               schema: {}
+        '429':
+          description: Too many requests
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: 'Not ready: the database does not answer'
           content:
@@ -4054,6 +4066,12 @@ paths:
             text/plain:
               schema:
                 type: string
+        '429':
+          description: Too many requests
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
 components:
   schemas:
     AccuracyOut:

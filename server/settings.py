@@ -69,6 +69,11 @@ class Settings(BaseSettings):
     # client that keeps failing meets it; 0 disables it.
     rate_unauthenticated_per_s: float = Field(default=5.0, ge=0)
     rate_unauthenticated_burst: int = Field(default=100, ge=1)
+    # Routes that need no key (health, readiness, metrics) per client address: cheap, but
+    # readiness asks the database and metrics reads every worker's files. Generous enough for
+    # load balancers and scrapers behind one address; 0 disables it.
+    rate_public_per_s: float = Field(default=20.0, ge=0)
+    rate_public_burst: int = Field(default=100, ge=1)
     redis_url: str | None = Field(default=None, description="e.g. redis://127.0.0.1:6379/0")
     redis_prefix: str = "onelamp:"
     redis_timeout_s: float = 0.25

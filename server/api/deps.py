@@ -13,6 +13,7 @@ from server.api.ratelimit import (
     RateLimiter,
     charge_failed_authentication,
     client_address,
+    enforce_public,
     lockout_remaining_s,
     refuse_locked_out,
 )
@@ -79,6 +80,11 @@ def _limiter(request: Request) -> RateLimiter | None:
 
 def _address(request: Request) -> str:
     return client_address(request.client.host if request.client else None)
+
+
+def limit_public(request: Request) -> None:
+    """The per-address limit of the routes that need no key (429 + Retry-After)."""
+    enforce_public(_limiter(request), _address(request))
 
 
 def lockout_for(request: Request, secret: str | None) -> float:

@@ -16,9 +16,11 @@ Rates come from settings per route scope (``rate_<scope>_per_s``, ``rate_<scope>
 :func:`enforce` is called by the scope check in ``server.api.deps`` after authentication, so
 every scoped route is limited with its scope's rate.
 
-Requests that fail authentication (no key, a wrong or revoked key) spend the bucket of their
-client address instead (``rate_unauthenticated_*``, :func:`charge_failed_authentication`).
-An address that has emptied it is refused before its key is even looked up
+Routes that need no key (health, readiness, metrics) spend a bucket of the client address
+(``rate_public_*``, :func:`enforce_public`). Requests that fail authentication (no key, a
+wrong or revoked key) spend another bucket of their client address
+(``rate_unauthenticated_*``, :func:`charge_failed_authentication`). An address that has
+emptied it is refused before its key is even looked up
 (:func:`refuse_locked_out`), for the ``Retry-After`` it was told: answering a right guess
 differently from the 429s would leave guessing unbounded. Valid keys never spend it.
 
@@ -45,6 +47,7 @@ from server.settings import Settings
 log = logging.getLogger("onelamp.ratelimit")
 
 UNAUTHENTICATED = "unauthenticated"
+PUBLIC = "public"
 IPV6_PREFIX = 64
 
 
@@ -208,7 +211,7 @@ class RateLimiter:
     def __init__(self, settings: Settings) -> None:
         self.enabled = settings.rate_limit_enabled
         self.rates: dict[str, Rate | None] = {}
-        for scope in ("locate", "survey", "admin", UNAUTHENTICATED):
+        for scope in ("locate", "survey", "admin", UNAUTHENTICATED, PUBLIC):
             per_s = float(getattr(settings, f"rate_{scope}_per_s"))
             burst = int(getattr(settings, f"rate_{scope}_burst"))
             self.rates[scope] = Rate(per_s, burst) if per_s > 0 else None
@@ -253,6 +256,17 @@ def enforce(limiter: RateLimiter | None, scope: str, key_id: str) -> None:
     if not decision.allowed:
         reason = f"This key's '{scope}' rate limit is used up"
         raise _rate_limited(scope, _retry_s(decision.retry_after_s), reason)
+
+
+def enforce_public(limiter: RateLimiter | None, address: str) -> None:
+    """Raise 429 with ``Retry-After`` when ``address`` has used up its bucket for the routes
+    that need no key."""
+    if limiter is None:
+        return
+    decision = limiter.check(PUBLIC, address)
+    if not decision.allowed:
+        reason = "This address's rate limit for routes without a key is used up"
+        raise _rate_limited(PUBLIC, _retry_s(decision.retry_after_s), reason)
 
 
 _LOCKED_OUT = "Too many failed authentications from this address"

@@ -6,10 +6,11 @@ before it solves any dependency, so the key check in ``get_principal`` would com
 a keyless or locked-out client had made the worker parse up to a megabyte. A
 :class:`KeyFirstRoute` that needs a key runs :func:`server.api.deps.screen_key` first (header
 present, address not locked out: no database read, no body read); the full lookup stays in
-``get_principal``. An endpoint marked :func:`server.api.concurrency.cpu_bound` then has its
-body read and a slot of its pool taken (503 past the pool's bound) before FastAPI validates
-anything. ``create_app`` includes every router through :func:`key_first`, so a new route gets
-this without declaring anything.
+``get_principal``; a route that needs no key (health, readiness, metrics) spends its client
+address's bucket for such routes instead (:func:`server.api.deps.limit_public`). An endpoint
+marked :func:`server.api.concurrency.cpu_bound` then has its body read and a slot of its pool
+taken (503 past the pool's bound) before FastAPI validates anything. ``create_app`` includes
+every router through :func:`key_first`, so a new route gets this without declaring anything.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
 from server.api.concurrency import CpuPools, cpu_pool_of
-from server.api.deps import API_KEY_HEADER, get_principal, screen_key
+from server.api.deps import API_KEY_HEADER, get_principal, limit_public, screen_key
 
 Handler = Callable[[Request], Coroutine[Any, Any, Response]]
 
@@ -41,8 +42,7 @@ def needs_key(dependant: Dependant) -> bool:
 
 class KeyFirstRoute(APIRoute):
     """An ``APIRoute`` whose handler, when the route needs a key, screens the caller before
-    FastAPI reads the body. Routes without a key (health, metrics, docs) are left as they are.
-    """
+    FastAPI reads the body, and otherwise applies the per-address limit of keyless routes."""
 
     @property
     def screens_key_first(self) -> bool:
@@ -55,14 +55,13 @@ class KeyFirstRoute(APIRoute):
     def get_route_handler(self) -> Handler:
         handler = super().get_route_handler()
         screens, pool_name = self.screens_key_first, self.cpu_pool
-        if not screens and pool_name is None:
-            return handler
 
         async def guarded(request: Request) -> Response:
+            # Both raise the app's own errors (401, 429), rendered as problem+json like any.
             if screens:
-                # Raises the same Unauthorized / RateLimited the dependency would, rendered by
-                # the app's problem handler like any other.
                 screen_key(request, request.headers.get(API_KEY_HEADER))
+            else:
+                limit_public(request)
             if pool_name is None:
                 return await handler(request)
             # The body first (Starlette keeps it for the handler): a slow upload holds no slot.

@@ -340,3 +340,18 @@ def test_idempotency_key_lookups_respect_the_lockout_and_are_charged_once(url: s
         assert r.status_code == 201, r.text
         again = post({"X-API-Key": ADMIN_KEY}, "create-lab")
         assert again.headers["Idempotent-Replayed"] == "true"
+
+
+def test_routes_without_a_key_are_limited_per_address(url: str) -> None:
+    # /readyz asks the database and /metrics reads every worker's files: a flood from one
+    # address must not cost those without bound.
+    with app_client(url, rate_public_per_s=0.1, rate_public_burst=3) as c:
+        for path in ("/healthz", "/readyz", "/metrics"):
+            assert c.get(path).status_code == 200
+        for path in ("/healthz", "/readyz", "/metrics"):
+            r = c.get(path)
+            assert_problem(r, 429, "rate-limited")
+            assert int(r.headers["Retry-After"]) >= 1
+        # another address has its own bucket; keyed routes never spend this one
+        assert _from(c.app, "198.51.100.9").get("/healthz").status_code == 200
+        assert c.get("/v1/buildings").status_code == 200

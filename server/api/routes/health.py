@@ -6,12 +6,12 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 
 from server.db.session import ping
-from server.errors import problem_response
+from server.errors import RateLimited, problem_response, responses
 
 router = APIRouter(tags=["health"])
 
 
-@router.get("/healthz", summary="The process is up")
+@router.get("/healthz", summary="The process is up", responses=responses(RateLimited))
 def healthz() -> dict:
     return {"status": "ok"}
 
@@ -20,12 +20,13 @@ def healthz() -> dict:
     "/readyz",
     summary="The database answers",
     responses={
+        **responses(RateLimited),
         503: {
             "description": "Not ready: the database does not answer",
             "content": {
                 "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
             },
-        }
+        },
     },
 )
 def readyz(request: Request) -> JSONResponse:

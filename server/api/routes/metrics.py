@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
+from server.errors import RateLimited, responses
 from server.observability.metrics import render
 
 router = APIRouter(tags=["health"])
@@ -13,7 +14,10 @@ router = APIRouter(tags=["health"])
     "/metrics",
     summary="Prometheus metrics of every worker",
     response_class=Response,
-    responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}},
+    responses={
+        200: {"content": {"text/plain": {"schema": {"type": "string"}}}},
+        **responses(RateLimited),
+    },
 )
 def metrics() -> Response:
     body, content_type = render()
