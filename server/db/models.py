@@ -218,6 +218,19 @@ class ApiKey(Base):
     revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
 
 
+class ChangeCounter(Base):
+    """A named counter that only grows. ``locate-inputs`` counts every committed change to
+    what a locate reads besides its lamps' snapshot (a building's ``lamp_db_version``, a
+    building or camera profile row): the key lookup reads it in the same statement, so a
+    worker that saw no change since its last read of a building and camera skips that read
+    (``server.services.identify.load_for_locate``)."""
+
+    __tablename__ = "change_counters"
+
+    name: Mapped[str] = mapped_column(String(32), primary_key=True)
+    value: Mapped[int] = mapped_column(Integer)
+
+
 # Reliability and privacy tables (idempotency, fix log, building privacy), kept in their own
 # module; imported here so Base.metadata always holds them.
 from server.db.ops_models import BuildingPrivacy, FixRecord, IdempotencyRecord  # noqa: E402, F401

@@ -22,6 +22,7 @@ from server.db.models import (
     Building,
     Calibration,
     CameraProfile,
+    ChangeCounter,
     Lamp,
     Level,
     ReferenceObservation,
@@ -30,6 +31,35 @@ from server.db.models import (
 
 def new_lamp_db_version() -> str:
     return uuid.uuid4().hex
+
+
+LOCATE_INPUTS = "locate-inputs"
+# Read with every key lookup: how many changes a locate's inputs have seen (ChangeCounter).
+_LOCATE_INPUTS_EPOCH = (
+    select(ChangeCounter.value)
+    .where(ChangeCounter.name == LOCATE_INPUTS)
+    .correlate(None)
+    .scalar_subquery()
+)
+
+
+def count_locate_input_change(session: Session) -> None:
+    """One more change to the locate path's inputs, committed with the caller's transaction."""
+    session.execute(
+        update(ChangeCounter)
+        .where(ChangeCounter.name == LOCATE_INPUTS)
+        .values(value=ChangeCounter.value + 1)
+    )
+
+
+def count_locate_input_changes_in_flush(session: Session, *_: Any) -> None:
+    """``before_flush``: a building or camera profile added, changed or deleted through the
+    ORM counts as a change (writes of a building's ``lamp_db_version`` through Core count in
+    :meth:`BuildingRepository.bump_lamp_db_version`)."""
+    for objects in (session.new, session.dirty, session.deleted):
+        if any(isinstance(o, Building | CameraProfile) for o in objects):
+            count_locate_input_change(session)
+            return
 
 
 def new_public_id(prefix: str) -> str:
@@ -118,6 +148,7 @@ class BuildingRepository:
             .execution_options(synchronize_session=False)
         )
         set_committed_value(building, "lamp_db_version", version)
+        count_locate_input_change(self.session)
         return version
 
     def delete(self, building: Building) -> None:
@@ -369,9 +400,10 @@ class ApiKeyRepository:
     def get(self, key_id: str) -> ApiKey | None:
         return self.session.scalar(select(ApiKey).where(ApiKey.key_id == key_id))
 
-    def get_with_revocations(self, key_id: str) -> tuple[ApiKey, int] | None:
-        """The key and, from the same snapshot, how many keys have been revoked so far: a
-        count that only grows, as a revocation is never undone and keys are never deleted."""
+    def get_with_revocations(self, key_id: str) -> tuple[ApiKey, int, int | None] | None:
+        """The key and, from the same snapshot, how many keys have been revoked so far (a
+        count that only grows, as a revocation is never undone and keys are never deleted)
+        and the locate inputs' change count (None before migration 0004's row exists)."""
         revoked = (
             select(func.count())
             .select_from(ApiKey)
@@ -380,9 +412,11 @@ class ApiKeyRepository:
             .scalar_subquery()
         )
         row = self.session.execute(
-            select(ApiKey, revoked).where(ApiKey.key_id == key_id)
+            select(ApiKey, revoked, _LOCATE_INPUTS_EPOCH).where(ApiKey.key_id == key_id)
         ).one_or_none()
-        return None if row is None else (row[0], int(row[1]))
+        if row is None:
+            return None
+        return row[0], int(row[1]), None if row[2] is None else int(row[2])
 
     def list(self, *, limit: int, offset: int) -> tuple[Sequence[ApiKey], int]:
         total = self.session.scalar(select(func.count()).select_from(ApiKey)) or 0

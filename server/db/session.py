@@ -7,6 +7,12 @@ from typing import Any
 from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.db.repositories import count_locate_input_changes_in_flush
+
+# On every session, not only the app's factory: the seeding, the CLI and tests write through
+# sessions of their own, and a change they miss would let a worker reuse a stale read.
+event.listen(Session, "before_flush", count_locate_input_changes_in_flush)
+
 
 def make_engine(url: str, **kwargs: Any) -> Engine:
     """Create the engine for ``url``, with SQLite made safe for a threaded server."""

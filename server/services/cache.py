@@ -12,6 +12,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,10 @@ class LampCache:
         self._lock = threading.Lock()
         self._items: OrderedDict[str, BuildingSnapshot] = OrderedDict()
         self._confirmed: dict[str, float] = {}
+        # (building_id, camera_id) -> what the database answered, valid while the locate
+        # inputs' change count is still _inputs_epoch (see remembered_inputs).
+        self._inputs: dict[tuple[str, str | None], Any] = {}
+        self._inputs_epoch: int | None = None
         self.hits = 0
         self.misses = 0
 
@@ -97,10 +102,35 @@ class LampCache:
                 old, _ = self._items.popitem(last=False)
                 self._confirmed.pop(old, None)
 
+    def remembered_inputs(self, epoch: int, building_id: str, camera_id: str | None) -> Any:
+        """The building's version and camera read remembered for ``(building_id,
+        camera_id)``, if it was read while the locate inputs' change count was already
+        ``epoch``; None otherwise. Every change to a building, its lamps or a camera profile
+        raises the count (server.db.repositories.ChangeCounter), so an answer remembered at
+        the current count is the answer the database would give now."""
+        with self._lock:
+            if epoch != self._inputs_epoch:
+                return None
+            return self._inputs.get((building_id, camera_id))
+
+    def remember_inputs(
+        self, epoch: int, building_id: str, camera_id: str | None, found: Any
+    ) -> None:
+        """Remember a read made at change count ``epoch`` (read *before* it, with the key)."""
+        with self._lock:
+            if epoch != self._inputs_epoch:
+                self._inputs.clear()
+                self._inputs_epoch = epoch
+            if len(self._inputs) >= 4 * self._max:
+                self._inputs.clear()
+            self._inputs[(building_id, camera_id)] = found
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
             self._confirmed.clear()
+            self._inputs.clear()
+            self._inputs_epoch = None
 
 
 def lamp_model_from_columns(

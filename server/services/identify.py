@@ -27,7 +27,11 @@ def load_snapshot(session: Session, cache: LampCache, building_id: str) -> Build
 
 
 def load_for_locate(
-    session: Session, cache: LampCache, building_id: str, camera_id: str | None
+    session: Session,
+    cache: LampCache,
+    building_id: str,
+    camera_id: str | None,
+    locate_inputs_epoch: int | None = None,
 ) -> tuple[BuildingSnapshot, tuple[CameraIntrinsics, str] | None]:
     """The building's lamps and camera profile ``camera_id`` (None: none wanted), in one
     round trip that also reads the building's ``lamp_db_version``.
@@ -37,9 +41,18 @@ def load_for_locate(
     camera are used if both were confirmed within the outage grace (the cache's
     ``max_stale_s``), and the request is flagged ``stale-lamp-db``; otherwise the error
     propagates (503).
+
+    With ``locate_inputs_epoch`` (the change count read with the caller's key) the read is
+    skipped when this worker made it at that same count: nothing it returns can have changed
+    since, and on a hot path it was the one round trip left besides the key's.
     """
+    epoch = locate_inputs_epoch
+    found = None if epoch is None else cache.remembered_inputs(epoch, building_id, camera_id)
     try:
-        found = BuildingRepository(session).version_and_camera(building_id, camera_id)
+        if found is None:
+            found = BuildingRepository(session).version_and_camera(building_id, camera_id)
+            if epoch is not None and found is not None:
+                cache.remember_inputs(epoch, building_id, camera_id, found)
     except Exception as exc:
         if not resilience.is_db_down(exc):
             raise

@@ -32,6 +32,9 @@ class Principal:
     # Accepted from this worker's last confirmed read while the database did not answer
     # (server.services.resilience); only the locate scope is served so.
     degraded: bool = False
+    # The locate inputs' change count read with the key (repositories.ChangeCounter); None
+    # when not read from the database (the bootstrap admin key, a degraded key).
+    locate_inputs_epoch: int | None = None
 
     def may(self, scope: str) -> bool:
         return any(scope in GRANTS[s] for s in self.scopes)
@@ -95,10 +98,10 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
         if not resilience.is_db_down(exc) or not isinstance(cached, Principal):
             raise
         resilience.reset_session(session)
-        return replace(cached, degraded=True)
+        return replace(cached, degraded=True, locate_inputs_epoch=None)
     if found is None:
         return None
-    row, revocations = found
+    row, revocations, epoch = found
     if fallbacks is not None:
         fallbacks.keys.saw_revocations(revocations)
     if row.revoked_at is not None:
@@ -110,4 +113,4 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
     principal = Principal(row.key_id, row.name, frozenset(row.scopes))
     if fallbacks is not None:
         fallbacks.keys.confirm(digest, principal, revocations)
-    return principal
+    return replace(principal, locate_inputs_epoch=epoch)

@@ -187,6 +187,7 @@ def locate(
     started: float,
     extra_timing: dict[str, float] | None = None,
     features: dict[str, Any] | None = None,
+    locate_inputs_epoch: int | None = None,
 ) -> dict[str, Any]:
     if len(body.observations) > settings.max_observations:
         raise ValidationFailed(
@@ -195,7 +196,9 @@ def locate(
         )
     # The lamps and the stored camera profile (unless the body has its own) in one round trip;
     # through an outage from this worker's last confirmed reads, flagged stale.
-    snap, stored = load_for_locate(session, cache, body.building_id, body.camera_id)
+    snap, stored = load_for_locate(
+        session, cache, body.building_id, body.camera_id, locate_inputs_epoch
+    )
     camera, camera_id = _camera(body, stored)
     ctx = LocateContext(
         camera=camera,

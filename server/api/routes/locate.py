@@ -63,5 +63,6 @@ def locate(
             body,
             request_id=request.state.request_id,
             started=getattr(request.state, "started", time.perf_counter()),
+            locate_inputs_epoch=principal.locate_inputs_epoch,
         )
         return fix.respond(result)
