@@ -2,7 +2,9 @@
 
 The lamp table is small and read-mostly. A locate request asks the database only for the
 building's current version (one indexed row); when it matches the cached snapshot, no lamp
-rows are read. Every admin write bumps the version, so a stale snapshot is never used.
+rows are read. Every admin write bumps the version, so a stale snapshot is never used. Not
+even that read is made while the locate inputs' change count, read with the request's key,
+is the one this worker made it at (:meth:`LampCache.remembered_inputs`).
 """
 
 from __future__ import annotations
