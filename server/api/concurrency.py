@@ -44,8 +44,6 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-from fastapi import Request
-
 from server.errors import OneLampError
 from server.settings import Settings
 
@@ -195,11 +193,6 @@ class CpuPools:
             yield
         finally:
             pool.release()
-
-
-def get_cpu_pools(request: Request) -> CpuPools:
-    pools: CpuPools = request.app.state.cpu_pools
-    return pools
 
 
 CPU_POOL_ATTRIBUTE = "cpu_pool"

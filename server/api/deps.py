@@ -72,6 +72,8 @@ api_key_header = APIKeyHeader(
 # Set on the request's state by the Idempotency-Key middleware when it looked the key up and
 # found none, so the route charges that one failure without looking the key up again.
 KEY_REFUSED = "api_key_refused"
+# Set by screen_key to the secret it let through.
+KEY_SCREENED = "api_key_screened"
 
 
 def _limiter(request: Request) -> RateLimiter | None:
@@ -109,13 +111,15 @@ def screen_key(request: Request, secret: str | None) -> str:
     found unknown (401). Returns the secret to look up.
 
     Every route that needs a key runs it before FastAPI reads the body
-    (``server.api.routing.KeyFirstRoute``) and :func:`get_principal` runs it again; a failure
-    it charges ends the request, so each failure is charged once."""
+    (``server.api.routing.KeyFirstRoute``); the secret it passed is kept on the request, so
+    :func:`get_principal` screens only a request that was not screened yet. A failure it
+    charges ends the request, so each failure is charged once."""
     refuse_locked_out(lockout_for(request, secret))
     if not secret:
         _refuse(request, "Send an API key in the X-API-Key header.")
     if getattr(request.state, KEY_REFUSED, False):
         _refuse(request, "The API key is unknown or revoked.")
+    setattr(request.state, KEY_SCREENED, secret)
     return secret
 
 
@@ -126,7 +130,12 @@ def get_principal(
 ) -> Principal:
     """The caller's key; a missing or refused one spends its client address's failures
     (429 once they are used up; server/api/ratelimit.py)."""
-    secret = screen_key(request, x_api_key)
+    screened: str | None = getattr(request.state, KEY_SCREENED, None)
+    # Screened before the body was read (KeyFirstRoute): not again.
+    if screened is not None and screened == x_api_key:
+        secret = screened
+    else:
+        secret = screen_key(request, x_api_key)
     principal = authenticate(session, secret, request.app.state.admin_key_hash)
     if principal is None:
         _refuse(request, "The API key is unknown or revoked.")

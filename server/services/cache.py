@@ -49,6 +49,11 @@ class BuildingSnapshot:
     levels: Mapping[int, str] = field(default_factory=dict)
 
 
+# What the locate path reads of a building besides its lamps: its pk, its lamp_db_version and
+# the columns of the requested camera profile (None: no such camera or none asked for).
+BuildingRead = tuple[int, str, Mapping[str, Any] | None]
+
+
 class LampCache:
     """A small thread-safe LRU of building snapshots.
 
@@ -65,7 +70,7 @@ class LampCache:
         self._confirmed: dict[str, float] = {}
         # (building_id, camera_id) -> what the database answered, valid while the locate
         # inputs' change count is still _inputs_epoch (see remembered_inputs).
-        self._inputs: dict[tuple[str, str | None], Any] = {}
+        self._inputs: dict[tuple[str, str | None], BuildingRead] = {}
         self._inputs_epoch: int | None = None
         self.hits = 0
         self.misses = 0
@@ -104,7 +109,9 @@ class LampCache:
                 old, _ = self._items.popitem(last=False)
                 self._confirmed.pop(old, None)
 
-    def remembered_inputs(self, epoch: int, building_id: str, camera_id: str | None) -> Any:
+    def remembered_inputs(
+        self, epoch: int, building_id: str, camera_id: str | None
+    ) -> BuildingRead | None:
         """The building's version and camera read remembered for ``(building_id,
         camera_id)``, if it was read while the locate inputs' change count was already
         ``epoch``; None otherwise. Every change to a building, its lamps or a camera profile
@@ -116,7 +123,7 @@ class LampCache:
             return self._inputs.get((building_id, camera_id))
 
     def remember_inputs(
-        self, epoch: int, building_id: str, camera_id: str | None, found: Any
+        self, epoch: int, building_id: str, camera_id: str | None, found: BuildingRead
     ) -> None:
         """Remember a read made at change count ``epoch`` (read *before* it, with the key)."""
         with self._lock:
