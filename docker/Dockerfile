@@ -11,11 +11,12 @@ RUN useradd --create-home --uid 10001 onelamp \
     && mkdir -p /app /data && chown onelamp:onelamp /data
 
 WORKDIR /app
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md constraints.txt ./
 COPY server ./server
 COPY client ./client
 COPY migrations ./migrations
-RUN pip install --no-compile -e .
+# constraints.txt is the lock (scripts/refresh-lock.sh): the image runs what CI tested.
+RUN pip install --no-compile -c constraints.txt -e .
 
 USER onelamp
 EXPOSE 8000

@@ -19,7 +19,6 @@ from sqlalchemy import create_engine, text
 from server.db.migrate import upgrade
 from server.db.session import make_engine
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 POSTGRES_URL = os.environ.get(
     "ONELAMP_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 )

@@ -181,7 +181,7 @@ def _detect_charuco(grey: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.n
         d[d == 0] = np.inf
         spacing = float(np.min(d))
     refined = _refine(grey, pts, spacing)
-    obj = np.asarray(board.getChessboardCorners(), dtype=np.float64)[ids.ravel()]
+    obj = np.asarray(board.getChessboardCorners(), dtype=np.float64)[ids.ravel().astype(np.intp)]
     # Corners on one line cannot give a homography.
     centred = obj[:, :2] - obj[:, :2].mean(axis=0)
     if np.linalg.svd(centred, compute_uv=False)[-1] < 1e-9:

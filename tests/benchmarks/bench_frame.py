@@ -61,9 +61,10 @@ sys.path.insert(0, str(ROOT))
 
 from server.vision.decode import decode_grey  # noqa: E402
 from server.vision.pipeline import extract_lamps  # noqa: E402
+from tests.realdata import data_set  # noqa: E402
 from tests.vision.synth import Frame, Itf, Lamp, Pwm, render  # noqa: E402
 
-LUXAPOSE = ROOT.parent / "shared" / "data" / "luxapose"
+LUXAPOSE = data_set("luxapose")
 # Lamp centres in the stored pixel grid (to a few px) and the rig frequency of each, as the
 # real-frame tests identify them (tests/frames/test_luxapose_frames.py).
 REAL_TRUTH = {

@@ -10,14 +10,14 @@ import pytest
 
 from server.positioning.rotations import R_from_quaternion
 from tests.api.bodies import assert_problem
-from tests.conftest import SHARED
+from tests.realdata import data_set, skip_unless
 
-DATA = SHARED / "data" / "luxapose"
+DATA = data_set("luxapose")
 FRAMES = {
     "small_blob.jpg": {"f2000", "f2500", "f3000", "f3500", "f4000"},
     "2014-02-27--18-15-03-62.jpg": {"f3000", "f3500", "f4000"},
 }
-pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/luxapose is missing")
+pytestmark = skip_unless("luxapose")
 
 
 def _rig(client) -> None:

@@ -22,16 +22,16 @@ from server.services.row_time import (
 )
 from server.vision import decode_grey
 from tests.api.bodies import assert_problem
-from tests.conftest import SHARED
+from tests.realdata import data_set, skip_unless
 
-LUX = SHARED / "data" / "luxapose"
+LUX = data_set("luxapose")
 LUX_FRAMES = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
 LUX_ROW_TIME = 1.0 / 47_540  # 21.035 us (camera.json)
 RIG_HZ = [2000.0, 2500.0, 3000.0, 3500.0, 4000.0]
 CHENG_SEED = 8  # its true row time is 0.49 % below the nominal one
 CHENG_FRAMES = 6
 
-needs_lux = pytest.mark.skipif(not LUX.exists(), reason="../shared/data/luxapose is missing")
+needs_lux = skip_unless("luxapose")
 
 
 def _route(camera_id: str) -> str:

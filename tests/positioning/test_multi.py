@@ -4,7 +4,6 @@ import json
 import math
 import zlib
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -37,6 +36,7 @@ from server.positioning import (
     solve_multi,
 )
 from server.positioning.multi import _p3p
+from tests.realdata import data_set, skip_unless
 
 # A phone camera (4000x3000, 67 deg x 56 deg field of view) under a ceiling of Luxapose-like
 # lamps (DESIGN section 9 has no multi-lamp scenario): four on the corners of 1.0 m x 0.8 m and
@@ -400,7 +400,7 @@ LUX_XY = {
 }
 LUX_Z = 2.46
 LUX_CAM = CameraIntrinsics(7712, 4352, 5620.0, 5620.0, 3855.5, 2175.5)
-LUX_DIR = Path(__file__).resolve().parents[3] / "shared" / "data" / "luxapose"
+LUX_DIR = data_set("luxapose")
 
 
 def _lux_pairs(C, R, cam, ids, rng=None, px=0.0):
@@ -459,7 +459,7 @@ def test_luxapose_rig_five_lamps_with_outlier_check():
     assert horizontal_error(est.position, C) < 0.02
 
 
-@pytest.mark.skipif(not (LUX_DIR / "rig.json").exists(), reason="shared Luxapose data absent")
+@skip_unless("luxapose", "rig.json", "camera.json")
 def test_luxapose_constants_match_the_shared_data():
     rig = json.loads((LUX_DIR / "rig.json").read_text())
     got = {lp["lamp_id"]: (lp["position"]["x"], lp["position"]["y"]) for lp in rig["lamps"]}

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.realdata import data_set, require
 from tests.survey.boards import FLAT_POSES, GOOD_POSES, Renderer, chessboard_views
 
-VLP_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "vlpcalibration"
+VLP_DIR = data_set("vlpcalibration")
 
 
 @pytest.fixture(scope="session")
@@ -30,6 +31,4 @@ def flat_views(renderer: Renderer) -> list[np.ndarray]:
 
 @pytest.fixture(scope="session")
 def vlp_dir() -> Path:
-    if not (VLP_DIR / "RSS.txt").exists():
-        pytest.skip(f"real RSS surveys not found at {VLP_DIR}")
-    return VLP_DIR
+    return require("vlpcalibration", "RSS.txt", "RSS_0616.txt")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import struct
 import time
 import zlib
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -13,8 +12,9 @@ import pytest
 
 from server.vision import errors
 from server.vision.decode import decode_grey, probe
+from tests.realdata import data_set, require, skip_unless
 
-LUXAPOSE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "luxapose"
+LUXAPOSE = data_set("luxapose")
 
 
 def _frame(h: int = 48, w: int = 64) -> np.ndarray:
@@ -101,9 +101,7 @@ def test_truncated_jpeg_png_webp_are_refused() -> None:
 def test_truncated_real_jpeg_is_refused_from_its_missing_eoi() -> None:
     # Some libjpeg/OpenCV builds fill a truncated JPEG with grey instead of failing; the
     # refusal must not depend on the decoder, so it comes from the missing EOI marker.
-    path = LUXAPOSE / "small_blob.jpg"
-    if not path.exists():
-        pytest.skip("shared Luxapose data not present")
+    path = require("luxapose", "small_blob.jpg") / "small_blob.jpg"
     data = path.read_bytes()[:1_500_000]
     with pytest.raises(errors.TruncatedImage):
         probe(data)
@@ -202,7 +200,7 @@ def test_turbojpeg_decode_gives_opencvs_pixels(params, colour) -> None:
     assert np.array_equal(got, want)
 
 
-@pytest.mark.skipif(not LUXAPOSE.exists(), reason="../shared/data/luxapose is missing")
+@skip_unless("luxapose", "small_blob.jpg")
 def test_turbojpeg_decode_of_a_real_phone_frame_gives_opencvs_pixels() -> None:
     data = (LUXAPOSE / "small_blob.jpg").read_bytes()
     want = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)

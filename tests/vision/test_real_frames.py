@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,10 +22,11 @@ import pytest
 from server.vision.decode import decode_grey
 from server.vision.pipeline import extract_lamps
 from server.vision.stripes import PwmSignal
+from tests.realdata import data_set, missing_reason
 
-LUXAPOSE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "luxapose"
-if not LUXAPOSE.exists():  # pragma: no cover - the shared data sits beside the repository
-    pytest.skip("shared Luxapose data not present", allow_module_level=True)
+LUXAPOSE = data_set("luxapose")
+if not (LUXAPOSE / "camera.json").exists():  # pragma: no cover - data kept outside the repo
+    pytest.skip(missing_reason("luxapose"), allow_module_level=True)
 
 CAMERA = json.loads((LUXAPOSE / "camera.json").read_text())
 RIG = json.loads((LUXAPOSE / "rig.json").read_text())
