@@ -23,6 +23,7 @@ import numpy as np
 
 from ._util import quantiles
 from .ellipse import EllipseFit
+from .pwm_model import MARGIN_MIN, MODULATION_R2_MIN, UNREGISTERED_MIN, fit_pwm, score_hypotheses
 from .roi import find_rois
 from .shape import LampShape, segment_roi
 from .stripes import (
@@ -36,10 +37,110 @@ from .stripes import (
     stripe_axis,
 )
 
-__all__ = ["FrameFeatures", "LampFeatures", "RejectedBlob", "extract_lamps"]
+__all__ = [
+    "FrameFeatures",
+    "Identity",
+    "LampFeatures",
+    "RejectedBlob",
+    "SignalHypothesis",
+    "extract_lamps",
+]
 
 RollingAxis = Literal["rows", "columns"]
 Signal = PwmSignal | ItfSignal
+
+
+@dataclass(frozen=True)
+class SignalHypothesis:
+    """One registered signal as the explanation of a lamp's stripes.
+
+    ``signal`` is the registered signal (``{"scheme": "pwm", "frequency_hz", "duty"}`` or
+    ``{"scheme": "itf", "code"}``), ``log_likelihood`` its score (comparable between the
+    hypotheses of one lamp only; :mod:`.pwm_model`), ``measured`` what the fit under this
+    hypothesis measured (frequency and duty).
+    """
+
+    signal: Mapping[str, Any]
+    log_likelihood: float
+    measured: Mapping[str, float]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "signal": dict(self.signal),
+            "log_likelihood": round(self.log_likelihood, 3),
+            "measured": {k: round(v, 4) for k, v in self.measured.items()},
+        }
+
+
+@dataclass(frozen=True)
+class Identity:
+    """Which registered signal a lamp sends, decided over all of them (:mod:`.pwm_model`).
+
+    Attributes
+    ----------
+    hypotheses : tuple of SignalHypothesis
+        Best first.
+    margin : float or None
+        Log-likelihood of the best over the runner-up (``inf`` with one hypothesis); None
+        when nothing was scored.
+    unregistered_gain : float or None
+        How far a free-frequency fit beats every registered signal, when its frequency lies
+        outside them all.
+    modulation_r2 : float
+        Fraction of the profile's dome-free variance the best hypothesis explains.
+    reason : str or None
+        Why the lamp is not identified (``None`` when it is).
+    """
+
+    hypotheses: tuple[SignalHypothesis, ...] = ()
+    margin: float | None = None
+    unregistered_gain: float | None = None
+    modulation_r2: float = 0.0
+    reason: str | None = "not-scored"
+
+    @property
+    def identified(self) -> bool:
+        return self.reason is None and bool(self.hypotheses)
+
+    @property
+    def best(self) -> SignalHypothesis | None:
+        return self.hypotheses[0] if self.hypotheses else None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "identified": self.identified,
+            "reason": self.reason,
+            "margin": None if self.margin is None else round(min(self.margin, 1e6), 3),
+            "unregistered_gain": self.unregistered_gain,
+            "modulation_r2": round(self.modulation_r2, 4),
+            "hypotheses": [h.as_dict() for h in self.hypotheses[:4]],
+        }
+
+
+def _pwm_identity(
+    hypotheses: list[Any], unregistered_gain: float | None, scheme: str = "pwm"
+) -> Identity:
+    """The decision rule of :mod:`.pwm_model` on scored PWM hypotheses."""
+    out = tuple(
+        SignalHypothesis(
+            {"scheme": scheme, "frequency_hz": h.registered_hz, "duty": h.registered_duty},
+            h.log_likelihood,
+            {"frequency_hz": h.frequency_hz, "duty": h.duty},
+        )
+        for h in hypotheses
+    )
+    if not out:
+        return Identity(reason="no-registered-signal-fits")
+    margin = out[0].log_likelihood - out[1].log_likelihood if len(out) > 1 else math.inf
+    r2 = hypotheses[0].fit.r2
+    reason = None
+    if r2 < MODULATION_R2_MIN:
+        reason = "stripes-unclear"
+    elif unregistered_gain is not None and unregistered_gain >= UNREGISTERED_MIN:
+        reason = "unregistered-signal"
+    elif margin < MARGIN_MIN:
+        reason = "ambiguous"
+    return Identity(out, margin, unregistered_gain, r2, reason)
 
 
 @dataclass(frozen=True)
@@ -73,6 +174,8 @@ class LampFeatures:
     on_level, peak_level, background : float
         Grey levels: the lamp's bright-row plateau, its 99th percentile, the local background.
     beacon_diameter_px : float or None
+    identity : Identity
+        The decision over the building's registered signals (empty without ``expected``).
     """
 
     center_px: tuple[float, float]
@@ -87,10 +190,12 @@ class LampFeatures:
     peak_level: float
     background: float
     beacon_diameter_px: float | None = None
+    identity: Identity = field(default_factory=Identity)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready, in the shape of a ``/v1/locate`` observation plus diagnostics."""
         return {
+            "identity": self.identity.as_dict(),
             "center_px": [self.center_px[0], self.center_px[1]],
             "ellipse": self.ellipse.as_dict() if self.ellipse else None,
             "beacon_px": list(self.beacon_px) if self.beacon_px else None,
@@ -184,6 +289,8 @@ class _Expected:
     #: ``(beacon diameter / lamp diameter, beacon offset / lamp radius)`` or ``None`` (no
     #: beacon). ``None`` when no such body was given (bare modulation dicts).
     lamp_beacons: tuple[tuple[tuple[str, Any], tuple[float, float] | None], ...] | None = None
+    #: Registered PWM signals ``(frequency_hz, duty or None)``: the hypotheses of a PWM lamp.
+    pwm_signals: tuple[tuple[float, float | None], ...] = ()
 
 
 def _beacon_geometry(body: Mapping[str, Any]) -> tuple[float, float] | None:
@@ -209,6 +316,7 @@ def _beacon_geometry(body: Mapping[str, Any]) -> tuple[float, float] | None:
 
 def _parse_expected(expected: Iterable[Any] | None) -> _Expected:
     freqs: list[float] = []
+    pwm_signals: list[tuple[float, float | None]] = []
     pwm_gaps: list[float] = []
     params: list[ItfParams] = []
     codes: list[tuple[str, ItfParams]] = []
@@ -226,6 +334,8 @@ def _parse_expected(expected: Iterable[Any] | None) -> _Expected:
         if scheme == "pwm" and m.get("frequency_hz"):
             f = float(m["frequency_hz"])
             freqs.append(f)
+            duty = m.get("duty")
+            pwm_signals.append((f, float(duty) if duty is not None else None))
             pwm_gaps.append((1.0 - float(m.get("duty", 0.5) or 0.5)) / f)
             schemes.add("pwm")
         elif scheme == "itf":
@@ -246,6 +356,7 @@ def _parse_expected(expected: Iterable[Any] | None) -> _Expected:
         max(itf_gaps) if itf_gaps else None,
         frozenset(schemes) or frozenset({"pwm", "itf"}),
         tuple(lamp_beacons) if lamp_beacons else None,
+        tuple(dict.fromkeys(pwm_signals)),
     )
 
 
@@ -285,9 +396,78 @@ def _registered_beacons(signal: Signal | None, exp: _Expected) -> list[tuple[flo
 
 # --------------------------------------------------------------------------- helpers
 
+#: Below this many periods in the window the free PWM period of an unidentified lamp comes
+#: from the parametric model (:func:`.fit_pwm`): there the FFT peak and the edge numbering
+#: are biased by 5-8 %; above it they are the better free estimates (bench_pwm_periods.py).
+MODEL_FIT_BELOW_PERIODS = 2.5
+
 
 def _to_frame(x: float, y: float, transposed: bool, u0: int, v0: int) -> tuple[float, float]:
     return (y + u0, x + v0) if transposed else (x + u0, y + v0)
+
+
+@dataclass(frozen=True)
+class _Decoded:
+    """The stripe stage's result for one lamp: its signal, score, profile and identity."""
+
+    signal: Signal | None
+    score: float
+    ys: np.ndarray
+    s_norm: np.ndarray
+    identity: Identity
+
+
+def _refine_pwm(
+    prof: np.ndarray, sig: PwmSignal, row_time_s: float, exposure_rows: float | None
+) -> PwmSignal:
+    """The parametric fit's period and duty where the FFT and the edges are biased: windows
+    of fewer than ``MODEL_FIT_BELOW_PERIODS`` periods (:mod:`.pwm_model`)."""
+    if sig.n_periods >= MODEL_FIT_BELOW_PERIODS:
+        return sig
+    fit = fit_pwm(
+        prof, sig.period_rows, exposure_rows=exposure_rows, search_rel=min(0.2, 0.5 / sig.n_periods)
+    )
+    if fit is None or fit.r2 < MODULATION_R2_MIN:
+        return sig
+    period = fit.period_rows
+    return PwmSignal(1.0 / (period * row_time_s), fit.duty, period, prof.size / period, "model")
+
+
+def _pwm_identity_of(
+    prof: np.ndarray,
+    sig: PwmSignal,
+    exp: _Expected,
+    row_time_s: float,
+    row_time_sigma: float,
+    exposure_rows: float | None,
+) -> Identity:
+    """Score every registered PWM signal against the profile (:func:`.score_hypotheses`)."""
+    spread = 3.0 * row_time_sigma
+    outside = all(abs(sig.frequency_hz / f - 1.0) > spread for f, _ in exp.pwm_signals)
+    # Only a reading outside every registered range can be an unregistered lamp: only then
+    # is the free fit needed.
+    free = (
+        fit_pwm(prof, sig.period_rows, exposure_rows=exposure_rows, search_rel=0.05)
+        if outside
+        else None
+    )
+    hypotheses, gain = score_hypotheses(
+        prof,
+        exp.pwm_signals,
+        row_time_s=row_time_s,
+        period_hint_rows=sig.period_rows,
+        row_time_sigma=row_time_sigma,
+        exposure_rows=exposure_rows,
+        free=free,
+    )
+    return _pwm_identity(hypotheses, gain)
+
+
+def _itf_identity(sig: ItfSignal) -> Identity:
+    """ITF codes are decided by the decoder's own structure checks (start, digits, stop,
+    quiet zone; or the best-matching registered packet): one hypothesis."""
+    hyp = SignalHypothesis({"scheme": "itf", "code": sig.code}, 0.0, {})
+    return Identity((hyp,), math.inf, None, 1.0, None)
 
 
 def _decode_signal(
@@ -297,11 +477,13 @@ def _decode_signal(
     exp: _Expected,
     row_time_s: float,
     exposure_s: float | None,
-) -> tuple[Signal | None, float, np.ndarray, np.ndarray]:
+    row_time_sigma: float,
+) -> _Decoded:
     assert shape.ellipse is not None
     ys, prof = row_profile(a, shape.ellipse, integral=integral)
     if prof.size < 8:
-        return None, 0.0, ys, np.zeros(0)
+        return _Decoded(None, 0.0, ys, np.zeros(0), Identity(reason="no-signal"))
+    exposure_rows = exposure_s / row_time_s if exposure_s else None
     best: tuple[float, Signal | None] = (0.0, None)
     s_norm = np.zeros(0)
     if "pwm" in exp.schemes:
@@ -326,7 +508,20 @@ def _decode_signal(
     if isinstance(best[1], ItfSignal) or s_norm.size == 0:
         lo, hi = quantiles(prof, (0.03, 0.97))
         s_norm = (prof - lo) / max(hi - lo, 1e-6)
-    return best[1], best[0], ys, s_norm
+    signal = best[1]
+    if isinstance(signal, ItfSignal):
+        identity = _itf_identity(signal)
+    elif isinstance(signal, PwmSignal) and exp.pwm_signals:
+        # The signal stays the free measurement (the row-time calibration divides it by the
+        # registered frequency); the identity holds the fit under each hypothesis.
+        signal = _refine_pwm(prof, signal, row_time_s, exposure_rows)
+        identity = _pwm_identity_of(prof, signal, exp, row_time_s, row_time_sigma, exposure_rows)
+    elif isinstance(signal, PwmSignal):
+        identity = Identity(reason="not-scored")
+        signal = _refine_pwm(prof, signal, row_time_s, exposure_rows)
+    else:
+        identity = Identity(reason="no-signal")
+    return _Decoded(signal, best[0], ys, s_norm, identity)
 
 
 @dataclass(frozen=True)
@@ -581,6 +776,7 @@ def extract_lamps(
     min_lamp_px: float = 8.0,
     dim_ratio: float = 0.25,
     roi_stride: int | None = None,
+    row_time_sigma: float = 0.01,
 ) -> FrameFeatures:
     """Find the lamps in a grey frame, fit their outlines and decode their signals.
 
@@ -614,6 +810,9 @@ def extract_lamps(
         of the brightest lamp's are rejected as ``"dim"`` (reflections, halos).
     roi_stride : int, optional
         Sampling pitch of the ROI search (default: ~0.3 M samples per frame).
+    row_time_sigma : float
+        Relative uncertainty of ``row_time_s``: the nuisance range (three sigmas) within which
+        each registered PWM frequency is fitted when a lamp is identified (:mod:`.pwm_model`).
 
     Returns
     -------
@@ -713,8 +912,16 @@ def extract_lamps(
             signal: Signal | None = None
             score = 0.0
             beacon = sh.beacon
+            identity = Identity(reason="no-ellipse")
             if sh.ellipse is not None:
-                signal, score, ys, s_norm = _decode_signal(a, ii, sh, exp, row_time_s, exposure_s)
+                dec = _decode_signal(a, ii, sh, exp, row_time_s, exposure_s, row_time_sigma)
+                signal, score, ys, s_norm, identity = (
+                    dec.signal,
+                    dec.score,
+                    dec.ys,
+                    dec.s_norm,
+                    dec.identity,
+                )
                 if beacon is not None and not _beacon_lit_check(
                     a, sh, ys, s_norm, signal, exp, exposure_rows
                 ):
@@ -763,6 +970,7 @@ def extract_lamps(
                     sh.peak_level,
                     sh.background,
                     sh.beacon_diameter_px if beacon is not None else None,
+                    identity,
                 )
             )
         signal_ms += (time.perf_counter() - ts) * 1e3

@@ -168,6 +168,9 @@ def test_given_axis_and_registered_signals_agree_with_detection(rotated, rotated
     got = sorted(lp.signal.frequency_hz for lp in r.lamps)
     ref = sorted(lp.signal.frequency_hz for lp in rotated_result.lamps)
     assert got == pytest.approx(ref, rel=2e-3)  # the band only moves the FFT grid
+    assert all(lp.identity.identified for lp in r.lamps)
+    named = sorted(lp.identity.best.signal["frequency_hz"] for lp in r.lamps)
+    assert named == [3000, 3500, 4000]
     # same lamps (the registered duty fixes the closing kernel, which moves the irregular
     # irregular real outlines by about a pixel)
     for lp in r.lamps:
