@@ -234,9 +234,6 @@ class _Problem:
         amplitudes = active.sum(axis=1) + slope_ok.sum(axis=1)
         return (self.pp - explained).reshape(lead), amplitudes.reshape(lead)
 
-    def rss(self, P: np.ndarray, phi: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return self.fit(P, phi, d, w)[0]
-
     def residual(self, P: float, phi: float, d: float, w: float) -> np.ndarray:
         """The residual rows of one model (for the noise's correlation)."""
         g = self.model(np.array([P]), np.array([phi]), np.array([d]), np.array([w]))[0]
@@ -371,7 +368,7 @@ def _search(problem: _Problem, searches: _Searches) -> tuple[np.ndarray, np.ndar
     )
     for _ in range(_ZOOMS):
         cand = np.clip(best[:, None, :] + span[:, None, :] * offs, lo[:, None], hi[:, None])
-        o = _objective(problem, *(cand[..., i] for i in range(4)), searches)
+        o = _objective(problem, cand[..., 0], cand[..., 1], cand[..., 2], cand[..., 3], searches)
         j = np.argmin(o, axis=1)
         better = o[rows, j] <= value
         best = np.where(better[:, None], cand[rows, j], best)
@@ -384,11 +381,12 @@ def _search(problem: _Problem, searches: _Searches) -> tuple[np.ndarray, np.ndar
 def _finish_all(problem: _Problem, best: np.ndarray, n_eff_of: int) -> list[PwmFit]:
     """:class:`PwmFit` of each search's best point (one batch); ``n_eff`` from search
     ``n_eff_of``'s residuals (the likelihoods of one lamp share it)."""
-    rss, pulses = problem.fit(*(best[:, i] for i in range(4)))
-    n_eff = _n_eff(problem, *(float(v) for v in best[n_eff_of]))
+    rss, pulses = problem.fit(best[:, 0], best[:, 1], best[:, 2], best[:, 3])
+    P, phi, d, w = (float(v) for v in best[n_eff_of])
+    n_eff = _n_eff(problem, P, phi, d, w)
     return [
-        PwmFit(*(float(v) for v in b), float(r), 1.0 - float(r) / problem.pp, n_eff, int(k))
-        for b, r, k in zip(best, rss, pulses, strict=True)
+        PwmFit(b[0], b[1], b[2], b[3], float(r), 1.0 - float(r) / problem.pp, n_eff, int(k))
+        for b, r, k in zip(best.tolist(), rss, pulses, strict=True)
     ]
 
 
@@ -452,7 +450,8 @@ def fit_pwm(
         ),
     )
     best, objective = _search(problem, searches)
-    return _finish(problem, *(float(v) for v in best[int(np.argmin(objective))]))
+    P, phi, d, w = (float(v) for v in best[int(np.argmin(objective))])
+    return _finish(problem, P, phi, d, w)
 
 
 def _hypothesis_searches(
