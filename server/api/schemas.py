@@ -638,6 +638,27 @@ class LampUsed(BaseModel):
     decode_score: float | None = None
 
 
+class LampCandidate(BaseModel):
+    lamp_id: str
+    # How much less likely than the detection's best reading this lamp's signal is (nats).
+    log_likelihood_below_best: float
+
+
+class UnidentifiedLamp(BaseModel):
+    """A lamp the frame shows that the fix does not use, and why: ``not-identified``,
+    ``ambiguous`` (two registered signals explain the stripes about equally),
+    ``stripes-unclear``, ``unregistered-signal``, ``duplicate-of:<lamp>`` (a second image of
+    a lamp already used: reflection, halo), ``not-on-a-lamp`` (no plausible lamp is there
+    from the solved pose), ``inconsistent-with-pose``, ``unverified`` (too few lamps for a
+    pose to check it against), ``signal-shared-by-lamps``."""
+
+    center_px: list[float]
+    reason: str
+    signal: dict[str, Any] | None = None
+    decode_score: float | None = None
+    candidates: list[LampCandidate] = Field(default_factory=list)
+
+
 class LocateResponse(BaseModel):
     position: PositionOut
     # The position in WGS84 when the building has a georeference, else null.
@@ -653,6 +674,8 @@ class LocateResponse(BaseModel):
     failed: list[FailedEstimate] = Field(default_factory=list)
     lamps: list[LampUsed]
     features: dict[str, Any] | None = None
+    # Frame path: detections left out of the fix, each with its reason (empty otherwise).
+    unidentified: list[UnidentifiedLamp] = Field(default_factory=list)
     quality_flags: list[str] = Field(default_factory=list)
     timing_ms: dict[str, float]
     lamp_db_version: str

@@ -48,7 +48,10 @@ vectorised evaluation.
 
 **Uncertainty**: the Gauss-Newton covariance ``(J^T J)^-1`` of the whitened problem at the
 solution (Hartley and Zisserman, result 5.10); the position block is ``covariance``, the rotation
-block (world-frame increments, rad^2) ``orientation_covariance``.
+block (world-frame increments, rad^2) ``orientation_covariance``. A fit kept although it fails
+the consistency test (``lamps-inconsistent``) has both scaled by its reduced chi-square
+(``covariance_scale`` in the diagnostics): the inputs disagree by more than their sigmas say,
+so the answer is less certain than they say.
 
 **Outliers** (a misidentified lamp): no robust loss is used -- a plain least-squares fit, then a
 chi-square test of the whole fit at ``alpha``. When it fails, every lamp is left out in turn;
@@ -747,6 +750,15 @@ def _cylinder_margin(X: FloatArray, C: FloatArray) -> float:
 # ------------------------------------------------------------------------------ driver
 
 
+def _inconsistency_scale(fit: _Fit, inconsistent: bool) -> float:
+    """Covariance scale of a fit whose lamps disagree beyond their sigmas: the reduced
+    chi-square (Birge ratio; Birge, Phys. Rev. 40, 1932), so the stated radius grows with
+    the misfit instead of claiming the input sigmas' precision. 1 for a consistent fit."""
+    if not inconsistent or fit.md.dof <= 0:
+        return 1.0
+    return max(1.0, fit.cost / fit.md.dof)
+
+
 def _can_solve(md_pts: FloatArray, n_lamps: int, imu: bool) -> bool:
     if n_lamps < 2:
         return False
@@ -933,7 +945,9 @@ def _multi_lamp(
     if sigmas is not None:
         try:
             A = fit.J.T @ fit.J
-            Ainv = np.linalg.inv(A)
+            scale = _inconsistency_scale(fit, "lamps-inconsistent" in flags)
+            Ainv = np.linalg.inv(A) * scale
+            diag["covariance_scale"] = scale
             cov = 0.5 * (Ainv[:3, :3] + Ainv[:3, :3].T)
             ocov = 0.5 * (Ainv[3:6, 3:6] + Ainv[3:6, 3:6].T)
             if not (np.all(np.isfinite(cov)) and np.all(np.linalg.eigvalsh(cov) >= 0)):

@@ -11,26 +11,31 @@ response says so with the ``frame-turned-90`` flag.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.errors import (
-    AmbiguousLamp,
     PayloadTooLarge,
     UndecodableFrame,
     UnknownLamp,
     UnsupportedMediaType,
     ValidationFailed,
 )
+from server.positioning.projection import undistort_observation
+from server.positioning.types import CameraIntrinsics, Ellipse, Observation
 from server.services import admin
 from server.services import locate as locate_service
+from server.services.association import Association, Detection, associate, candidates
 from server.services.cache import BuildingSnapshot, LampCache
-from server.services.identify import Tolerances, identify, load_snapshot
+from server.services.convert import camera_intrinsics
+from server.services.identify import Tolerances, load_for_locate, signal_disagrees
 from server.settings import Settings
 from server.vision import (
     ImageError,
@@ -81,22 +86,36 @@ def _expected_signals(snap: BuildingSnapshot) -> list[Mapping[str, object]]:
     return [lamp.modulation for lamp in snap.lamps.values() if lamp.modulation]
 
 
-def _observation(lamp: LampFeatures, lamp_id: str | None) -> dict[str, Any] | None:
-    """A /v1/locate observation from one lamp the pipeline found."""
-    if lamp.signal is None and lamp_id is None:
+#: Relative uncertainty of a camera profile's nominal row time: the nuisance range (three
+#: sigmas) within which each registered PWM frequency is fitted when a lamp is identified.
+#: Phones' nominal row times are within about 1 % (the row-time calibration measures it to
+#: 0.2 %, see the README); a larger error moves every lamp's frequency alike, and
+#: ``onelamp cameras row-time`` corrects it.
+ROW_TIME_SIGMA = 0.01
+
+
+def _signal_echo(lamp: LampFeatures) -> dict[str, Any] | None:
+    if lamp.signal is None:
         return None
+    sig = lamp.signal.as_dict()
+    return {k: v for k, v in sig.items() if k in ("scheme", "frequency_hz", "duty", "code")}
+
+
+def _observation(
+    lamp: LampFeatures, lamp_id: str, snap: BuildingSnapshot, tol: Tolerances
+) -> dict[str, Any]:
+    """A /v1/locate observation of one lamp the frame shows (the lamp decided by
+    association); the measured signal rides along when it would name that lamp by itself."""
     obs: dict[str, Any] = {
+        "lamp_id": lamp_id,
         "center_px": list(lamp.center_px),
         "decode_score": round(float(lamp.decode_score), 4),
     }
-    if lamp_id is not None:
-        obs["lamp_id"] = lamp_id
-    else:
-        assert lamp.signal is not None
-        sig = lamp.signal.as_dict()
-        obs["signal"] = {
-            k: v for k, v in sig.items() if k in ("scheme", "frequency_hz", "duty", "code")
-        }
+    echo = _signal_echo(lamp)
+    if echo is not None:
+        probe = schemas.ObservationIn.model_validate({**obs, "signal": echo})
+        if not signal_disagrees(snap, snap.lamps[lamp_id], probe, tol):
+            obs["signal"] = echo
     # An outline cut by the frame edge says nothing about the lamp's size or shape.
     if lamp.ellipse is not None and "cut-by-edge" not in lamp.flags:
         e = lamp.ellipse
@@ -111,16 +130,123 @@ def _observation(lamp: LampFeatures, lamp_id: str | None) -> dict[str, Any] | No
     return obs
 
 
-def _known(snap: BuildingSnapshot, obs: dict[str, Any], tol: Tolerances) -> bool:
-    """Whether a decoded signal names some lamp of the building; an ambiguous one does, and
-    locate answers it with 409."""
-    try:
-        identify(snap, schemas.ObservationIn.model_validate(obs), tol)
-    except UnknownLamp:
-        return False
-    except AmbiguousLamp:
-        return True
-    return True
+def _detection(
+    index: int,
+    lamp: LampFeatures,
+    snap: BuildingSnapshot,
+    camera: CameraIntrinsics,
+    level: int | None,
+) -> Detection:
+    """What association needs of one detected lamp (positions undistorted)."""
+    ellipse = None
+    if lamp.ellipse is not None and "cut-by-edge" not in lamp.flags:
+        e = lamp.ellipse
+        ellipse = Ellipse(
+            center=np.asarray(e.center, dtype=float),
+            major_px=float(e.major_px),
+            minor_px=float(min(e.minor_px, e.major_px)),
+            angle_rad=math.radians(float(e.angle_deg)),
+        )
+    observation = undistort_observation(
+        Observation(
+            center_px=np.asarray(lamp.center_px, dtype=float),
+            ellipse=ellipse,
+            beacon_px=None if lamp.beacon_px is None else np.asarray(lamp.beacon_px, dtype=float),
+        ),
+        camera,
+    )
+    identity = lamp.identity
+    hypotheses = [(h.signal, h.log_likelihood) for h in identity.hypotheses]
+    margin = identity.margin if identity.margin is not None else 0.0
+    size = lamp.ellipse.minor_px if lamp.ellipse is not None else 0.0
+    return Detection(
+        index=index,
+        observation=observation,
+        candidates=candidates(snap, hypotheses, level),
+        confident=identity.identified,
+        evidence=float(lamp.decode_score) * min(margin, 50.0),
+        size_px=float(size),
+        reason=identity.reason,
+    )
+
+
+def _unidentified(
+    lamp: LampFeatures, reason: str, snap: BuildingSnapshot, level: int | None
+) -> dict[str, Any]:
+    """A detection the answer reports instead of solving with: where, why, what it may be."""
+    hyps = [(h.signal, h.log_likelihood) for h in lamp.identity.hypotheses]
+    plausible = candidates(snap, hyps, level)
+    return {
+        "center_px": [float(lamp.center_px[0]), float(lamp.center_px[1])],
+        "reason": reason,
+        "signal": _signal_echo(lamp),
+        "decode_score": round(float(lamp.decode_score), 4),
+        "candidates": [
+            {"lamp_id": c.lamp_id, "log_likelihood_below_best": round(c.cost, 2)}
+            for c in plausible[:5]
+        ],
+    }
+
+
+def _frame_camera(
+    meta: schemas.FrameMeta, stored: tuple[CameraIntrinsics, str] | None
+) -> CameraIntrinsics:
+    if meta.camera is not None:
+        return camera_intrinsics(**meta.camera.model_dump(mode="json"))
+    assert stored is not None  # FrameMeta names a stored profile when it has no inline one
+    return stored[0]
+
+
+def _associate(
+    found_lamps: tuple[LampFeatures, ...],
+    snap: BuildingSnapshot,
+    meta: schemas.FrameMeta,
+    camera: CameraIntrinsics,
+) -> Association:
+    """Which detection is which lamp (:mod:`server.services.association`); a lamp hint
+    names the frame's only lamp."""
+    if meta.lamp_hint is not None and len(found_lamps) == 1:
+        if meta.lamp_hint not in snap.lamps:
+            raise UnknownLamp(f"Lamp '{meta.lamp_hint}' is not in building '{snap.building_id}'.")
+        return Association(((0, meta.lamp_hint),), ())
+    detections = [
+        _detection(i, lamp, snap, camera, meta.level) for i, lamp in enumerate(found_lamps)
+    ]
+    return associate(
+        detections,
+        snap,
+        camera,
+        locate_service.orientation_matrix(meta.orientation),
+        locate_service.input_sigmas(meta.sigmas),
+    )
+
+
+def _no_lamp_problem(
+    found_lamps: tuple[LampFeatures, ...], unidentified: list[dict[str, Any]], building_id: str
+) -> Exception:
+    """The 422 (or 404) for a frame in which no lamp could be identified, saying why."""
+    if not found_lamps:
+        return UndecodableFrame("No lamp found in the frame.", lamps_found=0)
+    decoded = [u for u in unidentified if u["signal"] is not None]
+    if not decoded:
+        return UndecodableFrame(
+            "No lamp's signal could be read.",
+            lamps_found=len(found_lamps),
+            unidentified=unidentified,
+        )
+    if all(not u["candidates"] for u in decoded):
+        sigs = ", ".join(_describe(u["signal"]) for u in decoded)
+        return UnknownLamp(
+            f"Decoded {sigs}, which no lamp of building '{building_id}' sends.",
+            unidentified=unidentified,
+        )
+    reasons = ", ".join(sorted({u["reason"] for u in unidentified}))
+    return UndecodableFrame(
+        f"{len(found_lamps)} lamp(s) found, none identified with confidence ({reasons}); "
+        "send a lamp_hint or a sharper frame.",
+        lamps_found=len(found_lamps),
+        unidentified=unidentified,
+    )
 
 
 def locate_frame(
@@ -142,7 +268,8 @@ def locate_frame(
         raise _image_problem(exc) from None
     decode_ms = (time.perf_counter() - t0) * 1e3
 
-    snap = load_snapshot(session, cache, meta.building_id)
+    snap, stored = load_for_locate(session, cache, meta.building_id, meta.camera_id)
+    intrinsics = _frame_camera(meta, stored)
     camera = resolve_camera(session, meta)
     if camera.row_time_s is None:
         raise ValidationFailed(
@@ -166,6 +293,7 @@ def locate_frame(
             exposure_s=camera.exposure_s,
             rolling_axis=meta.rolling_axis,
             expected=_expected_signals(snap),
+            row_time_sigma=ROW_TIME_SIGMA,
         )
         del sensor
         if any(lamp.signal is not None for lamp in found.lamps):
@@ -179,27 +307,17 @@ def locate_frame(
     expected_axis = meta.rolling_axis or camera.rolling_axis
     if found.rolling_axis is not None and found.rolling_axis != expected_axis:
         flags.append(f"rolling-axis-detected:{found.rolling_axis}")
-    hint = meta.lamp_hint if len(found.lamps) == 1 else None
-    observations = []
-    unknown = []
-    for lamp in found.lamps:
-        obs = _observation(lamp, hint)
-        if obs is None:
-            continue
-        if _known(snap, obs, tol):
-            observations.append(obs)
-        else:
-            unknown.append(obs)
+    association = _associate(found.lamps, snap, meta, intrinsics)
+    flags += association.flags
+    observations = [
+        _observation(found.lamps[i], lamp_id, snap, tol) for i, lamp_id in association.assigned
+    ]
+    unidentified = [
+        _unidentified(found.lamps[i], reason, snap, meta.level)
+        for i, reason in association.unassigned
+    ]
     if not observations:
-        if unknown:
-            sigs = ", ".join(_describe(o["signal"]) for o in unknown)
-            raise UnknownLamp(
-                f"Decoded {sigs}, which no lamp of building '{meta.building_id}' sends."
-            )
-        detail = (
-            "No lamp found in the frame." if not found.lamps else "No lamp's signal could be read."
-        )
-        raise UndecodableFrame(detail, lamps_found=len(found.lamps))
+        raise _no_lamp_problem(found.lamps, unidentified, meta.building_id)
     if meta.rss is not None and len(observations) == 1:
         # One photodiode sees every lamp at once: its reading belongs to a lamp only when alone.
         observations[0]["rss"] = meta.rss
@@ -222,6 +340,7 @@ def locate_frame(
         features=request_body,
     )
     out["quality_flags"] = [*flags, *out["quality_flags"]]
+    out["unidentified"] = unidentified
     return out
 
 

@@ -16,6 +16,8 @@ DATA = data_set("luxapose")
 FRAMES = {
     "small_blob.jpg": {"f2000", "f2500", "f3000", "f3500", "f4000"},
     "2014-02-27--18-15-03-62.jpg": {"f3000", "f3500", "f4000"},
+    # f2000's image spans only about two stripe periods (an FFT reads it 8 % high).
+    "2014-02-27--18-16-34-97.jpg": {"f2000", "f3000", "f3500", "f4000"},
 }
 pytestmark = skip_unless("luxapose")
 
@@ -55,6 +57,7 @@ def test_real_frame_multi_lamp_pose(client, name: str) -> None:
     out = r.json()
     assert {lamp["lamp_id"] for lamp in out["lamps"]} == FRAMES[name]
     assert out["algorithm"] == "multi-lamp"
+    assert out["unidentified"] == [], out["unidentified"]  # nothing spurious, nothing left out
     assert out["position"]["z"] < 2.46 - 0.5, out["position"]
     R = R_from_quaternion(np.asarray(out["orientation"]["quaternion"]))
     assert R[2, 2] > 0.5, "the camera's optical axis must point up at the ceiling"
