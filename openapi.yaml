@@ -5480,6 +5480,19 @@ components:
       - available
       - missing
       title: LampAlgorithms
+    LampCandidate:
+      properties:
+        lamp_id:
+          type: string
+          title: Lamp Id
+        log_likelihood_below_best:
+          type: number
+          title: Log Likelihood Below Best
+      type: object
+      required:
+      - lamp_id
+      - log_likelihood_below_best
+      title: LampCandidate
     LampCreate:
       properties:
         level:
@@ -6104,6 +6117,11 @@ components:
             type: object
           - type: 'null'
           title: Features
+        unidentified:
+          items:
+            $ref: '#/components/schemas/UnidentifiedLamp'
+          type: array
+          title: Unidentified
         quality_flags:
           items:
             type: string
@@ -7347,6 +7365,48 @@ components:
       - lamp_ids
       - detail
       title: SurveyIssue
+    UnidentifiedLamp:
+      properties:
+        center_px:
+          items:
+            type: number
+          type: array
+          title: Center Px
+        reason:
+          type: string
+          title: Reason
+        signal:
+          anyOf:
+          - additionalProperties: true
+            type: object
+          - type: 'null'
+          title: Signal
+        decode_score:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Decode Score
+        candidates:
+          items:
+            $ref: '#/components/schemas/LampCandidate'
+          type: array
+          title: Candidates
+      type: object
+      required:
+      - center_px
+      - reason
+      title: UnidentifiedLamp
+      description: 'A lamp the frame shows that the fix does not use, and why: ``not-identified``,
+
+        ``ambiguous`` (two registered signals explain the stripes about equally),
+
+        ``stripes-unclear``, ``unregistered-signal``, ``duplicate-of:<lamp>`` (a second image of
+
+        a lamp already used: reflection, halo), ``not-on-a-lamp`` (no plausible lamp is there
+
+        from the solved pose), ``inconsistent-with-pose``, ``unverified`` (too few lamps for a
+
+        pose to check it against), ``signal-shared-by-lamps``.'
     Wgs84ToLocal:
       properties:
         wgs84:

@@ -1,0 +1,177 @@
+"""Association decides identities and pose together: duplicates and spurious blobs are
+dropped, a misread or shared signal is settled by where the lamp is, over level, oblique and
+far views (services/association)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.positioning.projection import project_points
+from server.positioning.types import CameraIntrinsics, InputSigmas, Lamp, Observation
+from server.services.association import Candidate, Detection, associate
+from server.services.cache import BuildingSnapshot, CachedLamp
+
+CAMERA = CameraIntrinsics(7712, 4352, 5620.0, 5620.0, 3855.5, 2175.5)
+
+
+def _lamp(lamp_id: str, xyz: tuple[float, float, float], hz: float) -> CachedLamp:
+    return CachedLamp(
+        pk=0,
+        lamp_id=lamp_id,
+        level_ordinal=0,
+        level_short_name="G",
+        scheme="pwm",
+        pwm_frequency_hz=hz,
+        pwm_duty=0.5,
+        itf_code=None,
+        model=Lamp(position=np.array(xyz, dtype=float)),
+        modulation={"scheme": "pwm", "frequency_hz": hz, "duty": 0.5},
+    )
+
+
+def _look_at(C: np.ndarray, target: np.ndarray) -> np.ndarray:
+    z = target - C
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+RIG = [  # the Luxapose rig: level phone 2.3 m below
+    ("f2000", (-0.3556, -0.3683, 2.46), 2000.0),
+    ("f2500", (0.3556, -0.3683, 2.46), 2500.0),
+    ("f3000", (0.3556, 0.3683, 2.46), 3000.0),
+    ("f3500", (-0.3556, 0.3683, 2.46), 3500.0),
+    ("f4000", (0.0, 0.0, 2.46), 4000.0),
+]
+CHANDELIER = [  # four lamps 1 m apart, seen from 11 m to the side and 2 m below
+    ("c2000", (-0.5, -0.5, 2.0), 2000.0),
+    ("c3000", (0.5, -0.5, 2.3), 3000.0),
+    ("c4000", (0.5, 0.5, 2.0), 4000.0),
+    ("c5000", (-0.5, 0.5, 2.3), 5000.0),
+]
+GEOMETRIES = {
+    "level-under-rig": (RIG, np.array([0.1, -0.05, 0.15]), None),
+    "tilted-under-rig": (RIG, np.array([-0.4, 0.3, 0.2]), np.array([0.0, 0.0, 2.46])),
+    "oblique-chandelier": (CHANDELIER, np.array([-11.0, 0.4, 0.0]), np.array([0.0, 0.0, 2.15])),
+}
+# Lamps elsewhere in the building, one sending a frequency that is also in view.
+ELSEWHERE = [("far2000", (20.0, 5.0, 2.46), 2000.0), ("far6000", (25.0, 5.0, 2.46), 6000.0)]
+
+
+def _scene(name: str, seed: int):
+    lamps, C, target = GEOMETRIES[name]
+    rng = np.random.default_rng(seed)
+    R = np.eye(3) if target is None else _look_at(C, target)
+    all_lamps = {lid: _lamp(lid, xyz, hz) for lid, xyz, hz in lamps + ELSEWHERE}
+    snap = BuildingSnapshot(
+        building_pk=1,
+        building_id="b",
+        lamp_db_version="1",
+        lamps=all_lamps,
+        calibrations={},
+        levels={0: "G"},
+    )
+    uv = {
+        lid: project_points(np.array(xyz), C, R, CAMERA) + rng.normal(0.0, 0.5, 2)
+        for lid, xyz, _ in lamps
+    }
+    return snap, uv, lamps
+
+
+def _by_signal(snap: BuildingSnapshot, hz: float) -> list[str]:
+    return [lamp.lamp_id for lamp in snap.lamps.values() if lamp.pwm_frequency_hz == hz]
+
+
+def _detection(i: int, uv, lamp_ids: list[tuple[str, float]], confident: bool, score=0.9):
+    return Detection(
+        index=i,
+        observation=Observation(center_px=np.asarray(uv, dtype=float)),
+        candidates=tuple(Candidate(lid, cost) for lid, cost in lamp_ids),
+        confident=confident,
+        evidence=score * (20.0 if confident else 1.0),
+        size_px=45.0,
+        reason=None if confident else "ambiguous",
+    )
+
+
+def _truthful(snap, uv, lamps) -> list[Detection]:
+    return [
+        _detection(i, uv[lid], [(c, 0.0) for c in _by_signal(snap, hz) if c == lid], True)
+        for i, (lid, _, hz) in enumerate(lamps)
+    ]
+
+
+def _solve(detections, snap):
+    return associate(detections, snap, CAMERA, None, InputSigmas())
+
+
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_clear_lamp_is_assigned_and_nothing_else(geometry: str, seed: int) -> None:
+    snap, uv, lamps = _scene(geometry, seed)
+    out = _solve(_truthful(snap, uv, lamps), snap)
+    assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
+    assert out.unassigned == () and out.pose is not None and out.pose.ok
+
+
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+def test_a_weak_duplicate_of_a_lamp_is_dropped_and_named(geometry: str) -> None:
+    snap, uv, lamps = _scene(geometry, 3)
+    dets = _truthful(snap, uv, lamps)
+    first, _, hz = lamps[0]
+    # A reflection of the first lamp a little beside it, decoding to the same signal.
+    dets.append(_detection(len(dets), uv[first] + [60.0, 25.0], [(first, 0.0)], True, score=0.37))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
+    assert out.unassigned == ((len(lamps), f"duplicate-of:{first}"),)
+    assert f"duplicate-detection:{first}" in out.flags
+
+
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+def test_a_spurious_blob_with_a_weak_reading_is_not_sent(geometry: str) -> None:
+    snap, uv, lamps = _scene(geometry, 4)
+    dets = _truthful(snap, uv, lamps)
+    # Unsure between a lamp elsewhere in the building and one of the frame's, and at
+    # neither's place.
+    spot = np.mean([uv[lid] for lid, _, _ in lamps], axis=0) + [700.0, -400.0]
+    dets.append(_detection(len(dets), spot, [("far6000", 0.0), (lamps[2][0], 1.0)], False))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
+    assert out.unassigned == ((len(lamps), "not-on-a-lamp"),)
+    assert "spurious-detection" in out.flags
+
+
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+def test_an_ambiguous_reading_is_settled_by_where_the_lamp_is(geometry: str) -> None:
+    snap, uv, lamps = _scene(geometry, 5)
+    dets = _truthful(snap, uv, lamps)
+    lid, _, _ = lamps[-1]
+    other = lamps[0][0]
+    # Its stripes favour other signals slightly (a lamp already seen, one elsewhere):
+    # geometry must pick the right one.
+    dets[-1] = _detection(
+        len(lamps) - 1, uv[lid], [(other, 0.0), ("far2000", 0.5), (lid, 1.5)], False
+    )
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {i: lamp for i, (lamp, _, _) in enumerate(lamps)}
+
+
+def test_a_signal_two_lamps_send_is_given_to_the_one_in_view() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 6)
+    dets = _truthful(snap, uv, lamps)
+    # f2000's signal is also far2000's: both are candidates, the pose decides.
+    dets[0] = _detection(0, uv["f2000"], [("f2000", 0.0), ("far2000", 0.0)], True)
+    out = _solve(dets, snap)
+    assert dict(out.assigned)[0] == "f2000"
+
+
+def test_two_lamps_without_the_imu_are_sent_unverified_only_when_identified() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 7)
+    dets = _truthful(snap, uv, lamps)[:2]
+    dets.append(_detection(2, uv["f3000"], [("f3000", 0.0), ("f3500", 0.5)], False))
+    out = _solve(dets, snap)
+    # Two clear lamps cannot make a pose without the IMU; the unsure one is not guessed
+    # into the solve, unless trying it gives a consistent three-lamp pose (it does here).
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 2: "f3000"}
