@@ -120,7 +120,7 @@ def test_every_clear_lamp_is_assigned_and_nothing_else(geometry: str, seed: int)
 def test_a_weak_duplicate_of_a_lamp_is_dropped_and_named(geometry: str) -> None:
     snap, uv, lamps = _scene(geometry, 3)
     dets = _truthful(snap, uv, lamps)
-    first, _, hz = lamps[0]
+    first, _, _ = lamps[0]
     # A reflection of the first lamp a little beside it, decoding to the same signal.
     dets.append(_detection(len(dets), uv[first] + [60.0, 25.0], [(first, 0.0)], True, score=0.37))
     out = _solve(dets, snap)
@@ -135,7 +135,7 @@ def test_a_spurious_blob_with_a_weak_reading_is_not_sent(geometry: str) -> None:
     dets = _truthful(snap, uv, lamps)
     # Unsure between a lamp elsewhere in the building and one of the frame's, and at
     # neither's place.
-    spot = np.mean([uv[lid] for lid, _, _ in lamps], axis=0) + [700.0, -400.0]
+    spot = np.mean([uv[lid] for lid, _, _ in lamps], axis=0) + np.array([700.0, -400.0])
     dets.append(_detection(len(dets), spot, [("far6000", 0.0), (lamps[2][0], 1.0)], False))
     out = _solve(dets, snap)
     assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}

@@ -48,7 +48,7 @@ def render(spec: Profile, rng: np.random.Generator) -> np.ndarray:
     """The row profile (float, 0..255) of ``spec`` with a random phase and lamp texture."""
     sub = 16
     P = spec.period_rows
-    n = max(8, int(round(spec.periods * P)))
+    n = max(8, round(spec.periods * P))
     e = spec.exposure_rows
     pad = int(np.ceil((e + 2 * spec.edge_rows + 2) * sub))
     y = (np.arange(-pad, n * sub + pad) + 0.5) / sub
@@ -58,7 +58,7 @@ def render(spec: Profile, rng: np.random.Generator) -> np.ndarray:
     ramp = max(spec.edge_rows, 1e-6)
     # trapezoid pulses: rise over `ramp` rows from 0, fall over `ramp` rows after `on`
     wave = np.clip(np.minimum(x / ramp, (on + ramp - x) / ramp), 0.0, 1.0)
-    k = max(1, int(round(e * sub)))
+    k = max(1, round(e * sub))
     blurred = np.convolve(wave, np.ones(k) / k, mode="same")[pad:-pad]
     g = blurred.reshape(n, sub).mean(axis=1)
     t = np.linspace(-1.0, 1.0, n)
