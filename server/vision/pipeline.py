@@ -118,9 +118,10 @@ class Identity:
 
 
 def _pwm_identity(
-    hypotheses: list[Any], unregistered_gain: float | None, scheme: str = "pwm"
+    hypotheses: list[Any], unregistered_gain: float | None, rows: int, scheme: str = "pwm"
 ) -> Identity:
-    """The decision rule of :mod:`.pwm_model` on scored PWM hypotheses."""
+    """The decision rule of :mod:`.pwm_model` on scored PWM hypotheses of a ``rows``-row
+    profile: a clear margin, and at least ``MIN_IDENTIFYING_PERIODS`` periods in view."""
     out = tuple(
         SignalHypothesis(
             {"scheme": scheme, "frequency_hz": h.registered_hz, "duty": h.registered_duty},
@@ -140,6 +141,8 @@ def _pwm_identity(
         reason = "unregistered-signal"
     elif margin < MARGIN_MIN:
         reason = "ambiguous"
+    elif rows / hypotheses[0].fit.period_rows < MIN_IDENTIFYING_PERIODS:
+        reason = "short-window"
     return Identity(out, margin, unregistered_gain, r2, reason)
 
 
@@ -400,6 +403,12 @@ def _registered_beacons(signal: Signal | None, exp: _Expected) -> list[tuple[flo
 #: from the parametric model (:func:`.fit_pwm`): there the FFT peak and the edge numbering
 #: are biased by 5-8 %; above it they are the better free estimates (bench_pwm_periods.py).
 MODEL_FIT_BELOW_PERIODS = 2.5
+#: Fewer periods than this name no lamp on the stripes alone, whatever the margin: with each
+#: pulse's brightness free, 1.5 periods fit a neighbouring frequency almost as well, and the
+#: likelihood overstates the margin (bench_pwm_periods.py: 23 % wrong at 1.5 periods, a few
+#: per cent at 2). Such a lamp keeps its hypotheses, and the frame's geometry decides
+#: (server.services.association).
+MIN_IDENTIFYING_PERIODS = 2.0
 
 
 def _to_frame(x: float, y: float, transposed: bool, u0: int, v0: int) -> tuple[float, float]:
@@ -460,7 +469,7 @@ def _pwm_identity_of(
         exposure_rows=exposure_rows,
         free=free,
     )
-    return _pwm_identity(hypotheses, gain)
+    return _pwm_identity(hypotheses, gain, prof.size)
 
 
 def _itf_identity(sig: ItfSignal) -> Identity:
