@@ -1,0 +1,90 @@
+"""Real frames made harder: identification must hold, or refuse, never name a wrong lamp.
+
+* Downscaled: the Luxapose frames at 1/2 and 1/3 of their size (lamps of 15-75 px; a row of
+  the small frame spans several sensor rows, so its row time and exposure scale alike).
+* Cropped: each lamp's window cut to about two stripe periods by darkening its other rows.
+"""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from server.vision import sensor_views
+from server.vision.decode import decode_grey
+from server.vision.pipeline import extract_lamps
+from tests.realdata import data_set, missing_reason
+
+LUX = data_set("luxapose")
+if not (LUX / "camera.json").exists():  # pragma: no cover - data kept outside the repo
+    pytest.skip(missing_reason("luxapose"), allow_module_level=True)
+
+CAMERA = json.loads((LUX / "camera.json").read_text())
+RIG = json.loads((LUX / "rig.json").read_text())["lamps"]
+RIG_HZ = {lamp["modulation"]["frequency_hz"] for lamp in RIG}
+FRAMES = {
+    "small_blob.jpg": {2000, 2500, 3000, 3500, 4000},
+    "2014-02-27--18-15-03-62.jpg": {3000, 3500, 4000},
+    "2014-02-27--18-16-34-97.jpg": {2000, 3000, 3500, 4000},
+}
+
+
+def _sensor(name: str) -> np.ndarray:
+    grey = decode_grey((LUX / name).read_bytes())
+    turned = grey.shape[0] > grey.shape[1]
+    return next(iter(sensor_views(grey, turned)))[1]
+
+
+def _named(features) -> tuple[set[float], list[float]]:
+    """The frequencies named, as a set and as named (one per identified detection)."""
+    named = [
+        lp.identity.best.signal["frequency_hz"] for lp in features.lamps if lp.identity.identified
+    ]
+    return set(named), named
+
+
+@pytest.fixture(scope="module", params=sorted(FRAMES))
+def frame(request):
+    return request.param, _sensor(request.param)
+
+
+@pytest.mark.parametrize("factor", [2, 3])
+def test_downscaled_real_frames_still_name_every_lamp(frame, factor: int) -> None:
+    name, sensor = frame
+    h, w = sensor.shape
+    small = cv2.resize(sensor, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+    found = extract_lamps(
+        small,
+        row_time_s=CAMERA["row_time_s"] * factor,
+        exposure_s=CAMERA["exposure_s"],
+        expected=RIG,
+    )
+    # (a lamp split into two blobs may be named twice here; the frame path's association
+    # keeps one and reports the other as a duplicate)
+    named, _ = _named(found)
+    assert named <= FRAMES[name], (named, FRAMES[name])
+    # Every lamp still named at 1/2; at 1/3 the smallest may honestly drop out.
+    missing = FRAMES[name] - named
+    assert len(missing) <= (0 if factor == 2 else 1), missing
+
+
+def test_windows_cut_to_two_periods_name_right_or_nothing(frame) -> None:
+    name, sensor = frame
+    full = extract_lamps(
+        sensor, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"], expected=RIG
+    )
+    cut = sensor.copy()
+    for lp in full.lamps:
+        hz = lp.identity.best.signal["frequency_hz"]
+        period_rows = 1.0 / (hz * CAMERA["row_time_s"])
+        u0, v0, u1, v1 = lp.bbox
+        keep_to = int(v0 + 0.15 * (v1 - v0) + 2.2 * period_rows)
+        cut[keep_to:v1, u0:u1] = 0
+    found = extract_lamps(
+        cut, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"], expected=RIG
+    )
+    named, all_named = _named(found)
+    assert named <= FRAMES[name], (named, all_named)
