@@ -214,7 +214,8 @@ class RejectedBlob:
     """A bright blob that is not reported as a lamp, and why (never silently dropped).
 
     ``reason``: ``"dim"`` (much dimmer than the brightest lamp: reflection or halo),
-    ``"nested"`` (a ring around a brighter blob), ``"duplicate"``, ``"too-small"``.
+    ``"nested"`` (a ring around a brighter blob), ``"duplicate"``, ``"too-small"``,
+    ``"over-budget"`` (beyond the ``MAX_CANDIDATES`` strongest regions).
     """
 
     bbox: tuple[int, int, int, int]
@@ -242,7 +243,8 @@ class FrameFeatures:
         ``roi``, ``shape``, ``signal``, ``total`` in milliseconds.
     rejected : tuple of RejectedBlob
     flags : tuple of str
-        ``"no-lamp"``, ``"frame-too-small"``, ``"rolling-axis-uncertain"``.
+        ``"no-lamp"``, ``"frame-too-small"``, ``"rolling-axis-uncertain"``,
+        ``"candidates-over-budget"``.
     """
 
     lamps: tuple[LampFeatures, ...]
@@ -409,6 +411,13 @@ MODEL_FIT_BELOW_PERIODS = 2.5
 #: per cent at 2). Such a lamp keeps its hypotheses, and the frame's geometry decides
 #: (server.services.association).
 MIN_IDENTIFYING_PERIODS = 2.0
+#: Registered PWM signals scored per lamp: the nearest to its reading (``_pwm_identity_of``).
+#: Three, so the runner-up on either side of the best is always among them.
+HYPOTHESES_SCORED = 3
+#: Candidate regions measured per frame, the strongest first: a ceiling full of lamps shows
+#: a dozen, and positioning needs three; beyond this a frame of glints and reflections would
+#: cost seconds (flag ``candidates-over-budget``, regions rejected as ``"over-budget"``).
+MAX_CANDIDATES = 24
 
 
 def _to_frame(x: float, y: float, transposed: bool, u0: int, v0: int) -> tuple[float, float]:
@@ -450,7 +459,11 @@ def _pwm_identity_of(
     row_time_sigma: float,
     exposure_rows: float | None,
 ) -> Identity:
-    """Score every registered PWM signal against the profile (:func:`.score_hypotheses`)."""
+    """Score the registered PWM signals nearest the reading against the profile
+    (:func:`.score_hypotheses`): the ``HYPOTHESES_SCORED`` nearest in frequency ratio. A
+    reading is off by a few per cent at worst (two periods in view) while registered
+    frequencies are further apart, so farther signals cannot win, and a building with dozens
+    of frequencies costs no more per lamp than one with three."""
     spread = 3.0 * row_time_sigma
     outside = all(abs(sig.frequency_hz / f - 1.0) > spread for f, _ in exp.pwm_signals)
     # Only a reading outside every registered range can be an unregistered lamp: only then
@@ -460,9 +473,10 @@ def _pwm_identity_of(
         if outside
         else None
     )
+    nearest = sorted(exp.pwm_signals, key=lambda fd: abs(math.log(sig.frequency_hz / fd[0])))
     hypotheses, gain = score_hypotheses(
         prof,
-        exp.pwm_signals,
+        nearest[:HYPOTHESES_SCORED],
         row_time_s=row_time_s,
         period_hint_rows=sig.period_rows,
         row_time_sigma=row_time_sigma,
@@ -899,7 +913,15 @@ def extract_lamps(
     signal_ms = 0.0
     lamps: list[LampFeatures] = []
     rejected: list[RejectedBlob] = []
-    for roi in search.rois:
+    # Bounded cost on hard frames: regions by evidence (bright area, then peak), and only the
+    # first MAX_CANDIDATES measured; the rest are reported, not silently dropped.
+    ranked = sorted(search.rois, key=lambda r: (-r.n_cells, -r.peak))
+    for roi in ranked[MAX_CANDIDATES:]:
+        centre = ((roi.u0 + roi.u1) / 2.0, (roi.v0 + roi.v1) / 2.0)
+        rejected.append(RejectedBlob((roi.u0, roi.v0, roi.u1, roi.v1), centre, "over-budget"))
+    if len(ranked) > MAX_CANDIDATES:
+        flags.append("candidates-over-budget")
+    for roi in ranked[:MAX_CANDIDATES]:
         ts = time.perf_counter()
         crop = grey[roi.slices]
         a = np.ascontiguousarray(crop.T if transposed else crop)
@@ -917,6 +939,17 @@ def extract_lamps(
         ts = time.perf_counter()
         ii = cv2.integral(a) if shapes else None
         for sh in shapes:
+            if len(lamps) >= MAX_CANDIDATES:
+                x0, y0, x1, y1 = sh.bbox
+                bu0, bv0 = _to_frame(x0, y0, transposed, roi.u0, roi.v0)
+                bu1, bv1 = _to_frame(x1, y1, transposed, roi.u0, roi.v0)
+                box = (int(bu0), int(bv0), int(bu1), int(bv1))
+                rejected.append(
+                    RejectedBlob(box, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), "over-budget")
+                )
+                if "candidates-over-budget" not in flags:
+                    flags.append("candidates-over-budget")
+                continue
             lamp_flags = list(sh.flags)
             signal: Signal | None = None
             score = 0.0

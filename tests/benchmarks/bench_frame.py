@@ -3,8 +3,8 @@ side by side in one run.
 
 Frames:
 
-* the two real 33 MP Luxapose frames, ``small_blob.jpg`` and ``2014-02-27--18-15-03-62.jpg``
-  (``../shared/data/luxapose``);
+* the three real 33 MP Luxapose frames, ``small_blob.jpg``, ``2014-02-27--18-15-03-62.jpg``
+  and ``2014-02-27--18-16-34-97.jpg`` (the data directory of ``tests/realdata.py``);
 * a 13 MP ``chen2024``-like frame (one ITF lamp and its beacon: the single-lamp case the
   service is built for) and a 12 MP frame holding three large lamps (the multi-lamp stress
   case), drawn by ``tests.vision.synth``;
@@ -79,6 +79,13 @@ REAL_TRUTH = {
         ((2832, 3734), 3000.0),
         ((3809, 2996), 4000.0),
         ((2974, 2061), 3500.0),
+    ],
+    # f2000's image spans about two stripe periods
+    "2014-02-27--18-16-34-97.jpg": [
+        ((3162, 4404), 4000.0),
+        ((1937, 4527), 3500.0),
+        ((3264, 5633), 3000.0),
+        ((3059, 3194), 2000.0),
     ],
 }
 MATCH_PX = 60.0  # a report claims a true lamp within this distance of its centre
@@ -341,10 +348,14 @@ def false_lamps(case: Case, reports: list[tuple[float, float, float | None]]) ->
 
 
 def onelamp_reports(res) -> list[tuple[float, float, float | None]]:
+    """Each lamp's centre and frequency: the registered one it was identified as, else the
+    measured one (the frame path names lamps by identity, not by the rounded reading)."""
     out = []
     for lamp in res.lamps:
         sig = lamp.signal.as_dict() if lamp.signal else {}
-        out.append((*lamp.center_px, sig.get("frequency_hz")))
+        best = lamp.identity.best
+        named = best.signal.get("frequency_hz") if lamp.identity.identified and best else None
+        out.append((*lamp.center_px, named if named is not None else sig.get("frequency_hz")))
     return out
 
 

@@ -88,3 +88,17 @@ def test_windows_cut_to_two_periods_name_right_or_nothing(frame) -> None:
     )
     named, all_named = _named(found)
     assert named <= FRAMES[name], (named, all_named)
+
+
+def test_a_frame_of_many_glints_is_measured_within_budget() -> None:
+    from server.vision.pipeline import MAX_CANDIDATES
+
+    rng = np.random.default_rng(0)
+    grey = np.full((3000, 4000), 10, np.uint8)
+    for _ in range(3 * MAX_CANDIDATES):
+        u, v = int(rng.integers(50, 3950)), int(rng.integers(50, 2950))
+        cv2.circle(grey, (u, v), int(rng.integers(12, 30)), 230, -1)
+    found = extract_lamps(grey, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"])
+    over = [r for r in found.rejected if r.reason == "over-budget"]
+    assert "candidates-over-budget" in found.flags and over
+    assert len(found.lamps) <= MAX_CANDIDATES
