@@ -9,7 +9,7 @@
 #                    to x east, y north, z up), camera.json from phones/cameras/lumia_1020_back.py
 #   vlpcalibration/  photodiode RSS surveys (ShawnSun95/VLPCalibration): data/RSS.txt,
 #                    data/RSS_0616.txt
-# rig.json and camera.json are written by hand from those Python files: see docs/datasets.md.
+# rig.json and camera.json are transcribed from those Python files: docs/datasets.md has both.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 dest="${1:-$here/../shared/data}"
@@ -20,4 +20,4 @@ git clone -q --depth 1 https://github.com/lab11/vlc-localization "$work/lux"
 cp "$work"/lux/processing/samples/*.jpg "$dest/luxapose/"
 git clone -q --depth 1 https://github.com/ShawnSun95/VLPCalibration "$work/vlp"
 cp "$work/vlp/data/RSS.txt" "$work/vlp/data/RSS_0616.txt" "$dest/vlpcalibration/"
-echo "data in $dest; write luxapose/rig.json and camera.json as docs/datasets.md describes"
+echo "data in $dest; write luxapose/rig.json and camera.json from docs/datasets.md"

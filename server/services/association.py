@@ -7,8 +7,8 @@ short, blurred window may leave two frequencies close. Geometry can: the lamps' 
 positions must all be seen from one camera pose. The rule, in order:
 
 1. **Core.** Detections identified with a clear margin whose signal names one lamp of the
-   building, strongest evidence first; a second detection of a lamp already taken is a
-   duplicate (the weaker one, by decode score and margin).
+   building. Two such detections of one lamp (the lamp and its reflection) wait for the
+   pose to tell which is where the lamp is, unless the rest cannot make a pose.
 2. **Pose.** With enough core lamps (two with the IMU, three otherwise) the multi-lamp solver
    (:func:`server.positioning.multi.multi_lamp`) fits one pose and leaves out a lamp its
    chi-square test rejects. With too few, the other detections' plausible lamps are tried,
@@ -164,20 +164,38 @@ def _predicted(est: PoseEstimate, lamp: CachedLamp, camera: CameraIntrinsics) ->
     return project_points(lamp.model.position, est.position, est.R_wc, camera)
 
 
-def _core(detections: Sequence[Detection]) -> tuple[dict[int, str], dict[int, str]]:
-    """Confident detections naming exactly one lamp, strongest first; the rest, with why."""
+def _core(detections: Sequence[Detection], imu: bool) -> tuple[dict[int, str], dict[int, str]]:
+    """Confident detections naming exactly one lamp; the rest, with why.
+
+    Two confident detections of one lamp (the lamp and its reflection, or a halo split off)
+    both wait for the pose, which tells which one sits where the lamp is -- the brighter
+    image is not always the direct one. Only when the other lamps cannot make a pose with
+    a lamp to spare does the stronger one enter the core.
+    """
     chosen: dict[int, str] = {}
     pending: dict[int, str] = {}
+    claims: dict[str, list[Detection]] = {}
     for det in sorted(detections, key=lambda d: -d.evidence):
         best = [c for c in det.candidates if c.cost == 0.0]
         if not det.confident:
             pending[det.index] = det.reason or "not-identified"
         elif len(best) != 1:
             pending[det.index] = "signal-shared-by-lamps" if best else "unregistered-signal"
-        elif best[0].lamp_id in chosen.values():
-            pending[det.index] = f"duplicate-of:{best[0].lamp_id}"
         else:
-            chosen[det.index] = best[0].lamp_id
+            claims.setdefault(best[0].lamp_id, []).append(det)
+    for lamp_id, dets in claims.items():
+        if len(dets) == 1:
+            chosen[dets[0].index] = lamp_id
+    contested = {lamp_id: dets for lamp_id, dets in claims.items() if len(dets) > 1}
+    # Deferring needs a pose with redundancy to judge by (one lamp more than the minimum:
+    # an exact P3P fit has several roots and cannot check anything).
+    take_strongest = not _enough(len(chosen) - 1, imu)
+    for lamp_id, dets in contested.items():
+        for k, det in enumerate(dets):
+            if take_strongest and k == 0:
+                chosen[det.index] = lamp_id
+            else:
+                pending[det.index] = f"duplicate-of:{lamp_id}"
     return chosen, pending
 
 
@@ -193,9 +211,18 @@ def _complete(
     """Too few core lamps for a pose: try the pending detections' plausible lamps."""
     imu = R_wc is not None
     uncertain = sorted(pending, key=lambda i: -by_index[i].evidence)[:3]
-    options = [[None, *(c.lamp_id for c in by_index[i].candidates)][:4] for i in uncertain]
+    options = [
+        [*(c.lamp_id for c in sorted(by_index[i].candidates, key=lambda c: c.cost)[:3]), None]
+        for i in uncertain
+    ]
+    # Likeliest first: each detection's best reading before its alternatives, "spurious"
+    # last, so the cap cuts the least likely combinations.
+    combos = sorted(
+        itertools.product(*(range(len(o)) for o in options)), key=lambda ks: (sum(ks), ks)
+    )
     best: tuple[tuple[int, float], dict[int, str], PoseEstimate] | None = None
-    for combo in itertools.islice(itertools.product(*options), MAX_COMPLETIONS):
+    for ks in combos[:MAX_COMPLETIONS]:
+        combo = [options[j][k] for j, k in enumerate(ks)]
         trial = dict(chosen)
         for i, lamp_id in zip(uncertain, combo, strict=True):
             if lamp_id is not None and lamp_id not in trial.values():
@@ -276,8 +303,8 @@ def associate(
     Association
     """
     by_index = {d.index: d for d in detections}
-    chosen, pending = _core(detections)
     imu = R_wc is not None
+    chosen, pending = _core(detections, imu)
     flags: list[str] = []
     est: PoseEstimate | None = None
     if _enough(len(chosen), imu):
