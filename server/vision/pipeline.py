@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -24,7 +24,7 @@ import numpy as np
 from ._util import quantiles
 from .ellipse import EllipseFit
 from .pwm_model import MARGIN_MIN, MODULATION_R2_MIN, UNREGISTERED_MIN, fit_pwm, score_hypotheses
-from .roi import find_rois
+from .roi import Roi, find_rois
 from .shape import LampShape, segment_roi
 from .stripes import (
     ItfParams,
@@ -785,6 +785,200 @@ def _beacon_lit_check(
     return pred is not None and int((pred <= 0.35).sum()) >= 2
 
 
+# --------------------------------------------------------------------------- stages
+
+
+def _rolling_axis(
+    grey: np.ndarray, rois: Sequence[Roi], given: RollingAxis | None
+) -> tuple[RollingAxis, str, float, list[str]]:
+    """The stripe direction: the caller's, or voted by the regions' stripe gradients
+    (weighted by their size); ``"rows"`` with ``rolling-axis-uncertain`` when the vote is weak."""
+    if given is not None:
+        return given, "given", float("nan"), []
+    vote = weight = 0.0
+    for roi in rois:
+        ax, st = stripe_axis(grey[roi.slices])
+        vote += (st if ax == "rows" else -st) * roi.n_cells
+        weight += roi.n_cells
+    strength = abs(vote) / max(weight, 1e-9)
+    if strength < 0.1:
+        return "rows", "default", strength, ["rolling-axis-uncertain"]
+    return ("rows" if vote >= 0 else "columns"), "detected", strength, []
+
+
+def _dark_gap_rows(exp: _Expected, row_time_s: float) -> int | None:
+    """The longest dark gap between one lamp's stripes, when every scheme tried fixes one."""
+    gaps = {"pwm": exp.pwm_max_gap_s, "itf": exp.itf_max_gap_s}
+    known = [g for sc in exp.schemes if (g := gaps[sc]) is not None]
+    if len(known) != len(exp.schemes):
+        return None
+    return math.ceil(max(known) / row_time_s) + 2
+
+
+def _within_budget(rois: Sequence[Roi]) -> tuple[list[Roi], list[RejectedBlob]]:
+    """Regions by evidence (bright area, then peak): the first ``MAX_CANDIDATES`` to measure,
+    the rest reported as ``over-budget`` (bounded cost on a frame of glints)."""
+    ranked = sorted(rois, key=lambda r: (-r.n_cells, -r.peak))
+    over = [
+        RejectedBlob(
+            (r.u0, r.v0, r.u1, r.v1), ((r.u0 + r.u1) / 2.0, (r.v0 + r.v1) / 2.0), "over-budget"
+        )
+        for r in ranked[MAX_CANDIDATES:]
+    ]
+    return ranked[:MAX_CANDIDATES], over
+
+
+class _RoiView:
+    """One region, oriented so that its stripes run along rows, and the way back to the
+    frame's pixel grid."""
+
+    def __init__(self, grey: np.ndarray, roi: Roi, transposed: bool) -> None:
+        crop = grey[roi.slices]
+        self.a = np.ascontiguousarray(crop.T if transposed else crop)
+        self.roi = roi
+        self.transposed = transposed
+
+    def point(self, x: float, y: float) -> tuple[float, float]:
+        return _to_frame(x, y, self.transposed, self.roi.u0, self.roi.v0)
+
+    def box(self, x0: float, y0: float, x1: float, y1: float) -> tuple[int, int, int, int]:
+        bu0, bv0 = self.point(x0, y0)
+        bu1, bv1 = self.point(x1, y1)
+        return int(bu0), int(bv0), int(bu1), int(bv1)
+
+    def rejected(self, bbox: tuple[int, int, int, int], reason: str) -> RejectedBlob:
+        box = self.box(*bbox)
+        return RejectedBlob(box, ((box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0), reason)
+
+
+def _find_shapes(view: _RoiView, gap: int | None) -> tuple[list[LampShape], list[RejectedBlob]]:
+    """The lamp outlines in one region (:func:`.segment_roi`) and the blobs it rejected."""
+    shapes, _levels, rej = segment_roi(view.a, max_gap_px=gap)
+    return list(shapes), [view.rejected((b[0], b[1], b[2], b[3]), reason) for b, reason in rej]
+
+
+@dataclass(frozen=True)
+class _StripeContext:
+    """What decoding a lamp's stripes needs beyond the lamp: the registered signals, the
+    camera's row time (and its uncertainty) and exposure, the frame's size."""
+
+    exp: _Expected
+    row_time_s: float
+    exposure_s: float | None
+    row_time_sigma: float
+    frame_size: tuple[int, int]
+
+    @property
+    def exposure_rows(self) -> float | None:
+        return self.exposure_s / self.row_time_s if self.exposure_s else None
+
+
+def _cut_by_edge(bbox: tuple[int, int, int, int], ell: EllipseFit | None, w: int, h: int) -> bool:
+    """The blob touches the frame's border, or its fitted outline leaves the frame (a dark
+    stripe can hide the cut rows from the mask)."""
+    if bbox[0] <= 0 or bbox[1] <= 0 or bbox[2] >= w or bbox[3] >= h:
+        return True
+    if ell is None:
+        return False
+    t = math.radians(ell.angle_deg)
+    a2, b2 = ell.major_px / 2.0, ell.minor_px / 2.0
+    ex = math.hypot(a2 * math.cos(t), b2 * math.sin(t))
+    ey = math.hypot(a2 * math.sin(t), b2 * math.cos(t))
+    cu, cv = ell.center
+    return cu - ex < -0.5 or cv - ey < -0.5 or cu + ex > w - 0.5 or cv + ey > h - 0.5
+
+
+def _measure_lamp(
+    view: _RoiView, sh: LampShape, ii: np.ndarray | None, ctx: _StripeContext
+) -> LampFeatures:
+    """One outline's signal, identity and beacon, in the frame's pixel grid."""
+    lamp_flags = list(sh.flags)
+    signal: Signal | None = None
+    score = 0.0
+    beacon = sh.beacon
+    identity = Identity(reason="no-ellipse")
+    if sh.ellipse is not None:
+        dec = _decode_signal(
+            view.a, ii, sh, ctx.exp, ctx.row_time_s, ctx.exposure_s, ctx.row_time_sigma
+        )
+        signal, score, identity = dec.signal, dec.score, dec.identity
+        if beacon is not None and not _beacon_lit_check(
+            view.a, sh, dec.ys, dec.s_norm, signal, ctx.exp, ctx.exposure_rows
+        ):
+            beacon = None
+        if isinstance(signal, PwmSignal) and signal.n_periods < 2.0:
+            lamp_flags.append("short-window")
+    if signal is None:
+        lamp_flags.append("no-signal")
+        score = 0.0
+    bbox = view.box(*sh.bbox)
+    ell = None
+    if sh.ellipse is not None:
+        ell = (sh.ellipse.transposed() if view.transposed else sh.ellipse).shifted(
+            view.roi.u0, view.roi.v0
+        )
+        center = ell.center
+    else:
+        center = ((bbox[0] + bbox[2] - 1) / 2.0, (bbox[1] + bbox[3] - 1) / 2.0)
+    if _cut_by_edge(bbox, ell, *ctx.frame_size):
+        lamp_flags.append("cut-by-edge")
+    beacon_px = view.point(beacon[0], beacon[1]) if beacon is not None else None
+    return LampFeatures(
+        (float(center[0]), float(center[1])),
+        ell,
+        (float(beacon_px[0]), float(beacon_px[1])) if beacon_px is not None else None,
+        signal,
+        float(score),
+        tuple(dict.fromkeys(lamp_flags)),
+        bbox,
+        sh.area_px,
+        sh.on_level,
+        sh.peak_level,
+        sh.background,
+        sh.beacon_diameter_px if beacon is not None else None,
+        identity,
+    )
+
+
+def _clean_up(
+    lamps: list[LampFeatures], min_lamp_px: float, dim_ratio: float
+) -> tuple[list[LampFeatures], list[RejectedBlob]]:
+    """Frame-level clean-up, largest first: a blob inside a kept lamp's half minor axis is a
+    duplicate, one smaller than ``min_lamp_px`` too small, one much dimmer than the
+    brightest lamp (``dim_ratio`` of its peak contrast) a reflection or halo."""
+    rejected: list[RejectedBlob] = []
+    kept: list[LampFeatures] = []
+    for lp in sorted(lamps, key=lambda lp: -lp.area_px):
+        size = (
+            lp.ellipse.minor_px
+            if lp.ellipse
+            else min(lp.bbox[2] - lp.bbox[0], lp.bbox[3] - lp.bbox[1])
+        )
+        dup = any(
+            math.dist(lp.center_px, k.center_px)
+            < 0.5 * (k.ellipse.minor_px if k.ellipse else 1.0 + k.bbox[2] - k.bbox[0])
+            for k in kept
+        )
+        if dup:
+            rejected.append(RejectedBlob(lp.bbox, lp.center_px, "duplicate"))
+        elif size < min_lamp_px:
+            rejected.append(RejectedBlob(lp.bbox, lp.center_px, "too-small"))
+        else:
+            kept.append(lp)
+    if not kept:
+        return kept, rejected
+    # Peak (99th percentile) rather than plateau: real lamps are bright LED chips on a
+    # dimmer diffuser, and the chips saturate in every real lamp of a frame.
+    ref = max(lp.peak_level - lp.background for lp in kept)
+    bright = []
+    for lp in kept:
+        if lp.peak_level - lp.background < dim_ratio * ref:
+            rejected.append(RejectedBlob(lp.bbox, lp.center_px, "dim"))
+        else:
+            bright.append(lp)
+    return bright, rejected
+
+
 # --------------------------------------------------------------------------- entry point
 
 
@@ -868,7 +1062,7 @@ def extract_lamps(
             [], rolling_axis, "given" if rolling_axis else "none", 0.0, {}, [], ("frame-too-small",)
         )
 
-    # ---- 1. ROI search on a sparse sample
+    # ---- 1. candidate regions, on a sparse sample
     t0 = time.perf_counter()
     search = find_rois(grey, stride=roi_stride)
     timings = {"roi": (time.perf_counter() - t0) * 1e3}
@@ -878,175 +1072,36 @@ def extract_lamps(
 
     # ---- 2. stripe direction (the rolling axis is a sensor property: one per frame)
     t1 = time.perf_counter()
-    flags: list[str] = []
-    if rolling_axis is not None:
-        axis, source, strength = rolling_axis, "given", float("nan")
-    else:
-        vote = 0.0
-        weight = 0.0
-        for roi in search.rois:
-            ax, st = stripe_axis(grey[roi.slices])
-            wgt = float(roi.n_cells)
-            vote += (st if ax == "rows" else -st) * wgt
-            weight += wgt
-        strength = abs(vote) / max(weight, 1e-9)
-        axis = "rows" if vote >= 0 else "columns"
-        source = "detected"
-        if strength < 0.1:
-            axis, source = "rows", "default"
-            flags.append("rolling-axis-uncertain")
-    transposed = axis == "columns"
-
-    gap = max_gap_px
-    if gap is None:
-        # The registered signals fix the longest dark gap only if every scheme tried has one.
-        gaps = {"pwm": exp.pwm_max_gap_s, "itf": exp.itf_max_gap_s}
-        known = [g for sc in exp.schemes if (g := gaps[sc]) is not None]
-        if len(known) == len(exp.schemes):
-            gap = math.ceil(max(known) / row_time_s) + 2
+    axis, source, strength, flags = _rolling_axis(grey, search.rois, rolling_axis)
+    gap = max_gap_px if max_gap_px is not None else _dark_gap_rows(exp, row_time_s)
     timings["axis"] = (time.perf_counter() - t1) * 1e3
 
-    exposure_rows = exposure_s / row_time_s if exposure_s else None
-
-    # ---- 3/4. per ROI: outline, then signal
-    shape_ms = 0.0
-    signal_ms = 0.0
-    lamps: list[LampFeatures] = []
-    rejected: list[RejectedBlob] = []
-    # Bounded cost on hard frames: regions by evidence (bright area, then peak), and only the
-    # first MAX_CANDIDATES measured; the rest are reported, not silently dropped.
-    ranked = sorted(search.rois, key=lambda r: (-r.n_cells, -r.peak))
-    for roi in ranked[MAX_CANDIDATES:]:
-        centre = ((roi.u0 + roi.u1) / 2.0, (roi.v0 + roi.v1) / 2.0)
-        rejected.append(RejectedBlob((roi.u0, roi.v0, roi.u1, roi.v1), centre, "over-budget"))
-    if len(ranked) > MAX_CANDIDATES:
+    # ---- 3/4. per region, strongest first and within budget: outlines, then signals
+    ranked, over = _within_budget(search.rois)
+    rejected = over
+    if over:
         flags.append("candidates-over-budget")
-    for roi in ranked[:MAX_CANDIDATES]:
+    stripes = _StripeContext(exp, row_time_s, exposure_s, row_time_sigma, (w, h))
+    lamps: list[LampFeatures] = []
+    shape_ms = signal_ms = 0.0
+    for roi in ranked:
         ts = time.perf_counter()
-        crop = grey[roi.slices]
-        a = np.ascontiguousarray(crop.T if transposed else crop)
-        shapes, _levels, rej = segment_roi(a, max_gap_px=gap)
-        for (x0, y0, x1, y1), reason in rej:
-            cu, cv = _to_frame((x0 + x1) / 2.0, (y0 + y1) / 2.0, transposed, roi.u0, roi.v0)
-            bu0, bv0 = _to_frame(x0, y0, transposed, roi.u0, roi.v0)
-            bu1, bv1 = _to_frame(x1, y1, transposed, roi.u0, roi.v0)
-            rejected.append(
-                RejectedBlob(
-                    (int(bu0), int(bv0), int(bu1), int(bv1)), (float(cu), float(cv)), reason
-                )
-            )
+        view = _RoiView(grey, roi, axis == "columns")
+        shapes, rej = _find_shapes(view, gap)
+        rejected += rej
         shape_ms += (time.perf_counter() - ts) * 1e3
         ts = time.perf_counter()
-        ii = cv2.integral(a) if shapes else None
+        ii = cv2.integral(view.a) if shapes else None
         for sh in shapes:
             if len(lamps) >= MAX_CANDIDATES:
-                x0, y0, x1, y1 = sh.bbox
-                bu0, bv0 = _to_frame(x0, y0, transposed, roi.u0, roi.v0)
-                bu1, bv1 = _to_frame(x1, y1, transposed, roi.u0, roi.v0)
-                box = (int(bu0), int(bv0), int(bu1), int(bv1))
-                rejected.append(
-                    RejectedBlob(box, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), "over-budget")
-                )
+                rejected.append(view.rejected(sh.bbox, "over-budget"))
                 if "candidates-over-budget" not in flags:
                     flags.append("candidates-over-budget")
                 continue
-            lamp_flags = list(sh.flags)
-            signal: Signal | None = None
-            score = 0.0
-            beacon = sh.beacon
-            identity = Identity(reason="no-ellipse")
-            if sh.ellipse is not None:
-                dec = _decode_signal(a, ii, sh, exp, row_time_s, exposure_s, row_time_sigma)
-                signal, score, ys, s_norm, identity = (
-                    dec.signal,
-                    dec.score,
-                    dec.ys,
-                    dec.s_norm,
-                    dec.identity,
-                )
-                if beacon is not None and not _beacon_lit_check(
-                    a, sh, ys, s_norm, signal, exp, exposure_rows
-                ):
-                    beacon = None
-                if isinstance(signal, PwmSignal) and signal.n_periods < 2.0:
-                    lamp_flags.append("short-window")
-            if signal is None:
-                lamp_flags.append("no-signal")
-                score = 0.0
-            x0, y0, x1, y1 = sh.bbox
-            bu0, bv0 = _to_frame(x0, y0, transposed, roi.u0, roi.v0)
-            bu1, bv1 = _to_frame(x1, y1, transposed, roi.u0, roi.v0)
-            bbox = (int(bu0), int(bv0), int(bu1), int(bv1))
-            ell = None
-            if sh.ellipse is not None:
-                ell = sh.ellipse.transposed() if transposed else sh.ellipse
-                ell = ell.shifted(roi.u0, roi.v0)
-                center = ell.center
-            else:
-                center = ((bbox[0] + bbox[2] - 1) / 2.0, (bbox[1] + bbox[3] - 1) / 2.0)
-            if bbox[0] <= 0 or bbox[1] <= 0 or bbox[2] >= w or bbox[3] >= h:
-                lamp_flags.append("cut-by-edge")
-            elif ell is not None:
-                # The fitted outline leaves the frame: the blob is cut (a dark stripe can hide
-                # the cut rows from the mask).
-                t = math.radians(ell.angle_deg)
-                a2, b2 = ell.major_px / 2.0, ell.minor_px / 2.0
-                ex = math.hypot(a2 * math.cos(t), b2 * math.sin(t))
-                ey = math.hypot(a2 * math.sin(t), b2 * math.cos(t))
-                cu, cv = ell.center
-                if cu - ex < -0.5 or cv - ey < -0.5 or cu + ex > w - 0.5 or cv + ey > h - 0.5:
-                    lamp_flags.append("cut-by-edge")
-            if beacon is not None:
-                beacon = _to_frame(beacon[0], beacon[1], transposed, roi.u0, roi.v0)
-            lamps.append(
-                LampFeatures(
-                    (float(center[0]), float(center[1])),
-                    ell,
-                    (float(beacon[0]), float(beacon[1])) if beacon is not None else None,
-                    signal,
-                    float(score),
-                    tuple(dict.fromkeys(lamp_flags)),
-                    bbox,
-                    sh.area_px,
-                    sh.on_level,
-                    sh.peak_level,
-                    sh.background,
-                    sh.beacon_diameter_px if beacon is not None else None,
-                    identity,
-                )
-            )
+            lamps.append(_measure_lamp(view, sh, ii, stripes))
         signal_ms += (time.perf_counter() - ts) * 1e3
 
     # ---- 5. frame-level clean-up: duplicates, too small, much dimmer than the brightest
-    lamps.sort(key=lambda lp: -lp.area_px)
-    kept: list[LampFeatures] = []
-    for lp in lamps:
-        size = (
-            lp.ellipse.minor_px
-            if lp.ellipse
-            else min(lp.bbox[2] - lp.bbox[0], lp.bbox[3] - lp.bbox[1])
-        )
-        dup = any(
-            math.dist(lp.center_px, k.center_px)
-            < 0.5 * (k.ellipse.minor_px if k.ellipse else 1.0 + k.bbox[2] - k.bbox[0])
-            for k in kept
-        )
-        if dup:
-            rejected.append(RejectedBlob(lp.bbox, lp.center_px, "duplicate"))
-        elif size < min_lamp_px:
-            rejected.append(RejectedBlob(lp.bbox, lp.center_px, "too-small"))
-        else:
-            kept.append(lp)
-    if kept:
-        # Peak (99th percentile) rather than plateau: real lamps are bright LED chips on a
-        # dimmer diffuser, and the chips saturate in every real lamp of a frame.
-        ref = max(lp.peak_level - lp.background for lp in kept)
-        bright = []
-        for lp in kept:
-            if lp.peak_level - lp.background < dim_ratio * ref:
-                rejected.append(RejectedBlob(lp.bbox, lp.center_px, "dim"))
-            else:
-                bright.append(lp)
-        kept = bright
+    kept, dropped = _clean_up(lamps, min_lamp_px, dim_ratio)
     timings.update(shape=shape_ms, signal=signal_ms)
-    return done(kept, axis, source, strength, timings, rejected, tuple(flags))
+    return done(kept, axis, source, strength, timings, rejected + dropped, tuple(flags))
