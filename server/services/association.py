@@ -245,6 +245,37 @@ def _complete(
     return best[1], best[2]
 
 
+def _consistent(est: PoseEstimate) -> bool:
+    return est.ok and "lamps-inconsistent" not in est.quality_flags
+
+
+def _leave_one_out(
+    chosen: Mapping[int, str],
+    by_index: Mapping[int, Detection],
+    snap: BuildingSnapshot,
+    camera: CameraIntrinsics,
+    R_wc: np.ndarray | None,
+    sigmas: InputSigmas,
+    first: PoseEstimate,
+) -> tuple[PoseEstimate, list[int]]:
+    """The core without the one detection whose absence leaves a consistent fit with a lamp
+    to spare (so that consistency means something), lowest chi-square first; else the
+    first fit as it was."""
+    imu = R_wc is not None
+    if not _enough(len(chosen) - 2, imu):
+        return first, []
+    best: tuple[float, PoseEstimate, int] | None = None
+    for i in chosen:
+        rest = {k: v for k, v in chosen.items() if k != i}
+        est, rejected = _solve(rest, by_index, snap, camera, R_wc, sigmas)
+        if rejected or not _consistent(est):
+            continue
+        chi2 = est.diagnostics.get("chi2", math.inf)
+        if best is None or chi2 < best[0]:
+            best = (chi2, est, i)
+    return (first, []) if best is None else (best[1], [best[2]])
+
+
 def _verify(
     pending: Mapping[int, str],
     chosen: dict[int, str],
@@ -309,6 +340,10 @@ def associate(
     est: PoseEstimate | None = None
     if _enough(len(chosen), imu):
         est, rejected = _solve(chosen, by_index, snap, camera, R_wc, sigmas)
+        if not est.ok or "lamps-inconsistent" in est.quality_flags:
+            # No single lamp the solver could leave out explains the misfit (or no pose at
+            # all: a reflection of a lamp out of view can put it behind the camera).
+            est, rejected = _leave_one_out(chosen, by_index, snap, camera, R_wc, sigmas, est)
         for i in rejected:
             flags.append(f"detection-rejected-by-pose:{chosen.pop(i)}")
             pending[i] = "inconsistent-with-pose"

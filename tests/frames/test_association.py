@@ -175,3 +175,16 @@ def test_two_lamps_without_the_imu_are_sent_unverified_only_when_identified() ->
     # Two clear lamps cannot make a pose without the IMU; the unsure one is not guessed
     # into the solve, unless trying it gives a consistent three-lamp pose (it does here).
     assert dict(out.assigned) == {0: "f2000", 1: "f2500", 2: "f3000"}
+
+
+@pytest.mark.parametrize("geometry", ["level-under-rig", "tilted-under-rig"])
+def test_a_reflection_of_a_lamp_out_of_view_is_left_out_by_the_pose(geometry: str) -> None:
+    snap, uv, lamps = _scene(geometry, 8)
+    dets = _truthful(snap, uv, lamps)
+    # A confident reading of far6000 (out of view) in the middle of the frame: a reflection.
+    spot = np.mean([uv[lid] for lid, _, _ in lamps], axis=0) + np.array([350.0, 250.0])
+    dets.append(_detection(len(dets), spot, [("far6000", 0.0)], True, score=0.95))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
+    assert dict(out.unassigned) == {len(lamps): "inconsistent-with-pose"}
+    assert "detection-rejected-by-pose:far6000" in out.flags
