@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -71,6 +71,8 @@ _ZOOMS = 7  # compass-search steps around the grid's best point (each halves the
 _DUTY_SPREAD = 0.3  # registered duty +- this is searched
 _DUTY_SIGMA = 0.15  # prior on the duty's bias (real drivers: 0.1-0.2)
 _BLUR_EXTRA_ROWS = (0.0, 3.0)
+_MAX_PERIODS = 6.0  # periods of a long window the model is fitted to (its middle)
+_SAMPLES_PER_PERIOD = 16  # rows are averaged down to about this many samples per period
 _DARK_PULSE = 0.1  # a pulse may be dim, not darker than the background by 10 % of the brightest
 
 
@@ -423,9 +425,12 @@ def fit_pwm(
     n = np.asarray(profile).size
     if n < 8 or not (2.0 <= period_guess_rows < 2.0 * n) or not math.isfinite(period_guess_rows):
         return None
-    problem = _Problem(profile, exposure_rows)
-    if problem.pp <= 0:
+    reduced, b = _reduce(profile, period_guess_rows)
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
+    if problem.pp <= 0 or reduced.size < 8:
         return None
+    period_guess_rows /= b
+    n = reduced.size
     # A global search as side-by-side local ones: period bands of +-1 % tiling the range,
     # each searched on its own (one batch), the best kept. A single descent from the best
     # grid point would stay in whichever of the many near-equal minima of a two-period window
@@ -451,7 +456,44 @@ def fit_pwm(
     )
     best, objective = _search(problem, searches)
     P, phi, d, w = (float(v) for v in best[int(np.argmin(objective))])
-    return _finish(problem, P, phi, d, w)
+    return _in_rows(_finish(problem, P, phi, d, w), b)
+
+
+def _reduce(profile: np.ndarray, period_rows: float) -> tuple[np.ndarray, int]:
+    """The part of a profile the model is fitted to, and the rows per sample.
+
+    At most ``_MAX_PERIODS`` periods (the middle ones: more only cost time, the margins are
+    decided long before), averaged in bins of ``period / _SAMPLES_PER_PERIOD`` rows (a tall
+    lamp's slow stripes need no more samples than a small lamp's): the model's cost is
+    bounded by the periods in view, not by the lamp's size in rows.
+    """
+    p = np.asarray(profile, dtype=float)
+    keep = math.ceil(_MAX_PERIODS * period_rows)
+    if p.size > keep:
+        start = (p.size - keep) // 2
+        p = p[start : start + keep]
+    b = max(1, int(period_rows // _SAMPLES_PER_PERIOD))
+    if b > 1:
+        m = p.size // b
+        p = p[: m * b].reshape(m, b).mean(axis=1)
+    return p, b
+
+
+def _in_rows(fit: PwmFit, b: int) -> PwmFit:
+    """A fit made on ``b``-row bins, in rows."""
+    if b == 1:
+        return fit
+    return replace(
+        fit,
+        period_rows=fit.period_rows * b,
+        phase_rows=fit.phase_rows * b,
+        width_rows=fit.width_rows * b,
+    )
+
+
+def _binned_exposure(exposure_rows: float | None, b: int) -> float | None:
+    # averaging b rows widens the exposure's box by about b - 1 rows
+    return None if exposure_rows is None else (exposure_rows + b - 1) / b
 
 
 def _hypothesis_searches(
@@ -518,9 +560,12 @@ def score_hypotheses(
     n = np.asarray(profile).size
     if n < 8 or not registered:
         return [], None
-    problem = _Problem(profile, exposure_rows)
-    if problem.pp <= 0:
+    reduced, b = _reduce(profile, period_hint_rows)
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
+    if problem.pp <= 0 or reduced.size < 8:
         return [], None
+    n = reduced.size
+    row_time_s *= b  # the model's rows are bins of b rows
     signals = [
         (freq, duty)
         for freq, duty in dict.fromkeys(registered)
@@ -546,15 +591,17 @@ def score_hypotheses(
                 registered_hz=freq,
                 registered_duty=duty,
                 log_likelihood=ll,
-                fit=fit,
+                fit=_in_rows(fit, b),
             )
         )
     out.sort(key=lambda h: -h.log_likelihood)
     gain = None
     if free is not None and free.rss > 0:
         spread = 3.0 * row_time_sigma
+        # (free was fitted to the same reduction: its rows are original rows, its RSS the
+        # reduced profile's)
         inside = any(
-            abs(free.period_rows * h.registered_hz * row_time_s - 1.0) <= spread for h in out
+            abs(free.period_rows / b * h.registered_hz * row_time_s - 1.0) <= spread for h in out
         )
         if not inside:
             ll_free = -0.5 * float(
