@@ -29,9 +29,11 @@ class Settings(BaseSettings):
     max_import_bytes: int = 5_000_000
     max_import_rows: int = 5_000
     max_observations: int = 16
-    # Frame uploads: bytes, and pixels (checked from the header before any decoding).
+    # Frame uploads: bytes, pixels and JPEG scans (all checked from the header and markers
+    # before any decoding; each scan of a progressive JPEG is a pass over the image).
     max_image_bytes: int = 40_000_000
     max_image_pixels: int = 64_000_000
+    max_jpeg_scans: int = Field(default=16, ge=1)
     max_list_limit: int = 1000
     # Camera intrinsics from a checkerboard: images per upload and the upload's bytes.
     max_calibration_images: int = 40

@@ -39,6 +39,7 @@ from server.services.identify import Tolerances, load_for_locate, signal_disagre
 from server.settings import Settings
 from server.vision import (
     ImageError,
+    ImageInfo,
     ImageTooLarge,
     LampFeatures,
     NotAnImage,
@@ -72,6 +73,17 @@ def resolve_camera(session: Session, meta: schemas.FrameMeta) -> CameraProfile:
         row_time_s=src.row_time_s,
         exposure_s=src.exposure_s,
     )
+
+
+def _check_size(info: ImageInfo, camera: CameraProfile, camera_id: str | None) -> None:
+    """Refuse a frame whose header's size is not the profile's (or that turned by 90°), before
+    any pixel is decoded: a wrong-size frame costs no decode."""
+    w, h = info.width, info.height
+    if (w, h) not in ((camera.width, camera.height), (camera.height, camera.width)):
+        raise ValidationFailed(
+            f"The frame is {w}x{h} but camera '{camera_id or 'inline'}' is "
+            f"{camera.width}x{camera.height} (or that turned by 90°)."
+        )
 
 
 def _image_problem(exc: ImageError) -> Exception:
@@ -259,15 +271,6 @@ def locate_frame(
     request_id: str,
     started: float,
 ) -> dict[str, Any]:
-    t0 = time.perf_counter()
-    try:
-        grey = decode_grey(
-            image, max_bytes=settings.max_image_bytes, max_pixels=settings.max_image_pixels
-        )
-    except ImageError as exc:
-        raise _image_problem(exc) from None
-    decode_ms = (time.perf_counter() - t0) * 1e3
-
     snap, stored = load_for_locate(session, cache, meta.building_id, meta.camera_id)
     intrinsics = _frame_camera(meta, stored)
     camera = resolve_camera(session, meta)
@@ -275,13 +278,20 @@ def locate_frame(
         raise ValidationFailed(
             "The camera profile has no row_time_s; without it the stripes cannot be decoded."
         )
+    t0 = time.perf_counter()
+    try:
+        grey = decode_grey(
+            image,
+            max_bytes=settings.max_image_bytes,
+            max_pixels=settings.max_image_pixels,
+            max_scans=settings.max_jpeg_scans,
+            check=lambda info: _check_size(info, camera, meta.camera_id),
+        )
+    except ImageError as exc:
+        raise _image_problem(exc) from None
+    decode_ms = (time.perf_counter() - t0) * 1e3
     h, w = grey.shape
     turned = (w, h) == (camera.height, camera.width) and camera.width != camera.height
-    if not turned and (w, h) != (camera.width, camera.height):
-        raise ValidationFailed(
-            f"The frame is {w}x{h} but camera '{meta.camera_id or 'inline'}' is "
-            f"{camera.width}x{camera.height} (or that turned by 90°)."
-        )
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
     t1 = time.perf_counter()
     # Turned frames are read in the sensor grid (server.vision.turn); if nothing decodes the

@@ -20,6 +20,7 @@ from server.api import survey_schemas as ss
 from server.db.base import utcnow
 from server.db.models import CameraProfile
 from server.errors import OneLampError, PayloadTooLarge, UnsupportedMediaType, ValidationFailed
+from server.settings import Settings
 from server.vision.decode import decode_grey
 from server.vision.errors import ImageError
 from server.vision.intrinsics import (
@@ -34,10 +35,19 @@ class CalibrationRejected(OneLampError):
     status, slug, title = 422, "calibration-rejected", "The views cannot calibrate the camera"
 
 
-def _decode(data: bytes, index: int, filename: str | None) -> Any:
+def _decode(
+    data: bytes, index: int, filename: str | None, settings: Settings, cam: CameraProfile
+) -> Any:
     name = f"image {index}" + (f" ({filename})" if filename else "")
     try:
-        return decode_grey(data)
+        return decode_grey(
+            data,
+            max_bytes=settings.max_image_bytes,
+            max_pixels=settings.max_image_pixels,
+            max_scans=settings.max_jpeg_scans,
+            # From the header: a view of the wrong size costs no decode.
+            check=lambda info: _check_size(info.width, info.height, cam, index),
+        )
     except ImageError as exc:
         if exc.http_status == 413:
             raise PayloadTooLarge(f"{name}: {exc}") from None
@@ -49,12 +59,28 @@ def _decode(data: bytes, index: int, filename: str | None) -> Any:
         ) from None
 
 
+def _check_size(w: int, h: int, cam: CameraProfile, index: int) -> None:
+    """Views must have the profile's stored size: the intrinsics are those of that grid."""
+    if (w, h) != (cam.width, cam.height):
+        turned = (
+            " (turned by 90 degrees: upload frames as the sensor reads them)"
+            if ((h, w) == (cam.width, cam.height))
+            else ""
+        )
+        raise ValidationFailed(
+            f"image {index} is {w}x{h}; camera '{cam.camera_id}' is {cam.width}x{cam.height}"
+            f"{turned}.",
+            errors=[{"loc": ["body", "image", index], "msg": "wrong size", "type": "image_size"}],
+        )
+
+
 def _sentence(text: str) -> str:
     return text[:1].upper() + text[1:] + "."
 
 
 def calibrate_camera(
     session: Session,
+    settings: Settings,
     cam: CameraProfile,
     meta: ss.IntrinsicsMeta,
     images: Sequence[tuple[str | None, BinaryIO]],
@@ -70,19 +96,11 @@ def calibrate_camera(
     )
     detections = []
     for i, (filename, file) in enumerate(images):
-        grey = _decode(file.read(), i, filename)
-        h, w = grey.shape
-        if (w, h) != (cam.width, cam.height):
-            turned = (
-                " (turned by 90 degrees: upload frames as the sensor reads them)"
-                if ((h, w) == (cam.width, cam.height))
-                else ""
-            )
-            raise ValidationFailed(
-                f"image {i} is {w}x{h}; camera '{cam.camera_id}' is {cam.width}x{cam.height}"
-                f"{turned}.",
-                errors=[{"loc": ["body", "image", i], "msg": "wrong size", "type": "image_size"}],
-            )
+        data = file.read(settings.max_image_bytes + 1)
+        if len(data) > settings.max_image_bytes:
+            raise PayloadTooLarge(f"image {i} exceeds {settings.max_image_bytes} bytes.")
+        grey = _decode(data, i, filename, settings, cam)
+        del data
         detections.append(detect_board(grey, spec))
         del grey
     result = calibrate_from_detections(

@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
@@ -124,9 +123,8 @@ def _describe_registered(lamp: Lamp) -> str:
     return f"PWM {lamp.pwm_frequency_hz:g} Hz"
 
 
-def _frame_size(grey: np.ndarray, cam: CameraProfile) -> bool:
-    """Whether the frame was stored turned by 90°; refuses any other size."""
-    h, w = grey.shape
+def _frame_size(w: int, h: int, cam: CameraProfile) -> bool:
+    """Whether a ``w`` x ``h`` frame was stored turned by 90°; refuses any other size."""
     turned = (w, h) == (cam.height, cam.width) and cam.width != cam.height
     if not turned and (w, h) != (cam.width, cam.height):
         raise ValidationFailed(
@@ -153,11 +151,17 @@ def add_reference_from_frame(
         )
     try:
         grey = decode_grey(
-            image, max_bytes=settings.max_image_bytes, max_pixels=settings.max_image_pixels
+            image,
+            max_bytes=settings.max_image_bytes,
+            max_pixels=settings.max_image_pixels,
+            max_scans=settings.max_jpeg_scans,
+            # From the header: a frame of the wrong size costs no decode.
+            check=lambda info: _frame_size(info.width, info.height, cam),
         )
     except ImageError as exc:
         raise _image_problem(exc) from None
-    turned = _frame_size(grey, cam)
+    h, w = grey.shape
+    turned = _frame_size(w, h, cam)
     expected = [_lamp_body(row) for row in LampRepository(session).all_for_building(building.id)]
     # As on the frame path: a turned frame is turned back to the sensor grid (clockwise
     # storage first); if the lamp is not found that way, the other turn is tried.

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, BinaryIO
 
@@ -61,6 +61,7 @@ from server.services.intrinsics import CalibrationRejected
 from server.settings import Settings
 from server.vision import (
     ImageError,
+    ImageInfo,
     ImageTooLarge,
     NotAnImage,
     PwmSignal,
@@ -254,11 +255,36 @@ def estimate_row_time(
 # --------------------------------------------------------------------------- the service
 
 
-def _decode(data: bytes, index: int, filename: str | None, settings: Settings) -> np.ndarray:
+def _size_check(cam: CameraProfile, index: int) -> Callable[[ImageInfo], None]:
+    """Refuses, from the header, a frame that is neither the profile's size nor that turned."""
+
+    def check(info: ImageInfo) -> None:
+        w, h = info.width, info.height
+        if (w, h) not in ((cam.width, cam.height), (cam.height, cam.width)):
+            raise _wrong_size(w, h, cam, index)
+
+    return check
+
+
+def _wrong_size(w: int, h: int, cam: CameraProfile, index: int) -> ValidationFailed:
+    return ValidationFailed(
+        f"image {index} is {w}x{h}; camera '{cam.camera_id}' is {cam.width}x{cam.height} "
+        "(or that turned by 90°).",
+        errors=[{"loc": ["body", "image", index], "msg": "wrong size", "type": "image_size"}],
+    )
+
+
+def _decode(
+    data: bytes, index: int, filename: str | None, settings: Settings, cam: CameraProfile
+) -> np.ndarray:
     name = f"image {index}" + (f" ({filename})" if filename else "")
     try:
         return decode_grey(
-            data, max_bytes=settings.max_image_bytes, max_pixels=settings.max_image_pixels
+            data,
+            max_bytes=settings.max_image_bytes,
+            max_pixels=settings.max_image_pixels,
+            max_scans=settings.max_jpeg_scans,
+            check=_size_check(cam, index),
         )
     except (ImageTooLarge, TooManyPixels) as exc:
         raise PayloadTooLarge(f"{name}: {exc}") from None
@@ -323,11 +349,7 @@ def measure_frame(
     h, w = grey.shape
     turned = (w, h) == (cam.height, cam.width) and cam.width != cam.height
     if not turned and (w, h) != (cam.width, cam.height):
-        raise ValidationFailed(
-            f"image {index} is {w}x{h}; camera '{cam.camera_id}' is {cam.width}x{cam.height} "
-            "(or that turned by 90°).",
-            errors=[{"loc": ["body", "image", index], "msg": "wrong size", "type": "image_size"}],
-        )
+        raise _wrong_size(w, h, cam, index)
     for _turn, sensor in sensor_views(grey, turned):
         found = extract_lamps(
             sensor, row_time_s=row_time_s, exposure_s=cam.exposure_s, expected=expected
@@ -411,7 +433,7 @@ def calibrate_row_time(
         data = file.read(settings.max_image_bytes + 1)
         if len(data) > settings.max_image_bytes:
             raise PayloadTooLarge(f"image {i} exceeds {settings.max_image_bytes} bytes.")
-        grey = _decode(data, i, filename, settings)
+        grey = _decode(data, i, filename, settings, cam)
         del data
         h, w = grey.shape
         mine, turned = measure_frame(grey, cam, i, initial, expected)

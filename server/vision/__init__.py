@@ -15,13 +15,21 @@ beacon), :mod:`.stripes` (stripe direction, row profile, PWM and ITF decoding),
 stored turned by 90 degrees, seen in the sensor grid).
 """
 
-from .decode import DEFAULT_MAX_BYTES, DEFAULT_MAX_PIXELS, ImageInfo, decode_grey, probe
+from .decode import (
+    DEFAULT_MAX_BYTES,
+    DEFAULT_MAX_PIXELS,
+    DEFAULT_MAX_SCANS,
+    ImageInfo,
+    decode_grey,
+    probe,
+)
 from .ellipse import EllipseFit, fit_ellipse
 from .errors import (
     ImageError,
     ImageTooLarge,
     NotAnImage,
     TooManyPixels,
+    TooManyScans,
     TruncatedImage,
     UnsupportedImageType,
     VisionError,
@@ -34,6 +42,7 @@ from .turn import Turn, sensor_views
 __all__ = [
     "DEFAULT_MAX_BYTES",
     "DEFAULT_MAX_PIXELS",
+    "DEFAULT_MAX_SCANS",
     "ITF_PATTERNS",
     "EllipseFit",
     "FrameFeatures",
@@ -49,6 +58,7 @@ __all__ = [
     "Roi",
     "RoiSearch",
     "TooManyPixels",
+    "TooManyScans",
     "TruncatedImage",
     "Turn",
     "UnsupportedImageType",

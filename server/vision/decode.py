@@ -11,8 +11,12 @@ Order of checks, cheapest first, so that hostile uploads cost (almost) nothing:
    decoder allocates anything -- a 20000x20000 "decompression bomb" header is refused in
    microseconds;
 4. truncation: OpenCV silently fills a truncated JPEG with grey, so the stream must hold an
-   ``EOI`` marker after its first scan (PNG: an ``IEND`` chunk; WebP: the RIFF size)
-   (:class:`~server.vision.errors.TruncatedImage`);
+   ``EOI`` marker after its scans (PNG: an ``IEND`` chunk; WebP: the RIFF size)
+   (:class:`~server.vision.errors.TruncatedImage`); the walk to a JPEG's EOI counts its scans,
+   refused past ``max_scans`` (:class:`~server.vision.errors.TooManyScans`): every scan is a
+   pass over the whole image, so a small file repeating one scan thousands of times would
+   otherwise cost seconds of decoding. The walk itself costs a vectorised pass over the bytes
+   plus one step per marker segment, and the segments are capped (``MAX_JPEG_SEGMENTS``);
 5. decode straight to grey, which for JPEG means the luma plane only: full-size JPEGs go
    through libjpeg-turbo's TurboJPEG API (``simplejpeg``), everything else through
    ``cv2.imdecode``.
@@ -34,7 +38,9 @@ callers that want a preview.
 
 from __future__ import annotations
 
+import re
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -45,16 +51,36 @@ from .errors import (
     ImageTooLarge,
     NotAnImage,
     TooManyPixels,
+    TooManyScans,
     TruncatedImage,
     UnsupportedImageType,
 )
 
-__all__ = ["DEFAULT_MAX_BYTES", "DEFAULT_MAX_PIXELS", "ImageInfo", "decode_grey", "probe"]
+__all__ = [
+    "DEFAULT_MAX_BYTES",
+    "DEFAULT_MAX_PIXELS",
+    "DEFAULT_MAX_SCANS",
+    "MAX_JPEG_SEGMENTS",
+    "ImageInfo",
+    "decode_grey",
+    "probe",
+]
 
 #: 40 MiB: a 50 MP phone JPEG at high quality is ~25 MB.
 DEFAULT_MAX_BYTES = 40 * 1024 * 1024
 #: 64 MP: room for 50 MP sensors (the Lumia 1020's 7712x4352 is 33.6 MP).
 DEFAULT_MAX_PIXELS = 64_000_000
+#: Scans of one JPEG. libjpeg's progressive script has 10 (6 for grey), other encoders' about
+#: as many, a baseline JPEG one per component at most. Each scan is a pass over the image, so
+#: 16 scans cost about twice a normal progressive decode of the same size (33 MP: 0.9 s
+#: against 0.43 s, grey).
+DEFAULT_MAX_SCANS = 16
+#: Marker segments of one JPEG (header tables, APPn, between-scan tables): real files have
+#: tens, and each costs a step of a Python loop here, so millions of empty ones are refused.
+MAX_JPEG_SEGMENTS = 4096
+
+# Fill bytes before a marker.
+_FILL = re.compile(rb"\xff+")
 
 _REDUCE_FLAGS = {
     1: cv2.IMREAD_GRAYSCALE,
@@ -116,12 +142,15 @@ class ImageInfo:
     variant : str
         JPEG: ``"baseline"``, ``"progressive"``, ...; PNG: ``"png"``; WebP: ``"lossy"``,
         ``"lossless"`` or ``"extended"``.
+    scans : int
+        JPEG: the number of scans (SOS markers) before the end-of-image marker; 0 otherwise.
     """
 
     format: str
     width: int
     height: int
     variant: str = ""
+    scans: int = 0
 
     @property
     def pixels(self) -> int:
@@ -159,47 +188,131 @@ def _sniff(buf: bytes | bytearray | memoryview) -> str:
     raise NotAnImage("not a JPEG, PNG or WebP image")
 
 
-def _jpeg_header(buf: bytes | bytearray | memoryview) -> tuple[ImageInfo, int]:
-    """Walk the marker segments up to the first SOS; return the info and the scan offset."""
+def _jpeg_header(buf: bytes | bytearray) -> tuple[ImageInfo, int, int]:
+    """Walk the marker segments up to the first SOS.
+
+    Returns the info, the offset of the first scan's entropy-coded data and the number of
+    segments walked. Fill bytes are skipped by a regular expression and the segments are
+    counted, so a header of millions of fill bytes or empty segments costs microseconds.
+    """
     n = len(buf)
     pos = 2
+    segments = 0
     info: ImageInfo | None = None
     while True:
         if pos >= n:
             raise TruncatedImage("JPEG ends inside its header")
         if buf[pos] != 0xFF:
             raise NotAnImage("corrupt JPEG: marker expected")
-        while pos < n and buf[pos] == 0xFF:  # fill bytes
-            pos += 1
+        fill = _FILL.match(buf, pos)
+        pos = fill.end() if fill is not None else pos
         if pos >= n:
             raise TruncatedImage("JPEG ends inside its header")
         marker = buf[pos]
         pos += 1
+        segments = _count_segment(segments)
         if marker == 0x01 or 0xD0 <= marker <= 0xD8:  # standalone markers
             continue
         if marker == 0xD9:
             raise NotAnImage("JPEG ends (EOI) before any image scan")
-        if pos + 2 > n:
-            raise TruncatedImage("JPEG ends inside its header")
-        (seglen,) = struct.unpack_from(">H", buf, pos)
-        if seglen < 2:
-            raise NotAnImage("corrupt JPEG segment length")
-        if pos + seglen > n:
-            raise TruncatedImage("JPEG ends inside a header segment")
+        seglen = _segment_length(buf, pos, "inside its header")
         if marker in _JPEG_SOF and info is None:
-            if seglen < 8:
-                raise NotAnImage("corrupt JPEG frame header")
-            precision, height, width, ncomp = struct.unpack_from(">BHHB", buf, pos + 2)
-            if width == 0 or height == 0 or ncomp == 0:
-                raise NotAnImage("JPEG frame header declares an empty image")
-            variant = _JPEG_SOF_NAMES.get(marker, f"sof{marker - 0xC0}")
-            if precision != 8:
-                variant += f"-{precision}bit"
-            info = ImageInfo("jpeg", width, height, variant)
+            info = _jpeg_frame(buf, pos, seglen, marker)
         elif marker == 0xDA:
             if info is None:
                 raise NotAnImage("JPEG scan before any frame header")
-            return info, pos + seglen
+            return info, pos + seglen, segments
+        pos += seglen
+
+
+def _count_segment(segments: int) -> int:
+    if segments >= MAX_JPEG_SEGMENTS:
+        raise NotAnImage(f"JPEG has more than {MAX_JPEG_SEGMENTS} marker segments")
+    return segments + 1
+
+
+def _segment_length(buf: bytes | bytearray, pos: int, where: str) -> int:
+    if pos + 2 > len(buf):
+        raise TruncatedImage(f"JPEG ends {where}")
+    (seglen,) = struct.unpack_from(">H", buf, pos)
+    if seglen < 2:
+        raise NotAnImage("corrupt JPEG segment length")
+    if pos + seglen > len(buf):
+        raise TruncatedImage(f"JPEG ends inside a segment ({where})")
+    return int(seglen)
+
+
+def _jpeg_frame(buf: bytes | bytearray, pos: int, seglen: int, marker: int) -> ImageInfo:
+    """The SOFn segment at ``pos``: size, components and the variant's name."""
+    if seglen < 8:
+        raise NotAnImage("corrupt JPEG frame header")
+    precision, height, width, ncomp = struct.unpack_from(">BHHB", buf, pos + 2)
+    if width == 0 or height == 0 or ncomp == 0:
+        raise NotAnImage("JPEG frame header declares an empty image")
+    variant = _JPEG_SOF_NAMES.get(marker, f"sof{marker - 0xC0}")
+    if precision != 8:
+        variant += f"-{precision}bit"
+    return ImageInfo("jpeg", width, height, variant)
+
+
+def _markers(buf: bytes | bytearray, start: int) -> np.ndarray:
+    """Offsets from ``start`` on of every ``0xFF`` that may begin a marker (vectorised).
+
+    Inside entropy-coded data a ``0xFF`` is followed by a stuffed ``0x00``, a restart marker
+    ``RSTn`` or a marker; of a run of fill bytes, the last one is kept.
+    """
+    a = np.frombuffer(buf, dtype=np.uint8)[start:]
+    ff = np.flatnonzero(a[:-1] == 0xFF)
+    nxt = a[ff + 1]
+    keep = (nxt != 0x00) & (nxt != 0xFF) & ((nxt < 0xD0) | (nxt > 0xD7))
+    return ff[keep] + start
+
+
+def _jpeg_scans(buf: bytes | bytearray, scan_at: int, segments: int, max_scans: int) -> int:
+    """Count the scans from the first one's data up to the end-of-image marker.
+
+    Each scan costs the decoder a pass over every block of its components however few bytes
+    it has, so a progressive JPEG whose last scan is repeated thousands of times (a "scan
+    bomb") costs seconds to decode from a small file; counting the scans first costs a
+    vectorised pass over the bytes and one step per marker. Markers are walked as libjpeg
+    reads them: a segment's payload is skipped by its length, so a ``0xFFD9`` hidden in a
+    comment between scans does not end the count early. Bytes after the end-of-image marker
+    (another image of an MPF file, a motion photo's video) are not the image's and are not
+    read.
+
+    Raises
+    ------
+    TooManyScans
+        As soon as the count passes ``max_scans``.
+    TruncatedImage
+        When no end-of-image marker ends the scans.
+    """
+    starts = _markers(buf, scan_at)
+    scans = 1
+    pos = scan_at
+    while True:
+        i = int(np.searchsorted(starts, pos))
+        if i == len(starts):
+            raise TruncatedImage("JPEG has no end-of-image marker (truncated upload)")
+        marker = buf[int(starts[i]) + 1]
+        pos = int(starts[i]) + 2
+        if marker == 0xD9:
+            return scans
+        segments = _count_segment(segments)
+        if marker == 0x01 or marker == 0xD8:
+            continue
+        if pos + 2 > len(buf) or pos + struct.unpack_from(">H", buf, pos)[0] > len(buf):
+            # A segment running past the end (corrupt entropy data can fake a marker):
+            # libjpeg's input ends inside it too, so no further scan is decoded. As before the
+            # walk, such a file decodes with a warning if an EOI follows its first scan.
+            if buf.rfind(b"\xff\xd9", scan_at) < 0:
+                raise TruncatedImage("JPEG has no end-of-image marker (truncated upload)")
+            return scans
+        seglen = _segment_length(buf, pos, "between its scans")
+        if marker == 0xDA:
+            scans += 1
+            if scans > max_scans:
+                raise TooManyScans(max_scans)
         pos += seglen
 
 
@@ -252,6 +365,7 @@ def probe(
     *,
     max_bytes: int = DEFAULT_MAX_BYTES,
     max_pixels: int = DEFAULT_MAX_PIXELS,
+    max_scans: int = DEFAULT_MAX_SCANS,
 ) -> ImageInfo:
     """Validate an upload from its bytes and header alone, without decoding pixels.
 
@@ -261,16 +375,20 @@ def probe(
         The encoded file.
     max_bytes, max_pixels : int
         Limits (DESIGN section 11: sizes bounded).
+    max_scans : int
+        Most scans a JPEG may have; with ``max_pixels`` it bounds the decode's work, since
+        each scan is a pass over the image (see :func:`_jpeg_scans`).
 
     Returns
     -------
     ImageInfo
-        Format and stored size.
+        Format, stored size and (JPEG) scan count.
 
     Raises
     ------
-    ImageTooLarge, UnsupportedImageType, NotAnImage, TooManyPixels, TruncatedImage
-        In that order of checking (see the module docstring).
+    ImageTooLarge, UnsupportedImageType, NotAnImage, TooManyPixels, TruncatedImage, TooManyScans
+        In that order of checking (see the module docstring); a JPEG's scans are counted in
+        the same walk that finds its end (truncation).
     """
     buf = _as_bytes(data)
     size = len(buf) if not isinstance(buf, memoryview) else buf.nbytes
@@ -279,22 +397,22 @@ def probe(
     if size == 0:
         raise NotAnImage("empty upload")
     fmt = _sniff(buf)
-    if fmt == "jpeg":
-        info, scan_at = _jpeg_header(buf)
-    elif fmt == "png":
-        info = _png_header(buf)
-    else:
-        info = _webp_header(buf)
-    if info.pixels > max_pixels:
-        raise TooManyPixels(info.width, info.height, max_pixels)
-    # Truncation, checked after the cheap pixel guard.
     raw = buf if isinstance(buf, bytes | bytearray) else bytes(buf)
     if fmt == "jpeg":
-        # EOI cannot occur inside entropy-coded data (0xFF is stuffed), so an EOI after the
-        # first scan means the stream is complete; trailing bytes after it are tolerated.
-        if raw.rfind(b"\xff\xd9", scan_at) < 0:
-            raise TruncatedImage("JPEG has no end-of-image marker (truncated upload)")
+        info, scan_at, segments = _jpeg_header(raw)
     elif fmt == "png":
+        info = _png_header(raw)
+    else:
+        info = _webp_header(raw)
+    if info.pixels > max_pixels:
+        raise TooManyPixels(info.width, info.height, max_pixels)
+    # Truncation (and a JPEG's scans), checked after the cheap pixel guard.
+    if fmt == "jpeg":
+        # EOI cannot occur inside entropy-coded data (0xFF is stuffed), so an EOI after the
+        # scans means the stream is complete; trailing bytes after it are tolerated.
+        scans = _jpeg_scans(raw, scan_at, segments, max_scans)
+        return ImageInfo(info.format, info.width, info.height, info.variant, scans)
+    if fmt == "png":
         at = raw.rfind(b"IEND", 33)
         if at < 0 or at + 8 > len(raw):
             raise TruncatedImage("PNG has no IEND chunk (truncated upload)")
@@ -310,8 +428,10 @@ def decode_grey(
     *,
     max_bytes: int = DEFAULT_MAX_BYTES,
     max_pixels: int = DEFAULT_MAX_PIXELS,
+    max_scans: int = DEFAULT_MAX_SCANS,
     reduce: int = 1,
     apply_exif_orientation: bool = False,
+    check: Callable[[ImageInfo], object] | None = None,
 ) -> np.ndarray:
     """Decode a JPEG, PNG or WebP upload to one grey ``uint8`` channel.
 
@@ -319,8 +439,8 @@ def decode_grey(
     ----------
     data : bytes-like or 1-D uint8 array
         The encoded file.
-    max_bytes, max_pixels : int
-        Limits; both are enforced before any pixel is decoded (see :func:`probe`).
+    max_bytes, max_pixels, max_scans : int
+        Limits; all are enforced before any pixel is decoded (see :func:`probe`).
     reduce : {1, 2, 4, 8}
         Decode at 1/``reduce`` of the size (DCT scaling for JPEG, which is cheap; PNG/WebP are
         decoded in full and resized by OpenCV).
@@ -329,6 +449,10 @@ def decode_grey(
         90-degree turn of it; the frame pipeline detects the stripe direction itself and the
         caller swaps intrinsics by the stored size (DESIGN section 3). ``True`` rotates by the
         EXIF orientation tag as a viewer would.
+    check : callable, optional
+        Called with the header's :class:`ImageInfo` after the limits pass and before any
+        pixel is decoded; it refuses a frame (e.g. of the wrong size) by raising (what it
+        returns is ignored).
 
     Returns
     -------
@@ -337,12 +461,14 @@ def decode_grey(
 
     Raises
     ------
-    ImageTooLarge, UnsupportedImageType, NotAnImage, TooManyPixels, TruncatedImage
+    ImageTooLarge, UnsupportedImageType, NotAnImage, TooManyPixels, TruncatedImage, TooManyScans
         See :func:`probe`; :class:`NotAnImage` also when the decoder itself fails.
     """
     if reduce not in _REDUCE_FLAGS:
         raise ValueError("reduce must be 1, 2, 4 or 8")
-    info = probe(data, max_bytes=max_bytes, max_pixels=max_pixels)
+    info = probe(data, max_bytes=max_bytes, max_pixels=max_pixels, max_scans=max_scans)
+    if check is not None:
+        check(info)
     flags = _REDUCE_FLAGS[reduce]
     if not apply_exif_orientation:
         flags |= cv2.IMREAD_IGNORE_ORIENTATION

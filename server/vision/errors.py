@@ -16,6 +16,7 @@ __all__ = [
     "ImageTooLarge",
     "NotAnImage",
     "TooManyPixels",
+    "TooManyScans",
     "TruncatedImage",
     "UnsupportedImageType",
     "VisionError",
@@ -79,4 +80,17 @@ class TooManyPixels(ImageError):
         )
         self.width = width
         self.height = height
+        self.limit = limit
+
+
+class TooManyScans(ImageError):
+    """A JPEG with more scans than the scan limit (scan-bomb guard): each scan costs a pass
+    over the image whatever its size in bytes, so the scans are counted, and refused, before
+    any is decoded. Re-encoding the frame (baseline, or a standard progressive script) helps."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(
+            f"the JPEG has more than {limit} scans (a standard progressive JPEG has about 10); "
+            "re-encode it"
+        )
         self.limit = limit

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from server.vision import errors
-from server.vision.decode import decode_grey, probe
+from server.vision.decode import DEFAULT_MAX_SCANS, MAX_JPEG_SEGMENTS, decode_grey, probe
 from tests.realdata import data_set, require, skip_unless
+from tests.vision.bombs import progressive_jpeg, scan_bomb
 
 LUXAPOSE = data_set("luxapose")
 
@@ -171,6 +172,7 @@ def test_errors_form_one_hierarchy() -> None:
         errors.ImageTooLarge,
         errors.TooManyPixels,
         errors.UnsupportedImageType,
+        errors.TooManyScans,
     ):
         assert issubclass(cls, errors.ImageError)
         assert issubclass(cls, errors.VisionError)
@@ -222,3 +224,90 @@ def test_corrupt_entropy_data_decodes_or_is_refused_cleanly() -> None:
         except errors.NotAnImage:
             continue
         assert grey.shape == (240, 320) and grey.dtype == np.uint8
+
+
+# --------------------------------------------------------------------------- scan bombs
+
+
+def _no_decoder(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make both decoders fail the test if reached: a refusal must come before any decode."""
+
+    def reached(*_a, **_k):
+        raise AssertionError("a decoder was called")
+
+    monkeypatch.setattr("server.vision.decode.simplejpeg.decode_jpeg", reached)
+    monkeypatch.setattr("server.vision.decode.cv2.imdecode", reached)
+
+
+@pytest.mark.parametrize("repeats", [11, 3000])
+def test_scan_bomb_is_refused_from_its_markers(monkeypatch, repeats) -> None:
+    # Issue 13: a progressive JPEG whose last scan is repeated passed every header check and
+    # cost ~20 ms of decoding per scan at 12 MP (107 kB: 22.6 s), before its 422.
+    data = scan_bomb(repeats=repeats)
+    _no_decoder(monkeypatch)
+    t0 = time.process_time()
+    with pytest.raises(errors.TooManyScans) as exc:
+        decode_grey(data)
+    assert time.process_time() - t0 < 1.0
+    assert exc.value.limit == DEFAULT_MAX_SCANS and exc.value.http_status == 422
+    with pytest.raises(errors.TooManyScans):
+        probe(data, max_scans=6 + repeats - 1)
+    assert probe(data, max_scans=6 + repeats).scans == 6 + repeats
+
+
+@pytest.mark.parametrize(("colour", "scans"), [(False, 6), (True, 10)])
+def test_standard_progressive_jpegs_are_counted_and_decode(colour, scans) -> None:
+    data = progressive_jpeg(240, 320, colour)
+    info = probe(data)
+    assert (info.variant, info.scans) == ("progressive", scans)
+    assert decode_grey(data).shape == (240, 320)
+    assert probe(_encode(".jpg", _frame())).scans == 1  # baseline grey: one scan
+
+
+def test_scans_are_counted_past_a_fake_eoi_in_a_segment() -> None:
+    # A comment between scans holding FF D9 must not end the count: the walk skips segment
+    # payloads by their length, as libjpeg does, so the decoder's scans are the ones counted.
+    data = scan_bomb(240, 320, repeats=40)
+    at = data.rfind(b"\xff\xda")
+    com = b"\xff\xfe" + (2 + 4).to_bytes(2, "big") + b"\xff\xd9\xff\xd9"
+    first = data.find(b"\xff\xda", data.find(b"\xff\xda") + 2)
+    hidden = data[:first] + com + data[first:]
+    with pytest.raises(errors.TooManyScans):
+        probe(hidden)
+    assert probe(hidden, max_scans=1000).scans == 46
+    assert at > 0
+
+
+def test_an_image_appended_after_eoi_is_not_counted() -> None:
+    # MPF files (gain maps, depth maps) and motion photos append data after the primary EOI;
+    # the decoder stops at that EOI, and so does the count.
+    data = progressive_jpeg(48, 64) + scan_bomb(48, 64, repeats=100)
+    assert probe(data).scans == 6
+    assert decode_grey(data).shape == (48, 64)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"\xff\xd8" + b"\xff" * 30_000_000 + b"\xd9",  # fill bytes
+        b"\xff\xd8" + b"\xff\xfe\x00\x02" * 7_000_000 + b"\xff\xd9",  # empty comments
+    ],
+    ids=["fill-bytes", "empty-segments"],
+)
+def test_marker_floods_are_refused_without_a_byte_loop(data) -> None:
+    # Found with the scan bomb: the header walk stepped through fill bytes and segments in
+    # Python, 6 s for 30 MB of fill bytes and 9 s for 7 million empty comments.
+    t0 = time.process_time()
+    with pytest.raises(errors.NotAnImage):
+        probe(data)
+    assert time.process_time() - t0 < 1.0
+
+
+def test_segment_cap_counts_the_segments_between_scans_too() -> None:
+    data = progressive_jpeg(48, 64)
+    first = data.find(b"\xff\xda", data.find(b"\xff\xda") + 2)
+    flood = data[:first] + b"\xff\xfe\x00\x02" * MAX_JPEG_SEGMENTS + data[first:]
+    with pytest.raises(errors.NotAnImage, match="marker segments"):
+        probe(flood)
+    ok = data[:first] + b"\xff\xfe\x00\x02" * 100 + data[first:]
+    assert probe(ok).scans == 6

@@ -110,6 +110,8 @@ def calibrate_intrinsics(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = calibrate_camera(session, cam, body, [(part.filename, part.file) for part in images])
+    out = calibrate_camera(
+        session, settings, cam, body, [(part.filename, part.file) for part in images]
+    )
     response.headers["ETag"] = etag(cam.version)
     return out
