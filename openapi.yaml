@@ -4335,12 +4335,12 @@ components:
         fx:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fx
         fy:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fy
         cx:
           type: number
@@ -4358,6 +4358,7 @@ components:
             maximum: 1000.0
             minimum: -1000.0
           type: array
+          maxItems: 14
           title: Distortion
         row_time_s:
           anyOf:
@@ -4485,12 +4486,12 @@ components:
         fx:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fx
         fy:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fy
         cx:
           type: number
@@ -4508,6 +4509,7 @@ components:
             maximum: 1000.0
             minimum: -1000.0
           type: array
+          maxItems: 14
           title: Distortion
         row_time_s:
           anyOf:
@@ -4662,12 +4664,12 @@ components:
         major_px:
           type: number
           maximum: 100000.0
-          exclusiveMinimum: 0.0
+          minimum: 0.5
           title: Major Px
         minor_px:
           type: number
           maximum: 100000.0
-          exclusiveMinimum: 0.0
+          minimum: 0.5
           title: Minor Px
         angle_deg:
           type: number
@@ -5165,12 +5167,12 @@ components:
         fx:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fx
         fy:
           type: number
           maximum: 1000000.0
-          exclusiveMinimum: 0.0
+          minimum: 1.0
           title: Fy
         cx:
           type: number
@@ -5188,6 +5190,7 @@ components:
             maximum: 1000.0
             minimum: -1000.0
           type: array
+          maxItems: 14
           title: Distortion
         row_time_s:
           anyOf:

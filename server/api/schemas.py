@@ -327,11 +327,14 @@ class Photodiode(Request):
 class CameraFields(Request):
     width: Annotated[int, Field(gt=0, le=100_000)]
     height: Annotated[int, Field(gt=0, le=100_000)]
-    fx: Annotated[float, Field(gt=0, le=1e6)]
-    fy: Annotated[float, Field(gt=0, le=1e6)]
+    # A focal length is at least a pixel; OpenCV's models have at most 14 coefficients.
+    fx: Annotated[float, Field(ge=1, le=1e6)]
+    fy: Annotated[float, Field(ge=1, le=1e6)]
     cx: Annotated[float, Field(ge=-1e5, le=1e5)]
     cy: Annotated[float, Field(ge=-1e5, le=1e5)]
-    distortion: list[Annotated[float, Field(ge=-1e3, le=1e3)]] = Field(default_factory=list)
+    distortion: Annotated[list[Annotated[float, Field(ge=-1e3, le=1e3)]], Field(max_length=14)] = (
+        Field(default_factory=list)
+    )
     row_time_s: Annotated[float, Field(gt=0, le=1)] | None = None
     exposure_s: Annotated[float, Field(gt=0, le=10)] | None = None
     rolling_axis: Literal["rows", "columns"] = "rows"
@@ -500,10 +503,14 @@ class ItfSignal(Request):
 Signal = Annotated[PwmSignal | ItfSignal, Field(discriminator="scheme")]
 
 
+# An outline below half a pixel across cannot be measured (and 1e-100 px divided by zero).
+MIN_AXIS_PX = 0.5
+
+
 class EllipseIn(Request):
     center_px: PixelPair
-    major_px: Annotated[float, Field(gt=0, le=1e5)]
-    minor_px: Annotated[float, Field(gt=0, le=1e5)]
+    major_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5)]
+    minor_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5)]
     angle_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
 
     @model_validator(mode="after")

@@ -304,12 +304,47 @@ def undistort_observation(obs: Observation, camera: CameraIntrinsics) -> Observa
 
     The ellipse is resampled on its outline, undistorted and refitted: exact for the outline's
     points, an approximation of what refitting the raw contour would give.
+
+    Raises
+    ------
+    UndistortionError
+        When the distortion model does not invert at the observation's pixels.
     """
     if not camera.distortion or not any(camera.distortion):
         return obs
-    center = undistort_points(obs.center_px, camera)
-    beacon = None if obs.beacon_px is None else undistort_points(obs.beacon_px, camera)
+    center = _undistorted(obs.center_px, camera, "center_px")
+    beacon = None if obs.beacon_px is None else _undistorted(obs.beacon_px, camera, "beacon_px")
     ell = obs.ellipse
     if ell is not None:
-        ell = fit_ellipse(undistort_points(ellipse_points(ell, 48), camera))
+        outline = _undistorted(ellipse_points(ell, 48), camera, "the ellipse")
+        try:
+            ell = fit_ellipse(outline)
+        except ValueError:  # also LinAlgError: the outline collapsed
+            raise UndistortionError(
+                "the ellipse is no ellipse once undistorted with the camera's distortion"
+            ) from None
     return replace(obs, center_px=center, beacon_px=beacon, ellipse=ell)
+
+
+class UndistortionError(ValueError):
+    """The camera's distortion model does not invert at an observation's pixels: the fixed
+    point iteration diverged or left the pixels more than :data:`UNDISTORT_TOLERANCE_PX` from
+    where the model sends them back (coefficients far outside a real lens's)."""
+
+
+#: Largest re-distortion residual of an undistorted pixel that still counts as inverted.
+UNDISTORT_TOLERANCE_PX = 1.0
+
+
+def _undistorted(pts: ArrayLike, camera: CameraIntrinsics, what: str) -> FloatArray:
+    p = np.asarray(pts, dtype=float)
+    with np.errstate(all="ignore"):
+        out = undistort_points(p, camera)
+        back = distort_points(out, camera)
+        residual = np.abs(back - p)
+    if not (np.isfinite(out).all() and (residual <= UNDISTORT_TOLERANCE_PX).all()):
+        raise UndistortionError(
+            f"{what} cannot be undistorted with the camera's distortion coefficients (the "
+            "model does not invert there)"
+        )
+    return out

@@ -275,7 +275,8 @@ def solve(
     :func:`solve_multi` (this returns an ``insufficient inputs`` failure for it).
     ``scale_with_height`` and ``imu_derotation`` override the mode's choice for beacon-linear,
     one improvement at a time. Missing inputs give a failed estimate whose reason starts with
-    ``insufficient inputs``.
+    ``insufficient inputs``; a geometry the method cannot handle one whose reason starts with
+    ``degenerate geometry`` (never an exception).
     """
     if name not in ALGORITHMS:
         return PoseEstimate.failure(name, f"unknown algorithm {name!r}", mode)
@@ -294,6 +295,48 @@ def solve(
     miss = missing_inputs(name, have)
     if miss:
         return PoseEstimate.failure(name, f"insufficient inputs: {', '.join(miss)}", mode)
+    try:
+        return _run(
+            name,
+            obs,
+            lamp,
+            camera,
+            R_wc,
+            calibration,
+            receiver_height,
+            sigmas,
+            mode,
+            scale_with_height,
+            imu_derotation,
+        )
+    except DEGENERATE as exc:
+        return degenerate(name, exc, mode)
+
+
+# What a solver meets at a degenerate geometry the input checks let through (an outline a
+# 1e-100 px wide, a lamp exactly edge-on, a tilt of exactly 90 degrees): a failed estimate,
+# like any other input the method cannot use, rather than an error of the service.
+DEGENERATE = (ArithmeticError, ValueError, np.linalg.LinAlgError)
+
+
+def degenerate(name: str, exc: Exception, mode: str) -> PoseEstimate:
+    """The failed estimate of a solver stopped by ``exc`` (one of :data:`DEGENERATE`)."""
+    return PoseEstimate.failure(name, f"degenerate geometry ({type(exc).__name__}: {exc})", mode)
+
+
+def _run(
+    name: str,
+    obs: Observation,
+    lamp: Lamp,
+    camera: CameraIntrinsics,
+    R_wc: ArrayLike | None,
+    calibration: ChenCalibration | None,
+    receiver_height: float | None,
+    sigmas: InputSigmas | None,
+    mode: str,
+    scale_with_height: bool | None,
+    imu_derotation: bool | None,
+) -> PoseEstimate:
     improved = mode == "improved"
     if name == "beacon-linear":
         assert calibration is not None
@@ -352,11 +395,14 @@ def solve_multi(
     miss = missing_inputs(name, available_inputs_multi(pairs, R_wc=R_wc))
     if miss:
         return PoseEstimate.failure(name, f"insufficient inputs: {', '.join(miss)}", "improved")
-    return multi_lamp(
-        pairs,
-        camera,
-        R_wc,
-        sigmas=sigmas,
-        reject_outliers=reject_outliers,
-        use_rss=use_rss,
-    )
+    try:
+        return multi_lamp(
+            pairs,
+            camera,
+            R_wc,
+            sigmas=sigmas,
+            reject_outliers=reject_outliers,
+            use_rss=use_rss,
+        )
+    except DEGENERATE as exc:
+        return degenerate(name, exc, "improved")

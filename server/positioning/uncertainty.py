@@ -209,9 +209,18 @@ def horizontal_radius(cov: ArrayLike, confidence: float = 0.95) -> float:
     l1 = 0.5 * (sxx + syy) + math.hypot(0.5 * (sxx - syy), sxy)
     if l1 <= 0.0:
         return 0.0
-    l2 = max((sxx * syy - sxy * sxy) / l1, 0.0)
+    if not math.isfinite(l1):
+        raise ValueError("covariance is not finite")
+    ratio = min(max(((sxx / l1) * syy - (sxy / l1) * sxy) / l1, 0.0), 1.0)
+    # The radius scales with sqrt(l1): solve for (1, ratio) so that no square of a huge or
+    # tiny variance overflows the quadrature (it made Brent's root find meet NaN, issue 13).
+    return math.sqrt(l1) * _unit_radius(ratio, confidence)
+
+
+def _unit_radius(ratio: float, confidence: float) -> float:
+    """:func:`horizontal_radius` for the eigenvalues ``1`` and ``ratio`` (in ``[0, 1]``)."""
+    l1, l2 = 1.0, ratio
     k = math.sqrt(-2.0 * math.log1p(-confidence))  # circular (Rayleigh) quantile per sigma
-    ratio = l2 / l1
     if ratio >= 1.0 - 1e-12:
         return k * math.sqrt(l1)
     if ratio < 1e-12:

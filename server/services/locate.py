@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 from server.api import schemas
 from server.errors import InsufficientInputs, OneLampError, ValidationFailed
 from server.positioning import rotations
-from server.positioning.projection import undistort_observation
+from server.positioning.projection import UndistortionError, undistort_observation
 from server.positioning.registry import PROJECT_OWN
 from server.positioning.types import (
     CameraIntrinsics,
@@ -133,7 +133,10 @@ def _accuracy(est: PoseEstimate) -> dict[str, Any]:
     if est.covariance is None:
         return {"horizontal_m": None, "vertical_m": None, "confidence": 0.95}
     cov = np.asarray(est.covariance, dtype=float)
-    horizontal = solvers.horizontal_radius(cov, 0.95)
+    try:
+        horizontal: float | None = solvers.horizontal_radius(cov, 0.95)
+    except ValueError:  # variances beyond float range: no accuracy rather than an error
+        horizontal = None
     # 1.96 sigma holds 95 % of a 1-D Gaussian.
     vertical = 1.959964 * math.sqrt(max(float(cov[2, 2]), 0.0))
     return {"horizontal_m": horizontal, "vertical_m": vertical, "confidence": 0.95}
@@ -350,6 +353,18 @@ def _with_rss_model_error(ctx: LocateContext, lamp: CachedLamp) -> LocateContext
     return replace(ctx, sigmas=replace(ctx.sigmas, rss_rel=rss_rel))
 
 
+def _undistorted(obs_in: schemas.ObservationIn, lamp: CachedLamp, ctx: LocateContext) -> Any:
+    """The observation in the undistorted pinhole image the algorithms work on; a camera
+    model that does not invert at its pixels is the request's error (422), not the solver's."""
+    try:
+        return undistort_observation(observation_model(obs_in), ctx.camera)
+    except UndistortionError as exc:
+        raise ValidationFailed(
+            f"Lamp '{lamp.lamp_id}': {exc}.",
+            errors=[{"loc": ["body", "observations"], "msg": str(exc), "type": "value_error"}],
+        ) from None
+
+
 def _solve_multi(
     identified: list[tuple[schemas.ObservationIn, CachedLamp]],
     snap: BuildingSnapshot,
@@ -359,10 +374,7 @@ def _solve_multi(
     """One pose from every identified lamp, when there are several and the mode allows it."""
     if len(identified) < 2 or ctx.mode == "paper":
         return None
-    pairs = [
-        (undistort_observation(observation_model(obs_in), ctx.camera), lamp.model)
-        for obs_in, lamp in identified
-    ]
+    pairs = [(_undistorted(obs_in, lamp, ctx), lamp.model) for obs_in, lamp in identified]
     calibrations = [_calibration(snap, lamp, ctx)[0] for _, lamp in identified]
     multi_ctx = _calibrated_context(ctx, next((c for c in calibrations if c is not None), None))
     est = solvers.solve_multi(pairs, multi_ctx)
@@ -402,7 +414,7 @@ def _solve_all(
             return views, failed
     for obs_in, lamp in identified:
         # The algorithms work on the undistorted pinhole image.
-        obs = undistort_observation(observation_model(obs_in), ctx.camera)
+        obs = _undistorted(obs_in, lamp, ctx)
         calibration, borrowed = _calibration(snap, lamp, ctx, obs)
         lamp_ctx = _with_rss_model_error(_calibrated_context(ctx, calibration), lamp)
         for name in _algorithms_to_try(algorithm, ctx, calibration):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.api.bodies import ITF_LAMP, REFERENCES, make_lab
+from tests.api.bodies import CAMERA, ITF_LAMP, REFERENCES, make_lab
 from tests.api.features import observation, orientation
 
 
@@ -50,3 +50,41 @@ def test_random_locate_inputs_never_500(client) -> None:
         if r.status_code == 200:
             out = r.json()
             assert all(np.isfinite([out["position"][k] for k in "xyz"]))
+
+
+def _edge_body(**changes) -> dict:
+    obs = observation(ITF_LAMP, (0.5, 0.5, 0.0))
+    obs["beacon_px"] = [obs["center_px"][0] + 150.0, obs["center_px"][1]]
+    body = {
+        "building_id": "lab",
+        "camera_id": "vivo-y3",
+        "observations": [obs],
+        "orientation": orientation((0.0, 0.0, 0.0)),
+        "algorithm": "all",
+    }
+    body.update(changes)
+    return body
+
+
+def test_edge_numbers_of_issue_13_are_no_500(client) -> None:
+    # Each of these answered 500 (and logged two tracebacks) before.
+    make_lab(client)
+    good = _edge_body()
+    assert client.post("/v1/locate", json=good).status_code == 200
+    obs = good["observations"][0]
+    tiny = {**obs, "ellipse": {**obs["ellipse"], "major_px": 1e-100, "minor_px": 1e-100}}
+    r = client.post("/v1/locate", json=_edge_body(observations=[tiny]))
+    assert r.status_code == 422 and "major_px" in r.text
+    thin = {**obs, "ellipse": {**obs["ellipse"], "major_px": 1e5, "minor_px": 0.5}}
+    for euler in ((0.0, 0.0, 0.0), (0.0, 90.0, 0.0), (30.0, 90.0, 90.0)):
+        body = _edge_body(observations=[thin], orientation=orientation(euler))
+        r = client.post("/v1/locate", json=body)
+        assert r.status_code in (200, 422), r.text
+    camera = {k: v for k, v in CAMERA.items() if k != "camera_id"}
+    for k in (1000.0, -1000.0):
+        cam = {**camera, "distortion": [k, k, 0.0, 0.0, k]}
+        r = client.post("/v1/locate", json=_edge_body(camera_id=None, camera=cam))
+        assert r.status_code == 422, r.text
+        assert "undistorted" in r.json()["detail"]
+    cam = {**camera, "distortion": [0.0] * 15}
+    assert client.post("/v1/locate", json=_edge_body(camera_id=None, camera=cam)).status_code == 422
