@@ -26,9 +26,10 @@ SLUG = r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$"
 Slug = Annotated[str, StringConstraints(pattern=SLUG)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
-# Coordinates within a building: generous, but bounded so nonsense is caught.
-Coordinate = Annotated[float, Field(ge=-1e5, le=1e5)]
-Pixel = Annotated[float, Field(ge=-1e5, le=1e5)]
+# Coordinates within a building: generous, but bounded so nonsense is caught. Pixels and
+# metres are strict numbers: "1" and true are not coordinates (lax floats took both).
+Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
+Pixel = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
 PixelPair = Annotated[list[Pixel], Field(min_length=2, max_length=2)]
 # Timestamps must carry a zone; they are kept and shown in UTC.
 UtcDatetime = Annotated[AwareDatetime, AfterValidator(lambda d: d.astimezone(UTC))]
@@ -60,8 +61,8 @@ class Point3(Request):
 
 
 class Offset2(Request):
-    x: Annotated[float, Field(ge=-10, le=10)]
-    y: Annotated[float, Field(ge=-10, le=10)]
+    x: Annotated[float, Field(ge=-10, le=10, strict=True)]
+    y: Annotated[float, Field(ge=-10, le=10, strict=True)]
 
 
 def _unit_normal(v: list[float]) -> list[float]:
@@ -509,9 +510,9 @@ MIN_AXIS_PX = 0.5
 
 class EllipseIn(Request):
     center_px: PixelPair
-    major_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5)]
-    minor_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5)]
-    angle_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
+    major_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5, strict=True)]
+    minor_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5, strict=True)]
+    angle_deg: Annotated[float, Field(ge=-360, le=360, strict=True)] = 0.0
 
     @model_validator(mode="after")
     def _axes(self) -> EllipseIn:
@@ -567,7 +568,7 @@ class LocateCommon(Request):
     camera_id: Slug | None = None
     camera: InlineCamera | None = None
     orientation: Orientation | None = None
-    receiver_height_m: Annotated[float, Field(ge=-1e3, le=1e4)] | None = None
+    receiver_height_m: Annotated[float, Field(ge=-1e3, le=1e4, strict=True)] | None = None
     algorithm: AlgorithmName = "auto"
     mode: Literal["paper", "best"] = "best"
     options: LocateOptions | None = None

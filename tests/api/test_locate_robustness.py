@@ -88,3 +88,22 @@ def test_edge_numbers_of_issue_13_are_no_500(client) -> None:
         assert "undistorted" in r.json()["detail"]
     cam = {**camera, "distortion": [0.0] * 15}
     assert client.post("/v1/locate", json=_edge_body(camera_id=None, camera=cam)).status_code == 422
+
+
+def test_pixels_and_metres_are_strict_numbers(client) -> None:
+    # ["1", "2"] and [true, false] were taken as pixel coordinates.
+    make_lab(client)
+    good = _edge_body()
+    obs = good["observations"][0]
+    for centre in (["1", "2"], [True, False], [1, "2"]):
+        r = client.post("/v1/locate", json=_edge_body(observations=[{**obs, "center_px": centre}]))
+        assert r.status_code == 422, r.text
+    r = client.post("/v1/locate", json=_edge_body(receiver_height_m="1.5"))
+    assert r.status_code == 422
+    ints = {**obs, "center_px": [int(v) for v in obs["center_px"]]}  # integers are numbers
+    assert client.post("/v1/locate", json=_edge_body(observations=[ints])).status_code == 200
+    r = client.post(
+        "/v1/buildings/lab/lamps",
+        json={**ITF_LAMP, "lamp_id": "L-9", "position": {"x": "1", "y": 0, "z": 2}},
+    )
+    assert r.status_code == 422
