@@ -38,6 +38,14 @@ UtcDatetime = Annotated[AwareDatetime, AfterValidator(lambda d: d.astimezone(UTC
 class Request(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, str_strip_whitespace=True)
 
+    @field_validator("*", mode="after")
+    @classmethod
+    def _no_nul(cls, value: Any) -> Any:
+        # PostgreSQL cannot store NUL in text and SQLite can: refuse it alike on both.
+        if isinstance(value, str) and "\x00" in value:
+            raise ValueError("text must not contain NUL characters")
+        return value
+
 
 class Response(BaseModel):
     model_config = ConfigDict(from_attributes=True)

@@ -30,12 +30,16 @@ def test_tiny_half_power_angle_is_a_validation_error_not_a_crash(url: str) -> No
 
 
 def test_nul_characters_are_refused_alike_on_both_databases(url: str) -> None:
-    # PostgreSQL refuses NUL in text; that surfaced as 409 conflict (on a GET, too).
+    # PostgreSQL refuses NUL in text; that surfaced as 409 conflict (on a GET, too), and
+    # SQLite stored it (201): refused alike now (issue 13), in bodies, imports and meta parts.
     with app_client(url) as c:
         r = c.post("/v1/buildings", json={"building_id": "lab", "name": "a\x00b"})
-        assert r.status_code in (201, 422), r.text
-        if r.status_code == 422:
-            assert_problem(r, 422, "validation-error")
+        assert "NUL" in assert_problem(r, 422, "validation-error")["detail"]
+        assert c.post("/v1/buildings", json={"building_id": "lab", "name": "ab"}).status_code == 201
+        r = c.patch("/v1/buildings/lab", json={"name": "x\x00"}, headers={"If-Match": "*"})
+        assert_problem(r, 422, "validation-error")
+        r = c.post("/v1/keys", json={"name": "\x00", "scopes": ["locate"]})
+        assert_problem(r, 422, "validation-error")
         r = c.get("/v1/buildings/la%00b")
         assert r.status_code in (404, 422), r.text
         r = c.get("/v1/calibrations", params={"lamp_id": "a\x00b"})
