@@ -21,10 +21,13 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.exc import DataError, DBAPIError, InterfaceError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
 
 log = logging.getLogger("onelamp.errors")
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
+# Status of a request whose client disconnected mid-body (nginx's convention; never sent).
+CLIENT_CLOSED_REQUEST = 499
 
 
 class ProblemError(BaseModel):
@@ -251,8 +254,24 @@ def install_error_handlers(app: FastAPI) -> None:
             errors=errors,
         )
 
+    @app.exception_handler(ClientDisconnect)
+    async def _gone(request: Request, exc: Exception) -> JSONResponse:
+        # The client left before its body arrived: nobody reads this answer, nothing failed
+        # here. One line, no traceback, and counted as 499 (nginx's "client closed request"),
+        # not as a 500 of the service.
+        log.info("client disconnected before its body arrived")
+        return problem_response(
+            request,
+            status=CLIENT_CLOSED_REQUEST,
+            slug="client-closed-request",
+            title="Client closed the request",
+            detail="The connection closed before the request body arrived.",
+        )
+
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if isinstance(exc.__cause__, ClientDisconnect):  # FastAPI's own body reading
+            return await _gone(request, exc.__cause__)
         slug, title = _HTTP_SLUGS.get(exc.status_code, ("http-error", "HTTP error"))
         detail = exc.detail if isinstance(exc.detail, str) else title
         return problem_response(

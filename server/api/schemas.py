@@ -118,8 +118,11 @@ class BuildingOut(Response):
     updated_at: datetime
 
 
+LEVEL_ORDINALS = (-50, 200)
+
+
 class LevelCreate(Request):
-    ordinal: Annotated[int, Field(ge=-50, le=200)]
+    ordinal: Annotated[int, Field(ge=LEVEL_ORDINALS[0], le=LEVEL_ORDINALS[1])]
     short_name: Annotated[str, StringConstraints(min_length=1, max_length=32)]
     elevation_m: Annotated[float, Field(ge=-1e3, le=1e4)] = 0.0
 

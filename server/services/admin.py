@@ -55,7 +55,10 @@ def patch_building(building: Building, body: schemas.BuildingPatch) -> Building:
 
 
 def get_level(session: Session, building: Building, ordinal: int) -> Level:
-    lv = LevelRepository(session).get(building, ordinal)
+    # No level exists outside the ordinals a level may have; a path ordinal beyond int64 is
+    # not even sent to SQLite, which raised OverflowError (500) for it.
+    lo, hi = schemas.LEVEL_ORDINALS
+    lv = LevelRepository(session).get(building, ordinal) if lo <= ordinal <= hi else None
     if lv is None:
         raise NotFound(f"Level {ordinal} does not exist in building '{building.building_id}'.")
     return lv

@@ -148,13 +148,21 @@ def parse_csv(text: str, max_rows: int) -> list[dict[str, Any] | Exception]:
     if not reader.fieldnames or "lamp_id" not in [f.strip() for f in reader.fieldnames]:
         raise ValidationFailed("The CSV needs a header row with at least a lamp_id column.")
     rows: list[dict[str, Any] | Exception] = []
-    for raw in reader:
-        if len(rows) >= max_rows:
-            raise PayloadTooLarge(f"At most {max_rows} rows per import.")
-        try:
-            rows.append(csv_row_to_body(raw))
-        except ValueError as exc:
-            rows.append(exc)
+    try:
+        for raw in reader:
+            if len(rows) >= max_rows:
+                raise PayloadTooLarge(f"At most {max_rows} rows per import.")
+            try:
+                rows.append(csv_row_to_body(raw))
+            except ValueError as exc:
+                rows.append(exc)
+    except csv.Error as exc:
+        # Unparseable CSV (a field over the csv module's 131,072-character limit, a NUL):
+        # no cell of a lamp is that long, so the file is refused as a whole.
+        raise ValidationFailed(
+            f"The CSV cannot be read at line {reader.line_num}: {exc}.",
+            errors=[{"loc": ["body"], "msg": str(exc), "type": "csv_error"}],
+        ) from None
     return rows
 
 
