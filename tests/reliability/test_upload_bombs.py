@@ -8,7 +8,6 @@ decoders are replaced by a function that fails the test when reached.
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Iterator
 
 import cv2
@@ -72,10 +71,10 @@ def test_scan_bomb_is_refused_before_decoding(client, monkeypatch, route) -> Non
     # 3,000 repeats of the last scan at the camera's size: ~60 s of decoding before the fix.
     path, meta, slug = ROUTES[route]
     bomb = scan_bomb(H, W, repeats=3000)
+    # No decoder is reached: the refusal costs the marker walk, whose CPU time
+    # tests/vision/test_decode.py bounds (process CPU here also counts other threads).
     _no_decoder(monkeypatch)
-    t0 = time.process_time()
     problem = assert_problem(_post(client, path, bomb, meta), 422, slug)
-    assert time.process_time() - t0 < 1.0
     assert "scans" in problem["detail"]
 
 
