@@ -26,9 +26,10 @@ SLUG = r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$"
 Slug = Annotated[str, StringConstraints(pattern=SLUG)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
-# Coordinates within a building: generous, but bounded so nonsense is caught.
-Coordinate = Annotated[float, Field(ge=-1e5, le=1e5)]
-Pixel = Annotated[float, Field(ge=-1e5, le=1e5)]
+# Coordinates within a building: generous, but bounded so nonsense is caught. Pixels and
+# metres are strict numbers: "1" and true are not coordinates (lax floats took both).
+Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
+Pixel = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
 PixelPair = Annotated[list[Pixel], Field(min_length=2, max_length=2)]
 # Timestamps must carry a zone; they are kept and shown in UTC.
 UtcDatetime = Annotated[AwareDatetime, AfterValidator(lambda d: d.astimezone(UTC))]
@@ -36,6 +37,14 @@ UtcDatetime = Annotated[AwareDatetime, AfterValidator(lambda d: d.astimezone(UTC
 
 class Request(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, str_strip_whitespace=True)
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _no_nul(cls, value: Any) -> Any:
+        # PostgreSQL cannot store NUL in text and SQLite can: refuse it alike on both.
+        if isinstance(value, str) and "\x00" in value:
+            raise ValueError("text must not contain NUL characters")
+        return value
 
 
 class Response(BaseModel):
@@ -60,8 +69,8 @@ class Point3(Request):
 
 
 class Offset2(Request):
-    x: Annotated[float, Field(ge=-10, le=10)]
-    y: Annotated[float, Field(ge=-10, le=10)]
+    x: Annotated[float, Field(ge=-10, le=10, strict=True)]
+    y: Annotated[float, Field(ge=-10, le=10, strict=True)]
 
 
 def _unit_normal(v: list[float]) -> list[float]:
@@ -109,8 +118,11 @@ class BuildingOut(Response):
     updated_at: datetime
 
 
+LEVEL_ORDINALS = (-50, 200)
+
+
 class LevelCreate(Request):
-    ordinal: Annotated[int, Field(ge=-50, le=200)]
+    ordinal: Annotated[int, Field(ge=LEVEL_ORDINALS[0], le=LEVEL_ORDINALS[1])]
     short_name: Annotated[str, StringConstraints(min_length=1, max_length=32)]
     elevation_m: Annotated[float, Field(ge=-1e3, le=1e4)] = 0.0
 
@@ -327,11 +339,14 @@ class Photodiode(Request):
 class CameraFields(Request):
     width: Annotated[int, Field(gt=0, le=100_000)]
     height: Annotated[int, Field(gt=0, le=100_000)]
-    fx: Annotated[float, Field(gt=0, le=1e6)]
-    fy: Annotated[float, Field(gt=0, le=1e6)]
+    # A focal length is at least a pixel; OpenCV's models have at most 14 coefficients.
+    fx: Annotated[float, Field(ge=1, le=1e6)]
+    fy: Annotated[float, Field(ge=1, le=1e6)]
     cx: Annotated[float, Field(ge=-1e5, le=1e5)]
     cy: Annotated[float, Field(ge=-1e5, le=1e5)]
-    distortion: list[Annotated[float, Field(ge=-1e3, le=1e3)]] = Field(default_factory=list)
+    distortion: Annotated[list[Annotated[float, Field(ge=-1e3, le=1e3)]], Field(max_length=14)] = (
+        Field(default_factory=list)
+    )
     row_time_s: Annotated[float, Field(gt=0, le=1)] | None = None
     exposure_s: Annotated[float, Field(gt=0, le=10)] | None = None
     rolling_axis: Literal["rows", "columns"] = "rows"
@@ -500,11 +515,15 @@ class ItfSignal(Request):
 Signal = Annotated[PwmSignal | ItfSignal, Field(discriminator="scheme")]
 
 
+# An outline below half a pixel across cannot be measured (and 1e-100 px divided by zero).
+MIN_AXIS_PX = 0.5
+
+
 class EllipseIn(Request):
     center_px: PixelPair
-    major_px: Annotated[float, Field(gt=0, le=1e5)]
-    minor_px: Annotated[float, Field(gt=0, le=1e5)]
-    angle_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
+    major_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5, strict=True)]
+    minor_px: Annotated[float, Field(ge=MIN_AXIS_PX, le=1e5, strict=True)]
+    angle_deg: Annotated[float, Field(ge=-360, le=360, strict=True)] = 0.0
 
     @model_validator(mode="after")
     def _axes(self) -> EllipseIn:
@@ -560,7 +579,7 @@ class LocateCommon(Request):
     camera_id: Slug | None = None
     camera: InlineCamera | None = None
     orientation: Orientation | None = None
-    receiver_height_m: Annotated[float, Field(ge=-1e3, le=1e4)] | None = None
+    receiver_height_m: Annotated[float, Field(ge=-1e3, le=1e4, strict=True)] | None = None
     algorithm: AlgorithmName = "auto"
     mode: Literal["paper", "best"] = "best"
     options: LocateOptions | None = None
