@@ -98,8 +98,11 @@ def _free_port() -> int:
 
 
 @contextmanager
-def server(workdir: Path, extra_env: dict[str, str]) -> Iterator[tuple[int, str]]:
-    """``python -m server serve`` on loopback; yields (pid, base URL)."""
+def server(
+    workdir: Path, extra_env: dict[str, str], *, workers: int = 1, uvicorn: bool = False
+) -> Iterator[tuple[int, str]]:
+    """``python -m server serve`` (or, with ``uvicorn``, ``python -m uvicorn server.main:app``
+    after ``python -m server migrate``) on loopback; yields (pid, base URL)."""
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith(("ONELAMP_", "PROMETHEUS_"))}
     env.update(
@@ -111,10 +114,16 @@ def server(workdir: Path, extra_env: dict[str, str]) -> Iterator[tuple[int, str]
             **extra_env,
         }
     )
+    if uvicorn:
+        subprocess.run([sys.executable, "-m", "server", "migrate"], cwd=ROOT, env=env, check=True)
+        command = ["-m", "uvicorn", "server.main:app", "--log-level", "warning"]
+    else:
+        command = ["-m", "server", "serve", "--no-demo"]
+    command += ["--port", str(port), "--workers", str(workers)]
     log = workdir / "server.log"
     with log.open("w") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "server", "serve", "--port", str(port), "--no-demo"],
+            [sys.executable, *command],
             cwd=ROOT,
             env=env,
             stdout=out,
