@@ -14,6 +14,7 @@ import secrets
 import sys
 from pathlib import Path
 
+from server.native import export_blas_threads
 from server.settings import Settings
 
 log = logging.getLogger("onelamp")
@@ -60,6 +61,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     else:
         print("Admin key: taken from ONELAMP_ADMIN_KEY.", flush=True)
     settings = Settings()
+    # Before _prepare imports numpy; uvicorn's worker processes inherit the environment.
+    export_blas_threads(settings.blas_threads)
     _prepare(settings, seed=settings.seed_demo and not args.no_demo)
     _metrics_dir(args.workers)
     print(f"OneLamp on http://{args.host}:{args.port}  (docs at /docs)", flush=True)

@@ -6,7 +6,6 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-import cv2
 from fastapi import FastAPI, Request, Response
 from fastapi.openapi.utils import get_openapi
 from sqlalchemy.orm.exc import StaleDataError
@@ -36,6 +35,7 @@ from server.errors import (
     install_error_handlers,
     problem_response,
 )
+from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
 from server.services.keys import hash_secret
@@ -66,8 +66,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        # OpenCV's own thread pool would multiply with uvicorn's workers and threadpool.
-        cv2.setNumThreads(settings.opencv_threads)
+        # Native pools would multiply with uvicorn's workers and threadpool (server/native.py).
+        size_native_pools(settings.blas_threads, settings.opencv_threads)
         engine = make_engine(settings.resolved_database_url)
         app.state.engine = engine
         app.state.session_factory = make_session_factory(engine)

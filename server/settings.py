@@ -42,8 +42,10 @@ class Settings(BaseSettings):
     pwm_frequency_tolerance_rel: float = 0.03
     pwm_duty_tolerance: float = 0.1
 
-    # Threads OpenCV may use per worker, so workers do not oversubscribe the cores.
-    opencv_threads: int = 1
+    # Native threads per worker process (server/native.py): a worker's parallelism is its
+    # requests, and an idle OpenBLAS worker spin-waits on a core the next request needs.
+    opencv_threads: int = Field(default=1, ge=1)
+    blas_threads: int = Field(default=1, ge=1)
 
     log_level: str = "info"
 
