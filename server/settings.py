@@ -36,6 +36,9 @@ class Settings(BaseSettings):
     # Camera intrinsics from a checkerboard: images per upload and the upload's bytes.
     max_calibration_images: int = 40
     max_calibration_bytes: int = 160_000_000
+    # Upload bodies a worker parses in memory at once (server/api/uploads.py); past it, or
+    # without a Content-Length, a body's files are spooled to temporary files. 0: always.
+    max_upload_memory_bytes: int = Field(default=200_000_000, ge=0)
 
     # Lamp identification from a decoded PWM signal: relative frequency and absolute duty
     # tolerances. A measurement inside the tolerance of two lamps is ambiguous (409).

@@ -12,13 +12,16 @@ resolves the key first and only then parses the body, closing its files after th
 # No ``from __future__ import annotations``: the dependency built by upload_after() is
 # annotated with the key alias it is given, which FastAPI must see as an object.
 
+import time
 from collections.abc import AsyncIterator, Callable
-from contextlib import asynccontextmanager
+from contextlib import aclosing, asynccontextmanager
 from dataclasses import dataclass
 from typing import Any
 
 from fastapi import Request
 from starlette.datastructures import UploadFile
+from starlette.exceptions import HTTPException
+from starlette.formparsers import MultiPartException, MultiPartParser
 
 from server.api.bodies import media_type
 from server.api.deps import SettingsDep
@@ -124,25 +127,88 @@ def _validated(form: Any, parts: tuple[Part, ...]) -> Upload:
     return Upload(out)
 
 
+class _MemoryBudget:
+    """Bytes of upload bodies this process holds in memory. Only the event loop touches it
+    (parsing and its clean-up run there), so it needs no lock."""
+
+    def __init__(self) -> None:
+        self.held = 0
+
+    def reserve(self, size: int | None, cap: int) -> int:
+        if size is None or size <= 0 or self.held + size > cap:
+            return 0
+        self.held += size
+        return size
+
+    def release(self, size: int) -> None:
+        self.held -= size
+
+
+_memory = _MemoryBudget()
+
+
+class _Parser(MultiPartParser):
+    """Starlette's parser with its files kept in memory up to ``spool_max_size`` bytes.
+
+    Starlette rolls a file part over 1 MB to a temporary file, and from then on hands every
+    chunk of the body (~64 KB) to a threadpool thread to write it: a 12 MP frame took ~50
+    thread round trips and a disk write before the route read it back."""
+
+    def __init__(self, *args: Any, spool_max_size: int, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.spool_max_size = spool_max_size
+
+
+def _declared_length(request: Request) -> int | None:
+    try:
+        return int(request.headers["content-length"])
+    except (KeyError, ValueError):
+        return None
+
+
 @asynccontextmanager
 async def parse_upload(
     request: Request, settings: Settings, parts: tuple[Part, ...]
 ) -> AsyncIterator[Upload]:
-    """The body's parts, validated against ``parts``; their files are closed on exit."""
+    """The body's parts, validated against ``parts``; their files are closed on exit.
+
+    A body whose declared length fits this process's ``max_upload_memory_bytes`` (less what
+    other uploads hold) is parsed in memory; one without a length, or past it, is spooled to
+    temporary files as Starlette does. The body limit (server/api/limits.py) bounds both."""
     media = media_type(request)
     if media != "multipart/form-data":
         raise UnsupportedMediaType(
             f"Content-Type '{media or 'none'}' is not accepted here; send multipart/form-data "
             f"({' + '.join(p.name for p in parts)})."
         )
-    # Parser bounds: one file past the most any route takes (its own check answers that 422),
-    # a few text fields, each held to the JSON limit. The body limit bounds the rest.
-    async with request.form(
-        max_files=settings.max_calibration_images + 1,
-        max_fields=len(parts) + 4,
-        max_part_size=settings.max_json_bytes,
-    ) as form:
-        yield _validated(form, parts)
+    held = _memory.reserve(_declared_length(request), settings.max_upload_memory_bytes)
+    try:
+        async with aclosing(request.stream()) as stream:
+            # Parser bounds: one file past the most any route takes (its own check answers
+            # that 422), a few text fields, each held to the JSON limit. The body limit bounds
+            # the rest.
+            parser = _Parser(
+                request.headers,
+                stream,
+                max_files=settings.max_calibration_images + 1,
+                max_fields=len(parts) + 4,
+                max_part_size=settings.max_json_bytes,
+                spool_max_size=held or MultiPartParser.spool_max_size,
+            )
+            try:
+                form = await parser.parse()
+            except MultiPartException as exc:
+                raise HTTPException(status_code=400, detail=exc.message) from None
+        request.state.upload_parsed = time.perf_counter()
+        try:
+            yield _validated(form, parts)
+        finally:
+            await form.close()
+            # A file part the body cut short is in no form item, so form.close() misses it.
+            for f in getattr(parser, "_files_to_close_on_error", ()):
+                f.close()
+    finally:
+        _memory.release(held)
 
 
 def upload_after(key: Any, *parts: Part) -> Callable[..., AsyncIterator[Upload]]:

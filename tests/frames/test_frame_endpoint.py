@@ -73,7 +73,7 @@ def test_rendered_frames_locate_and_features_resubmit_to_the_same_fix(
         assert r.status_code == 200, r.text
         out = r.json()
         assert out["lamps"][0]["lamp_id"] == "L-017"
-        assert set(out["timing_ms"]) >= {"decode", "vision", "solve", "total"}
+        assert set(out["timing_ms"]) >= {"upload", "decode", "vision", "solve", "total"}
         truth = line["truth"]["position"]
         err = math.dist([out["position"][k] for k in "xy"], [truth[k] for k in "xy"])
         assert err < 0.05, (err, out["algorithm"])

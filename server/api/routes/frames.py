@@ -77,6 +77,7 @@ def locate_frame(
         request.app.state.cpu_pools.slot("frame"),
         FixObserver(request, body, principal, device_id, path="frame") as fix,
     ):
+        started = getattr(request.state, "started", time.perf_counter())
         result = frames.locate_frame(
             session,
             cache,
@@ -84,6 +85,10 @@ def locate_frame(
             body,
             data,
             request_id=request.state.request_id,
-            started=getattr(request.state, "started", time.perf_counter()),
+            started=started,
         )
+        # The body's reception and multipart parsing, up to the route (part of total).
+        parsed = getattr(request.state, "upload_parsed", None)
+        if parsed is not None:
+            result["timing_ms"]["upload"] = (parsed - started) * 1e3
         return fix.respond(result)

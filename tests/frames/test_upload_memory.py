@@ -1,0 +1,79 @@
+"""Uploads are parsed in memory within the worker's budget (server/api/uploads.py), spooled to
+temporary files past it, and the budget is given back after every request, whatever its end."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+import starlette.formparsers
+
+from server.api import uploads
+from tests.reliability.helpers import app_client, migrate
+
+
+@pytest.fixture
+def url(tmp_path: Path) -> str:
+    u = f"sqlite:///{tmp_path / 'up.sqlite3'}"
+    migrate(u)
+    return u
+
+
+@pytest.fixture
+def spooled(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    """Every temporary file Starlette's parser makes, to see whether it went to disk."""
+    made: list[Any] = []
+    real = starlette.formparsers.SpooledTemporaryFile
+
+    def recording(*args: Any, **kwargs: Any) -> Any:
+        f = real(*args, **kwargs)
+        made.append(f)
+        return f
+
+    monkeypatch.setattr(starlette.formparsers, "SpooledTemporaryFile", recording)
+    return made
+
+
+def _frame() -> bytes:
+    """A JPEG well past Starlette's 1 MB spool size (noise does not compress)."""
+    noise = np.random.default_rng(3).integers(0, 255, (1500, 2000), dtype=np.uint8)
+    ok, buf = cv2.imencode(".jpg", noise, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    assert ok and buf.size > 2_000_000
+    return buf.tobytes()
+
+
+def _post(
+    client: Any, data: bytes, meta: str = '{"building_id": "none", "camera_id": "none"}'
+) -> Any:
+    return client.post(
+        "/v1/locate/frame", files={"image": ("f.jpg", data, "image/jpeg")}, data={"meta": meta}
+    )
+
+
+def test_a_frame_is_parsed_in_memory_and_the_budget_returned(url: str, spooled: list) -> None:
+    with app_client(url) as client:
+        r = _post(client, _frame())
+        assert r.status_code == 404, r.text  # parsed, read, then no such building
+        assert spooled and not any(f._rolled for f in spooled)
+        # Bad meta (422) and a broken body (400) give it back too.
+        assert _post(client, _frame(), meta="{").status_code == 422
+        broken = client.post(
+            "/v1/locate/frame",
+            content=b"--x\r\nContent-Disposition: form-data; name=image; filename=a\r\n\r\n"
+            + b"\0" * 2_000_000,
+            headers={"Content-Type": "multipart/form-data; boundary=x"},
+        )
+        assert broken.status_code in (400, 422), broken.text
+    assert uploads._memory.held == 0
+    assert all(f.closed for f in spooled)
+
+
+def test_past_the_budget_a_body_is_spooled_to_disk(url: str, spooled: list) -> None:
+    with app_client(url, max_upload_memory_bytes=1_000_000) as client:
+        r = _post(client, _frame())
+        assert r.status_code == 404, r.text
+    assert any(f._rolled for f in spooled)
+    assert uploads._memory.held == 0
