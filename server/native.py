@@ -2,11 +2,12 @@
 
 OpenBLAS starts a worker per core when it loads and, after handing them a matrix operation,
 lets them spin-wait for the next one for a while (~0.1 s) before they sleep. The service's
-matrices are small (a pose, a covariance, a few hundred edge points), so a second BLAS thread
-buys no speed; its spinning cost 2-3x a frame request's own CPU and took a core from the
-next request. A worker's parallelism comes from its requests (the CPU pools of
-server/api/concurrency.py and more uvicorn workers), so every native pool is 1 by default:
-``ONELAMP_BLAS_THREADS`` and ``ONELAMP_OPENCV_THREADS`` change that.
+products are small (the stripe decoder's least squares, a pose, a covariance), so a second
+BLAS thread buys no speed; its spinning made a 12 MP frame request cost 130-180 ms of CPU
+instead of 50 (issue 14) and took a core from the next request. A worker's parallelism
+comes from its requests (the CPU pools of server/api/concurrency.py and more uvicorn
+workers), so every native pool is 1 by default: ``ONELAMP_BLAS_THREADS`` and
+``ONELAMP_OPENCV_THREADS`` change that.
 
 Two steps, since either alone leaves a gap:
 
