@@ -28,6 +28,9 @@ Frame sets (``--sets``):
 Rendered frames are kept in ``--data`` (default: a temporary folder) and reused by later runs
 with the same folder, seed and count, so before/after runs see the same bytes.
 
+Each frame is also sent once per round with a meta the route refuses (422) once the body is
+parsed: the server CPU and wall of the upload's reception and parsing alone.
+
 Printed: per frame set, the medians of server CPU and wall per request, each divided by the
 decode's (CPU by CPU, wall by wall; median over the set's frames of the per-frame ratios),
 and the per-stage breakdown from the answer's ``timing_ms`` (``upload``: the body's reception
@@ -83,6 +86,9 @@ class Upload:
     dec_wall: list[float] = field(default_factory=list)
     srv_cpu: list[float] = field(default_factory=list)  # threads' schedstat, per request
     proc_cpu: list[float] = field(default_factory=list)  # /proc/<pid>/stat, per request
+    # The same upload with a meta the route refuses (422) once the body is parsed.
+    up_cpu: list[float] = field(default_factory=list)
+    up_wall: list[float] = field(default_factory=list)
     wall: list[float] = field(default_factory=list)
     stages: dict[str, list[float]] = field(default_factory=dict)
     answer: str = ""
@@ -329,6 +335,17 @@ def measure(client: httpx.Client, pid: int, up: Upload, repeat: int) -> None:
         }
         for k, v in parts.items():
             up.stages.setdefault(k, []).append(v)
+        # The upload alone: received and parsed, then refused on its meta.
+        before, t0 = thread_cpu_ns(pid), time.perf_counter()
+        r = client.post(
+            "/v1/locate/frame",
+            files={"image": ("frame.jpg", up.data, "image/jpeg")},
+            data={"meta": "{}"},
+        )
+        up.up_wall.append(time.perf_counter() - t0)
+        after = thread_cpu_ns(pid)
+        assert r.status_code == 422, r.text
+        up.up_cpu.append(sum(ns - before.get(k, 0) for k, ns in after.items()) / 1e9)
 
 
 def _med(xs: list[float]) -> float:
@@ -364,7 +381,7 @@ def report(uploads: list[Upload]) -> None:
           " CPU / imdecode CPU, wall / imdecode wall); times and stages medians in ms")  # fmt: skip
     head = " ".join(f"{s:>7s}" for s in STAGES)
     print(f"{'set':10s} {'n':>2s} {'cpu/dec':>7s} {'wall/dec':>8s} {'srv cpu':>8s} {'wall':>7s}"
-          f" {'imdec':>6s} | {head}")  # fmt: skip
+          f" {'imdec':>6s} | {head} | {'up cpu':>6s} {'up wall':>7s}")  # fmt: skip
     for group in SETS:
         us = [u for u in ok if u.group == group]
         if not us:
@@ -375,11 +392,15 @@ def report(uploads: list[Upload]) -> None:
         w = 1e3 * _med([_med(u.wall) for u in us])
         d = 1e3 * _med([_med(u.dec_cpu) for u in us])
         stages = " ".join(f"{_med([_med(u.stages[s]) for u in us]):7.1f}" for s in STAGES)
+        upc = 1e3 * _med([_med(u.up_cpu) for u in us])
+        upw = 1e3 * _med([_med(u.up_wall) for u in us])
         print(f"{group:10s} {len(us):2d} {cpu_ratio:7.2f} {wall_ratio:8.2f} {sc:8.1f} {w:7.1f}"
-              f" {d:6.1f} | {stages}")  # fmt: skip
+              f" {d:6.1f} | {stages} | {upc:6.1f} {upw:7.1f}")  # fmt: skip
     print(
         "stages: upload = reception + multipart parsing up to the route; other = total - upload"
-        " - decode - vision - solve; outside = client wall - total (HTTP, serialisation, loopback)"
+        " - decode - vision - solve; outside = client wall - total (HTTP, serialisation, loopback);"
+        " up cpu / up wall = server CPU and wall of the same upload refused on its meta (422) once"
+        " parsed: reception and multipart parsing alone"
     )
 
 
