@@ -38,14 +38,19 @@ class Settings(BaseSettings):
     # Camera intrinsics from a checkerboard: images per upload and the upload's bytes.
     max_calibration_images: int = 40
     max_calibration_bytes: int = 160_000_000
+    # Upload bodies a worker parses in memory at once (server/api/uploads.py); past it, or
+    # without a Content-Length, a body's files are spooled to temporary files. 0: always.
+    max_upload_memory_bytes: int = Field(default=200_000_000, ge=0)
 
     # Lamp identification from a decoded PWM signal: relative frequency and absolute duty
     # tolerances. A measurement inside the tolerance of two lamps is ambiguous (409).
     pwm_frequency_tolerance_rel: float = 0.03
     pwm_duty_tolerance: float = 0.1
 
-    # Threads OpenCV may use per worker, so workers do not oversubscribe the cores.
-    opencv_threads: int = 1
+    # Native threads per worker process (server/native.py): a worker's parallelism is its
+    # requests, and an idle OpenBLAS worker spin-waits on a core the next request needs.
+    opencv_threads: int = Field(default=1, ge=1)
+    blas_threads: int = Field(default=1, ge=1)
 
     log_level: str = "info"
 
