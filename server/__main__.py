@@ -78,6 +78,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         # its own access log, with route templates and request ids, instead of uvicorn's.
         log_config=uvicorn_log_config(settings.log_format, settings.log_level),
         access_log=False,
+        # uvicorn's own protocol, with a bound on the time to send the request headers.
+        http="server.api.slow_clients:HeaderTimeoutProtocol",
         # Behind a proxy the client is taken from X-Forwarded-For only when the peer is one of
         # forwarded_allow_ips (uvicorn's default: $FORWARDED_ALLOW_IPS, else 127.0.0.1); the
         # per-address limit on failed authentication counts that client.

@@ -28,6 +28,7 @@ from server.api.routes import (
     survey,
 )
 from server.api.routing import KeyFirstRoute, key_first
+from server.api.slow_clients import BodyDeadline
 from server.db.session import make_engine, make_session_factory
 from server.errors import (
     PreconditionFailed,
@@ -129,13 +130,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return ("application/json",)
 
     # Innermost to outermost: Idempotency-Key (reads the bounded body), the body limit, the
-    # worker's bound on requests in flight, then request id + access log + metrics.
+    # worker's bound on requests in flight (a slot is taken by the route once the body is
+    # in), the body's deadline, then request id + access log + metrics.
     app.add_middleware(IdempotencyMiddleware)
     app.add_middleware(BodyLimitMiddleware, limit_for=body_limit, media_for=body_media)
+    app.add_middleware(InFlightLimit, slots=app.state.request_slots)
     app.add_middleware(
-        InFlightLimit,
-        limit=settings.max_requests_in_flight,
-        retry_after_s=settings.overload_retry_after_s,
+        BodyDeadline,
+        timeout_s=settings.body_timeout_s,
+        min_bytes_per_s=settings.body_min_bytes_per_s,
     )
     app.add_middleware(ObservabilityMiddleware, access_log_enabled=settings.access_log)
 

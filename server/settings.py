@@ -89,8 +89,20 @@ class Settings(BaseSettings):
     cpu_concurrency: dict[str, int] = Field(default_factory=lambda: {"locate": 4, "frame": 2})
     cpu_queue_wait_s: float = Field(default=0.05, ge=0)
     overload_retry_after_s: int = Field(default=1, ge=1)
-    # Every request in flight in one worker (0: unbounded); past it, 503 before any work.
+    # Every request in flight in one worker (0: unbounded). A request takes its slot once its
+    # body has arrived; past the bound it waits in turn up to request_queue_wait_s (a burst
+    # then becomes 200s a little later), then 503 with Retry-After.
     max_requests_in_flight: int = Field(default=128, ge=0)
+    request_queue_wait_s: float = Field(default=1.0, ge=0)
+    # Slow clients: the headers must arrive within header_timeout_s of the connection (or of
+    # the previous response); a body within body_timeout_s plus its length at
+    # body_min_bytes_per_s. Past either, 408 and the connection is closed.
+    header_timeout_s: float = Field(default=10.0, gt=0)
+    body_timeout_s: float = Field(default=10.0, gt=0)
+    body_min_bytes_per_s: int = Field(default=50_000, ge=1)
+    # Liveness: /healthz answers 503 once every request slot has been held this long with
+    # none released (the worker cannot serve; let the supervisor restart it).
+    liveness_stall_s: float = Field(default=30.0, gt=0)
     # Database outages: how long a worker keeps answering locate requests from what it last
     # validated (lamp snapshot, camera profile, API key); flagged "stale-lamp-db".
     db_outage_grace_s: float = Field(default=60.0, ge=0)

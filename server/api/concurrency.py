@@ -31,14 +31,16 @@ Pool sizes come from ``settings.cpu_concurrency`` (``{"locate": 4, "frame": 2}``
 purpose: the work holds the GIL, so more threads than a core can run only add latency and
 starve the event loop that reads (and refuses) the next requests.
 
-:class:`InFlightLimit` bounds all requests of a worker the same way, at the outermost layer
-(``max_requests_in_flight``).
+:class:`InFlightLimit` bounds all requests of a worker the same way (``max_requests_in_flight``),
+from the moment a request's body has arrived, with its own time-bounded queue
+(``request_queue_wait_s``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -128,6 +130,34 @@ class Pool:
             return True
 
 
+async def wait_for_slot(pool: Pool, wait_s: float) -> bool:
+    """Take a slot of ``pool`` from the event loop, waiting in turn up to ``wait_s``; False if
+    none came in time (the caller then holds nothing)."""
+    loop = asyncio.get_running_loop()
+    granted = loop.create_future()
+
+    def grant() -> None:
+        if not granted.done():
+            granted.set_result(None)
+
+    def wake() -> None:  # may run on a thread that released the slot
+        loop.call_soon_threadsafe(grant)
+
+    waiter = pool.enqueue(wake)
+    if waiter is None:
+        return True
+    try:
+        await asyncio.wait_for(asyncio.shield(granted), wait_s)
+    except TimeoutError:
+        if pool.give_up(waiter):
+            return False
+    except asyncio.CancelledError:  # the client went away while waiting
+        if not pool.give_up(waiter):
+            pool.release()  # granted just then: pass it on
+        raise
+    return True
+
+
 class CpuPools:
     """The app's pools by name (``app.state.cpu_pools``)."""
 
@@ -154,31 +184,11 @@ class CpuPools:
             retry_after_s=self.retry_after_s,
         )
 
-    async def acquire_async(self, name: str) -> Pool:
-        """A slot of ``name`` (waiting in turn up to ``wait_s``), else 503."""
+    async def acquire_async(self, name: str, wait_s: float | None = None) -> Pool:
+        """A slot of ``name`` (waiting in turn up to ``wait_s``, default the pools'), else 503."""
         pool = self.pool(name)
-        loop = asyncio.get_running_loop()
-        granted = loop.create_future()
-
-        def grant() -> None:
-            if not granted.done():
-                granted.set_result(None)
-
-        def wake() -> None:  # may run on a thread that released the slot
-            loop.call_soon_threadsafe(grant)
-
-        waiter = pool.enqueue(wake)
-        if waiter is None:
-            return pool
-        try:
-            await asyncio.wait_for(asyncio.shield(granted), self.wait_s)
-        except TimeoutError:
-            if pool.give_up(waiter):
-                raise self.overloaded(name) from None
-        except asyncio.CancelledError:  # the client went away while waiting
-            if not pool.give_up(waiter):
-                pool.release()  # granted just then: pass it on
-            raise
+        if not await wait_for_slot(pool, self.wait_s if wait_s is None else wait_s):
+            raise self.overloaded(name)
         return pool
 
     @contextmanager
@@ -216,41 +226,98 @@ def cpu_pool_of(endpoint: Callable[..., Any]) -> str | None:
     return getattr(endpoint, CPU_POOL_ATTRIBUTE, None)
 
 
-class InFlightLimit:
-    """ASGI middleware: at most ``limit`` requests inside this worker at once; past it, an
-    immediate ``503 /problems/overloaded`` with ``Retry-After``, before routing or body
-    parsing, so a flood costs the worker as little as possible. Health, readiness and
-    metrics are exempt (a load balancer must still see the worker)."""
+ADMISSION = "onelamp_admission"
 
-    EXEMPT = ("/healthz", "/readyz", "/metrics")
 
-    def __init__(self, app: Any, limit: int, retry_after_s: int) -> None:
-        self.app = app
-        self.limit = limit
-        self.retry_after_s = retry_after_s
-        self.in_flight = 0
+class RequestSlots:
+    """The worker's bound on requests in flight (``app.state.request_slots``).
 
-    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if scope["type"] != "http" or self.limit <= 0 or scope.get("path") in self.EXEMPT:
-            await self.app(scope, receive, send)
-            return
-        if self.in_flight >= self.limit:
-            from server.api.idempotency import send_problem
+    A request takes its slot only once its body has arrived (:func:`admit`, called by the
+    route), so clients that send their bodies slowly hold no slot; a request that finds every
+    slot taken queues, first come first served, for at most ``queue_wait_s`` (a burst is
+    served a little later instead of refused) and is then answered 503 with ``Retry-After``.
+    """
+
+    def __init__(self, settings: Settings) -> None:
+        self.limit = settings.max_requests_in_flight
+        self.pool = Pool("requests", self.limit)
+        self.queue_wait_s = settings.request_queue_wait_s
+        self.retry_after_s = settings.overload_retry_after_s
+        self.stall_s = settings.liveness_stall_s
+        self._last_release = time.monotonic()
+
+    @property
+    def enabled(self) -> bool:
+        return self.limit > 0
+
+    async def take(self) -> None:
+        if not await wait_for_slot(self.pool, self.queue_wait_s):
             from server.observability.metrics import OVERLOAD_REJECTIONS
 
             OVERLOAD_REJECTIONS.labels(pool="requests").inc()
-            await send_problem(
-                send,
-                scope,
-                503,
-                "overloaded",
-                "The server is at capacity",
+            raise Overloaded(
                 "This worker has as many requests in flight as it may; retry shortly.",
                 headers={"Retry-After": str(self.retry_after_s)},
+                retry_after_s=self.retry_after_s,
             )
+
+    def release(self) -> None:
+        self._last_release = time.monotonic()
+        self.pool.release()
+
+    def stalled(self) -> bool:
+        """Every slot taken and none released for ``stall_s``: the worker cannot serve."""
+        full = self.enabled and self.pool.in_use >= self.pool.limit
+        return full and time.monotonic() - self._last_release > self.stall_s
+
+
+class _Admission:
+    """One request's claim on a slot: taken at most once, released when the request ends."""
+
+    __slots__ = ("held", "slots")
+
+    def __init__(self, slots: RequestSlots) -> None:
+        self.slots = slots
+        self.held = False
+
+    async def enter(self) -> None:
+        if not self.held:
+            await self.slots.take()
+            self.held = True
+
+    def leave(self) -> None:
+        if self.held:
+            self.held = False
+            self.slots.release()
+
+
+async def admit(state: Any) -> None:
+    """Take the request's slot now that its body is in (idempotent; 503 once the queue wait is
+    over). ``state`` is the request's ``request.state`` or its scope's ``state`` dict."""
+    admission = state.get(ADMISSION) if isinstance(state, dict) else getattr(state, ADMISSION, None)
+    if admission is not None:
+        await admission.enter()
+
+
+class InFlightLimit:
+    """ASGI middleware: at most ``slots.limit`` requests of this worker past their body at
+    once (see :class:`RequestSlots`); the route takes the slot with :func:`admit`. Health,
+    readiness and metrics are exempt (a load balancer must still see the worker). Requests
+    that never reach a route (404, 405) hold none: they cost no more than their refusal."""
+
+    EXEMPT = ("/healthz", "/readyz", "/metrics")
+
+    def __init__(self, app: Any, slots: RequestSlots) -> None:
+        self.app = app
+        self.slots = slots
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or not self.slots.enabled or scope.get("path") in self.EXEMPT:
+            await self.app(scope, receive, send)
             return
-        self.in_flight += 1
+        admission = _Admission(self.slots)
+        scope.setdefault("state", {})[ADMISSION] = admission
         try:
             await self.app(scope, receive, send)
         finally:
-            self.in_flight -= 1
+            admission.leave()

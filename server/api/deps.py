@@ -8,6 +8,7 @@ from typing import Annotated, NoReturn
 from fastapi import Depends, Header, Query, Request, Security
 from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from server.api.ratelimit import (
     RateLimiter,
@@ -21,7 +22,13 @@ from server.api.ratelimit import enforce as enforce_rate_limit
 from server.errors import Forbidden, ServiceUnavailable, Unauthorized
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
-from server.services.keys import Principal, authenticate, known_to_this_worker
+from server.services.keys import (
+    Principal,
+    authenticate,
+    is_admin_key,
+    known_to_this_worker,
+    well_formed,
+)
 from server.settings import Settings
 
 
@@ -74,6 +81,8 @@ api_key_header = APIKeyHeader(
 KEY_REFUSED = "api_key_refused"
 # Set by screen_key to the secret it let through.
 KEY_SCREENED = "api_key_screened"
+# Set by authenticate_first to (secret, principal).
+KEY_AUTHENTICATED = "api_key_authenticated"
 
 
 def _limiter(request: Request) -> RateLimiter | None:
@@ -117,28 +126,50 @@ def screen_key(request: Request, secret: str | None) -> str:
     refuse_locked_out(lockout_for(request, secret))
     if not secret:
         _refuse(request, "Send an API key in the X-API-Key header.")
-    if getattr(request.state, KEY_REFUSED, False):
+    if getattr(request.state, KEY_REFUSED, False) or not (
+        well_formed(secret) or is_admin_key(secret, request.app.state.admin_key_hash)
+    ):
         _refuse(request, "The API key is unknown or revoked.")
     setattr(request.state, KEY_SCREENED, secret)
     return secret
 
 
-def get_principal(
+def _lookup(request: Request, session: Session, secret: str) -> Principal:
+    principal = authenticate(session, secret, request.app.state.admin_key_hash)
+    if principal is None:
+        _refuse(request, "The API key is unknown or revoked.")
+    return principal
+
+
+def _lookup_alone(request: Request, secret: str) -> Principal:
+    with request.app.state.session_factory() as session:
+        return _lookup(request, session, secret)
+
+
+async def authenticate_first(request: Request, secret: str) -> None:
+    """Look a screened key up before the body is read (its own short session), so an unknown
+    key is refused (401, charged to the address) without its body being read or parsed;
+    :func:`get_principal` then uses the answer instead of a second lookup."""
+    principal = await run_in_threadpool(_lookup_alone, request, secret)
+    setattr(request.state, KEY_AUTHENTICATED, (secret, principal))
+
+
+async def get_principal(
     request: Request,
     session: SessionDep,
     x_api_key: Annotated[str | None, Security(api_key_header)] = None,
 ) -> Principal:
     """The caller's key; a missing or refused one spends its client address's failures
     (429 once they are used up; server/api/ratelimit.py)."""
-    screened: str | None = getattr(request.state, KEY_SCREENED, None)
-    # Screened before the body was read (KeyFirstRoute): not again.
-    if screened is not None and screened == x_api_key:
-        secret = screened
+    first: tuple[str, Principal] | None = getattr(request.state, KEY_AUTHENTICATED, None)
+    # Looked up before the body was read (KeyFirstRoute): not again.
+    if first is not None and first[0] == x_api_key:
+        principal = first[1]
     else:
-        secret = screen_key(request, x_api_key)
-    principal = authenticate(session, secret, request.app.state.admin_key_hash)
-    if principal is None:
-        _refuse(request, "The API key is unknown or revoked.")
+        screened: str | None = getattr(request.state, KEY_SCREENED, None)
+        secret = screened if screened is not None and screened == x_api_key else None
+        secret = secret or screen_key(request, x_api_key)
+        principal = await run_in_threadpool(_lookup, request, session, secret)
     request.state.principal = principal
     return principal
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from fastapi import FastAPI
 
-from server.api.concurrency import CpuPools
+from server.api.concurrency import CpuPools, RequestSlots
 from server.api.ratelimit import RateLimiter
 from server.api.routes import metrics as metrics_routes
 from server.api.routes import ping, privacy
@@ -31,6 +31,7 @@ PUBLIC_PATHS = frozenset(
 def install_state(app: FastAPI, settings: Settings) -> None:
     app.state.rate_limiter = RateLimiter(settings)
     app.state.cpu_pools = CpuPools(settings)
+    app.state.request_slots = RequestSlots(settings)
     app.state.fallbacks = Fallbacks(settings.db_outage_grace_s)
     app.state.fix_policies = PolicyCache()
     if settings.admin_key is not None:

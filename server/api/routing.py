@@ -5,11 +5,16 @@ FastAPI reads and parses a route's JSON body (up to the body limit) in its reque
 before it solves any dependency, so the key check in ``get_principal`` would come only after
 a keyless or locked-out client had made the worker parse up to a megabyte. A
 :class:`KeyFirstRoute` that needs a key runs :func:`server.api.deps.screen_key` first (header
-present, address not locked out: no database read, no body read); the full lookup stays in
-``get_principal``; a route that needs no key (health, readiness, metrics) spends its client
-address's bucket for such routes instead (:func:`server.api.deps.limit_public`). An endpoint
-marked :func:`server.api.concurrency.cpu_bound` then has its body read and a slot of its pool
-taken (503 past the pool's bound) before FastAPI validates anything. ``create_app`` includes
+present and well formed, address not locked out: no database read) and then looks the key up
+(:func:`server.api.deps.authenticate_first`), both before the body is read, so a fake key
+costs neither a body read nor a parse and is charged to its address; ``get_principal`` reuses
+that lookup; a route that needs no key (health, readiness, metrics) spends its client
+address's bucket for such routes instead (:func:`server.api.deps.limit_public`). The body is
+then read whole (uploads excepted: they are parsed as they stream), and only then does the
+request take its slot of the worker's bound on requests in flight
+(:func:`server.api.concurrency.admit`). An endpoint marked
+:func:`server.api.concurrency.cpu_bound` then takes a slot of its pool (503 past the pool's
+bound) before FastAPI validates anything. ``create_app`` includes
 every router through :func:`key_first`, so a new route gets this without declaring anything.
 """
 
@@ -23,8 +28,15 @@ from fastapi import APIRouter, Request, Response
 from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
-from server.api.concurrency import CpuPools, cpu_pool_of
-from server.api.deps import API_KEY_HEADER, get_principal, limit_public, screen_key
+from server.api.bodies import has_body, media_type
+from server.api.concurrency import CpuPools, admit, cpu_pool_of
+from server.api.deps import (
+    API_KEY_HEADER,
+    authenticate_first,
+    get_principal,
+    limit_public,
+    screen_key,
+)
 
 Handler = Callable[[Request], Coroutine[Any, Any, Response]]
 
@@ -38,6 +50,13 @@ def needs_key(dependant: Dependant) -> bool:
             return True
         stack.extend(dep.dependencies)
     return False
+
+
+def streams_multipart(route: APIRoute) -> bool:
+    """Whether the route documents a multipart body: an upload it parses itself, streaming
+    (server.api.uploads), rather than a body read whole before the route runs."""
+    body = (route.openapi_extra or {}).get("requestBody", {})
+    return "multipart/form-data" in body.get("content", {})
 
 
 class KeyFirstRoute(APIRoute):
@@ -56,16 +75,26 @@ class KeyFirstRoute(APIRoute):
         handler = super().get_route_handler()
         screens, pool_name = self.screens_key_first, self.cpu_pool
 
+        streams = streams_multipart(self)
+
         async def guarded(request: Request) -> Response:
-            # Both raise the app's own errors (401, 429), rendered as problem+json like any.
+            # All raise the app's own errors (401, 429, 503), rendered as problem+json like any.
             if screens:
-                screen_key(request, request.headers.get(API_KEY_HEADER))
+                # Before the body: a key that cannot exist (malformed, unknown) is refused and
+                # charged to its address without the body being read.
+                secret = screen_key(request, request.headers.get(API_KEY_HEADER))
+                await authenticate_first(request, secret)
             else:
                 limit_public(request)
+            if not (streams and media_type(request) == "multipart/form-data"):
+                # The body first (Starlette keeps it for the handler), bounded in time by
+                # BodyDeadline; only then the worker's request slot: a slow body holds none.
+                # An upload takes its slot once parsed (server.api.uploads.parse_upload).
+                if has_body(request):
+                    await request.body()
+                await admit(request.state)
             if pool_name is None:
                 return await handler(request)
-            # The body first (Starlette keeps it for the handler): a slow upload holds no slot.
-            await request.body()
             pools: CpuPools = request.app.state.cpu_pools
             pool = await pools.acquire_async(pool_name)
             try:

@@ -24,6 +24,7 @@ from starlette.exceptions import HTTPException
 from starlette.formparsers import MultiPartException, MultiPartParser
 
 from server.api.bodies import media_type
+from server.api.concurrency import admit
 from server.api.deps import SettingsDep
 from server.errors import UnsupportedMediaType, ValidationFailed
 from server.settings import Settings
@@ -201,7 +202,10 @@ async def parse_upload(
                 raise HTTPException(status_code=400, detail=exc.message) from None
         request.state.upload_parsed = time.perf_counter()
         try:
-            yield _validated(form, parts)
+            upload = _validated(form, parts)
+            # Parsed as it streamed in, outside the worker's request slots: take one now.
+            await admit(request.state)
+            yield upload
         finally:
             await form.close()
             # A file part the body cut short is in no form item, so form.close() misses it.

@@ -75,6 +75,16 @@ def known_to_this_worker(secret: str, admin_key_hash: str | None) -> bool:
     return fallbacks is not None and fallbacks.keys.recent(digest, KNOWN_KEY_WINDOW_S) is not None
 
 
+def well_formed(secret: str) -> bool:
+    """Whether ``secret`` has the shape of an issued key (``olk.<key id>.<token>``)."""
+    parts = secret.split(".")
+    return len(parts) == 3 and parts[0] == SECRET_PREFIX and len(secret) <= 200
+
+
+def is_admin_key(secret: str, admin_key_hash: str | None) -> bool:
+    return admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash)
+
+
 def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> Principal | None:
     """The principal a presented secret stands for, or None.
 
@@ -85,9 +95,9 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
     """
     if admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash):
         return Principal(BOOTSTRAP, BOOTSTRAP, frozenset({"admin"}))
-    parts = secret.split(".")
-    if len(parts) != 3 or parts[0] != SECRET_PREFIX or len(secret) > 200:
+    if not well_formed(secret):
         return None
+    parts = secret.split(".")
     digest = hash_secret(secret)
     fallbacks = resilience.current()
     try:

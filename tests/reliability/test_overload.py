@@ -166,7 +166,8 @@ def test_worker_bounds_all_requests_in_flight(url: str, monkeypatch) -> None:
         return original(*args, **kwargs)
 
     monkeypatch.setattr(locate_service, "locate", slow_locate)
-    with app_client(url, max_requests_in_flight=1) as c:
+    cfg = {"max_requests_in_flight": 1, "request_queue_wait_s": 0.0, "liveness_stall_s": 0.3}
+    with app_client(url, **cfg) as c:
         make_lab(c)
         with ThreadPoolExecutor(1) as pool:
             held = pool.submit(c.post, "/v1/locate", json=locate_body())
@@ -175,9 +176,88 @@ def test_worker_bounds_all_requests_in_flight(url: str, monkeypatch) -> None:
             assert_problem(r, 503, "overloaded")
             assert r.headers["Retry-After"] == "1"
             assert c.get("/healthz").status_code == 200  # the load balancer still sees it
+            # Every slot held, none released for liveness_stall_s: the worker cannot serve.
+            time.sleep(0.5)
+            body = assert_problem(c.get("/healthz"), 503, "not-live")
+            assert body["requests_in_flight"] == 1
             release.set()
             assert held.result(timeout=20).status_code == 200
         assert c.get("/v1/buildings").status_code == 200
+        assert c.get("/healthz").status_code == 200
+
+
+def _gated_body(gate: threading.Event) -> Any:
+    """A locate body whose last bytes wait for ``gate`` (a client sending its body slowly)."""
+    import json
+
+    raw = json.dumps(locate_body()).encode()
+
+    async def chunks() -> Any:
+        import asyncio
+
+        yield raw[:10]
+        while not gate.is_set():
+            await asyncio.sleep(0.01)
+        yield raw[10:]
+
+    return chunks()
+
+
+def test_a_request_takes_its_slot_only_once_its_body_is_in(url: str) -> None:
+    import asyncio
+
+    import httpx
+
+    gate = threading.Event()
+    with app_client(url, max_requests_in_flight=1, request_queue_wait_s=0.0) as c:
+        make_lab(c)
+        headers = {"X-API-Key": c.headers["X-API-Key"], "Content-Type": "application/json"}
+
+        async def scenario() -> tuple[int, int, int]:
+            transport = httpx.ASGITransport(app=c.app)
+            async with httpx.AsyncClient(transport=transport, base_url="http://t") as client:
+                slow = asyncio.create_task(
+                    client.post("/v1/locate", content=_gated_body(gate), headers=headers)
+                )
+                await asyncio.sleep(0.3)  # the slow request is past its headers, body pending
+                fast = await client.get("/v1/buildings", headers=headers)
+                in_use = c.app.state.request_slots.pool.in_use
+                gate.set()
+                return fast.status_code, in_use, (await slow).status_code
+
+        assert asyncio.run(scenario()) == (200, 0, 200)
+
+
+def test_past_the_bound_a_request_queues_for_a_bounded_time(url: str, monkeypatch) -> None:
+    release, entered = threading.Event(), threading.Event()
+    original = locate_service.locate
+
+    def slow_locate(*args: Any, **kwargs: Any) -> Any:
+        entered.set()
+        assert release.wait(10)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(locate_service, "locate", slow_locate)
+    with app_client(url, max_requests_in_flight=1, request_queue_wait_s=5.0) as c:
+        make_lab(c)
+        with ThreadPoolExecutor(2) as pool:
+            held = pool.submit(c.post, "/v1/locate", json=locate_body())
+            assert entered.wait(10)
+            queued = pool.submit(c.get, "/v1/buildings")
+            time.sleep(0.3)
+            assert not queued.done()  # waiting in turn, not refused
+            release.set()
+            assert held.result(timeout=20).status_code == 200
+            assert queued.result(timeout=20).status_code == 200
+        c.app.state.request_slots.queue_wait_s = 0.2
+        slots = c.app.state.request_slots
+        assert slots.pool.try_acquire()  # every slot taken: the wait ends in a 503
+        try:
+            started = time.monotonic()
+            assert_problem(c.get("/v1/buildings"), 503, "overloaded")
+            assert time.monotonic() - started >= 0.2
+        finally:
+            slots.release()
 
 
 def test_cpu_pool_serves_waiters_first_come_first_served_and_leaks_no_slot() -> None:

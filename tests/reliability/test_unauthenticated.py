@@ -235,17 +235,18 @@ def test_a_json_body_without_a_key_is_refused_before_it_is_read(url: str, path: 
         assert body["detail"] == "Send an API key in the X-API-Key header."
         assert r.headers["X-Request-ID"] == body["request_id"]
         assert pulled == 0, f"{pulled} chunks of a keyless JSON body were read"
-        # A wrong key that is not locked out is looked up after the body is read (bounded by
-        # the lockout) ...
-        r, pulled = asyncio.run(_json_counting(c.app, path, WRONG))
-        assert_problem(r, 401, "unauthorized")
-        assert pulled == PAD_CHUNKS + 2
-        # ... unless the Idempotency-Key middleware (not on /v1/locate) looked it up first.
+        # A wrong key (well formed, an unknown key id, or malformed) is looked up or refused
+        # before the body is read, also through the Idempotency-Key middleware, and charged.
+        charged = c.app.state.rate_limiter.memory._tat.get("unauthenticated:127.0.0.1", 0.0)
+        wrong = [WRONG, {"X-API-Key": "x"}, {"X-API-Key": "olk.key_0123456789ab." + "y" * 300}]
         if path != "/v1/locate":
-            h = {**WRONG, "Idempotency-Key": "k-1"}
-            r, pulled = asyncio.run(_json_counting(c.app, path, h))
+            wrong.append({**WRONG, "Idempotency-Key": "k-1"})
+        for headers in wrong:
+            r, pulled = asyncio.run(_json_counting(c.app, path, headers))
             assert_problem(r, 401, "unauthorized")
-            assert pulled == 0
+            assert pulled == 0, f"{pulled} chunks of a fake-key JSON body were read"
+        after = c.app.state.rate_limiter.memory._tat["unauthenticated:127.0.0.1"]
+        assert after > charged, "the failures were not charged to the address"
         # A right key gets the whole body read, and judged (an unknown field).
         r, pulled = asyncio.run(_json_counting(c.app, path, {"X-API-Key": ADMIN_KEY}))
         assert_problem(r, 422, "validation-error")

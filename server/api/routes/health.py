@@ -11,9 +11,33 @@ from server.errors import RateLimited, problem_response, responses
 router = APIRouter(tags=["health"])
 
 
-@router.get("/healthz", summary="The process is up", responses=responses(RateLimited))
-def healthz() -> dict:
-    return {"status": "ok"}
+@router.get(
+    "/healthz",
+    summary="The process is up and can serve",
+    responses={
+        **responses(RateLimited),
+        503: {
+            "description": "Not live: every request slot has been held too long, none released",
+            "content": {
+                "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+            },
+        },
+    },
+)
+async def healthz(request: Request) -> JSONResponse:
+    slots = getattr(request.app.state, "request_slots", None)
+    if slots is not None and slots.stalled():
+        # Answering at all shows the event loop runs; a worker whose every slot is stuck
+        # cannot serve, and a supervisor should restart it.
+        return problem_response(
+            request,
+            status=503,
+            slug="not-live",
+            title="Not live",
+            detail=f"Every request slot has been held for over {slots.stall_s:g} s.",
+            extra={"requests_in_flight": slots.pool.in_use},
+        )
+    return JSONResponse({"status": "ok"})
 
 
 @router.get(
