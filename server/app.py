@@ -69,7 +69,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # Native pools would multiply with uvicorn's workers and threadpool (server/native.py).
         size_native_pools(settings.blas_threads, settings.opencv_threads)
-        engine = make_engine(settings.resolved_database_url)
+        engine = make_engine(settings.resolved_database_url, settings)
         app.state.engine = engine
         app.state.session_factory = make_session_factory(engine)
         try:

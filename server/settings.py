@@ -106,7 +106,16 @@ class Settings(BaseSettings):
     # Database outages: how long a worker keeps answering locate requests from what it last
     # validated (lamp snapshot, camera profile, API key); flagged "stale-lamp-db".
     db_outage_grace_s: float = Field(default=60.0, ge=0)
-    db_connect_timeout_s: int = Field(default=3, ge=1)
+    # A database that hangs (a partition, a stopped server) must look like one that is down:
+    # connecting (libpq's minimum is 2 s), each round trip (client side, also for a server
+    # that accepts packets and never answers), a statement (server side), and waiting for a
+    # pooled connection are bounded; after a timeout the worker stops trying for
+    # db_down_hold_s, so one request meets at most one timeout. PostgreSQL only.
+    db_connect_timeout_s: int = Field(default=2, ge=1)
+    db_statement_timeout_s: float = Field(default=2.0, gt=0)
+    db_io_timeout_s: float = Field(default=2.5, gt=0)
+    db_pool_timeout_s: float = Field(default=1.0, gt=0)
+    db_down_hold_s: float = Field(default=1.0, ge=0)
     # Idempotency-Key on POSTs: how long a stored response is replayed, and how long an
     # in-flight reservation blocks a retry before it counts as abandoned.
     idempotency_retention_s: int = Field(default=86_400, ge=60)

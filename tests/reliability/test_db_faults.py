@@ -193,3 +193,85 @@ def test_a_commit_that_fails_writes_nothing(cluster: PgCluster, db: str) -> None
         r = c.post("/v1/buildings/lab/lamps:import", json=rows)
         assert r.status_code == 200, r.text
         assert c.get("/v1/buildings/lab/lamps").json()["total"] == 20
+
+
+def _cluster_pids(cluster: PgCluster) -> list[int]:
+    """The postmaster (first line of postmaster.pid) and every process it started."""
+    import subprocess
+
+    postmaster = int((cluster.data / "postmaster.pid").read_text().split()[0])
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(postmaster)], capture_output=True)
+    return [postmaster, *(int(p) for p in out.stdout.split())]
+
+
+def _timed(call: Any) -> tuple[Any, float]:
+    started = time.monotonic()
+    r = call()
+    return r, time.monotonic() - started
+
+
+@pytest.mark.timeout(120)  # a regression hangs; the finally below resumes the cluster
+def test_a_hung_database_behaves_like_a_stopped_one(cluster: PgCluster, db: str) -> None:
+    """SIGSTOP on the postmaster and its backends: TCP still connects and every packet is
+    acknowledged, but nothing answers (a partition or a failover looks so)."""
+    import os
+    import signal
+    from concurrent.futures import ThreadPoolExecutor
+
+    with app_client(db, db_outage_grace_s=60) as c:
+        make_lab(c)
+        _, phone = new_key(c, "locate")
+        h = {"X-API-Key": phone}
+        assert c.post("/v1/locate", json=locate_body(), headers=h).status_code == 200
+        assert c.get("/v1/buildings").status_code == 200
+        pids = _cluster_pids(cluster)
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        try:
+            r, took = _timed(lambda: c.get("/readyz"))
+            assert_problem(r, 503, "not-ready")
+            assert took < 1.5, f"/readyz took {took:.1f} s"
+            # Concurrent locates (pooled connections stuck mid-ping, new ones never answered):
+            # each is answered from the cache within the bound.
+            with ThreadPoolExecutor(8) as pool:
+                runs = list(
+                    pool.map(
+                        lambda _: _timed(
+                            lambda: c.post("/v1/locate", json=locate_body(), headers=h)
+                        ),
+                        range(16),
+                    )
+                )
+            print(f"hung db: /readyz {took:.2f} s, locates max {max(t for _, t in runs):.2f} s")
+            for r, took in runs:
+                assert r.status_code == 200, r.text
+                assert "stale-lamp-db" in r.json()["quality_flags"]
+                assert took < 5.0, f"a locate waited {took:.1f} s"
+            # Writes and admin reads: 503 within the bound, a while into the outage too.
+            for call in (
+                lambda: c.post("/v1/buildings", json={"building_id": "b2", "name": "B"}),
+                lambda: c.get("/v1/buildings"),
+            ):
+                for _ in range(2):
+                    r, took = _timed(call)
+                    assert_problem(r, 503, "service-unavailable")
+                    assert took < 5.0, f"{r.request.url} waited {took:.1f} s"
+                    print(f"hung db: {r.request.method} {r.request.url.path} {took:.2f} s")
+                    time.sleep(1.2)  # past the hold: the next one meets the timeout again
+            r, took = _timed(lambda: c.get("/readyz"))
+            assert r.status_code == 503 and took < 1.5, took
+        finally:
+            for pid in pids:
+                os.kill(pid, signal.SIGCONT)
+        resumed = time.monotonic()
+        _wait_ready(c, timeout=10)
+        deadline = resumed + 5
+        while True:
+            r = c.post("/v1/locate", json=locate_body(), headers=h)
+            if r.status_code == 200 and "stale-lamp-db" not in r.json()["quality_flags"]:
+                break
+            assert time.monotonic() < deadline, "not recovered within 5 s of the resume"
+            time.sleep(0.1)
+        print(f"hung db: recovered {time.monotonic() - resumed:.2f} s after the resume")
+        assert time.monotonic() - resumed < 5.0
+        assert c.post("/v1/buildings", json={"building_id": "b2", "name": "B"}).status_code == 201

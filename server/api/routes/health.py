@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
+from typing import Any
+
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 
 from server.db.session import ping
 from server.errors import RateLimited, problem_response, responses
@@ -53,13 +57,13 @@ async def healthz(request: Request) -> JSONResponse:
         },
     },
 )
-def readyz(request: Request) -> JSONResponse:
+async def readyz(request: Request) -> JSONResponse:
     limiter = getattr(request.app.state, "rate_limiter", None)
     redis = "off"
     if limiter is not None and limiter.redis is not None:
         # Informational: while Redis is down the rate limits are held per process.
-        redis = "up" if limiter.redis.ping() else "down"
-    if not ping(request.app.state.engine):
+        redis = "up" if await run_in_threadpool(limiter.redis.ping) else "down"
+    if not await _database_answers(request.app.state, READY_WITHIN_S):
         return problem_response(
             request,
             status=503,
@@ -70,3 +74,23 @@ def readyz(request: Request) -> JSONResponse:
             extra={"database": "down", "redis": redis},
         )
     return JSONResponse({"status": "ok", "database": "up", "redis": redis})
+
+
+# A load balancer's probe gets its answer within this, whatever the database does.
+READY_WITHIN_S = 0.9
+
+
+async def _database_answers(state: Any, within_s: float) -> bool:
+    """Whether the database answers a ping within ``within_s``. A ping that takes longer is
+    left to finish on its thread (its own round trips are bounded, server/db/session.py) and
+    shared by the probes that come meanwhile, so a hung database costs one thread, not one per
+    probe."""
+    loop = asyncio.get_running_loop()
+    probe: asyncio.Future[bool] | None = getattr(state, "ready_probe", None)
+    if probe is None or probe.done() or probe.get_loop() is not loop:
+        probe = asyncio.ensure_future(run_in_threadpool(ping, state.engine))
+        state.ready_probe = probe
+    try:
+        return await asyncio.wait_for(asyncio.shield(probe), within_s)
+    except TimeoutError:
+        return False
