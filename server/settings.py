@@ -90,10 +90,11 @@ class Settings(BaseSettings):
     cpu_queue_wait_s: float = Field(default=0.05, ge=0)
     overload_retry_after_s: int = Field(default=1, ge=1)
     # Every request in flight in one worker (0: unbounded). A request takes its slot once its
-    # body has arrived; past the bound it waits in turn up to request_queue_wait_s (a burst
-    # then becomes 200s a little later), then 503 with Retry-After.
+    # body has arrived; past the bound it waits in turn, then 503 with Retry-After. From that
+    # moment it may spend request_queue_wait_s in queues in all (this one and its CPU pool's,
+    # which waits at least cpu_queue_wait_s): a burst becomes 200s a little later.
     max_requests_in_flight: int = Field(default=128, ge=0)
-    request_queue_wait_s: float = Field(default=1.0, ge=0)
+    request_queue_wait_s: float = Field(default=2.0, ge=0)
     # Slow clients: the headers must arrive within header_timeout_s of the connection (or of
     # the previous response); a body within body_timeout_s plus its length at
     # body_min_bytes_per_s. Past either, 408 and the connection is closed.

@@ -250,8 +250,8 @@ class RequestSlots:
     def enabled(self) -> bool:
         return self.limit > 0
 
-    async def take(self) -> None:
-        if not await wait_for_slot(self.pool, self.queue_wait_s):
+    async def take(self, wait_s: float) -> None:
+        if not await wait_for_slot(self.pool, wait_s):
             from server.observability.metrics import OVERLOAD_REJECTIONS
 
             OVERLOAD_REJECTIONS.labels(pool="requests").inc()
@@ -274,15 +274,18 @@ class RequestSlots:
 class _Admission:
     """One request's claim on a slot: taken at most once, released when the request ends."""
 
-    __slots__ = ("held", "slots")
+    __slots__ = ("deadline", "held", "slots")
 
     def __init__(self, slots: RequestSlots) -> None:
         self.slots = slots
         self.held = False
+        self.deadline = 0.0
 
     async def enter(self) -> None:
         if not self.held:
-            await self.slots.take()
+            # One budget for every queue the request meets (this one, then its CPU pool's).
+            self.deadline = time.monotonic() + self.slots.queue_wait_s
+            await self.slots.take(self.slots.queue_wait_s)
             self.held = True
 
     def leave(self) -> None:
@@ -297,6 +300,15 @@ async def admit(state: Any) -> None:
     admission = state.get(ADMISSION) if isinstance(state, dict) else getattr(state, ADMISSION, None)
     if admission is not None:
         await admission.enter()
+
+
+def queue_time_left(state: Any) -> float:
+    """What is left of the request's queueing budget (``request_queue_wait_s`` from the moment
+    its body was in), for the CPU pool's queue: 0 without one."""
+    admission = getattr(state, ADMISSION, None)
+    if admission is None:
+        return 0.0
+    return max(0.0, admission.deadline - time.monotonic())
 
 
 class InFlightLimit:

@@ -29,7 +29,7 @@ from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
 from server.api.bodies import has_body, media_type
-from server.api.concurrency import CpuPools, admit, cpu_pool_of
+from server.api.concurrency import CpuPools, admit, cpu_pool_of, queue_time_left
 from server.api.deps import (
     API_KEY_HEADER,
     authenticate_first,
@@ -96,7 +96,9 @@ class KeyFirstRoute(APIRoute):
             if pool_name is None:
                 return await handler(request)
             pools: CpuPools = request.app.state.cpu_pools
-            pool = await pools.acquire_async(pool_name)
+            # Queued at most the pool's own wait, or what is left of the request's budget.
+            wait_s = max(pools.wait_s, queue_time_left(request.state))
+            pool = await pools.acquire_async(pool_name, wait_s)
             try:
                 return await handler(request)
             finally:

@@ -116,7 +116,8 @@ def test_cpu_pool_answers_503_instead_of_queueing(url: str, monkeypatch) -> None
         return original(*args, **kwargs)
 
     monkeypatch.setattr(locate_service, "locate", slow_locate)
-    with app_client(url, cpu_concurrency={"locate": 2}, cpu_queue_wait_s=0.0) as c:
+    cfg = {"cpu_concurrency": {"locate": 2}, "cpu_queue_wait_s": 0.0, "request_queue_wait_s": 0.0}
+    with app_client(url, **cfg) as c:
         make_lab(c)
         body = locate_body()
         with ThreadPoolExecutor(2) as pool:
@@ -320,3 +321,32 @@ def test_cpu_pool_serves_waiters_first_come_first_served_and_leaks_no_slot() -> 
 
     assert asyncio.run(scenario()) == ["x", "y", "z", "503"]
     assert pool.in_use == 0
+
+
+def test_the_cpu_pool_queue_uses_what_is_left_of_the_request_budget(url: str, monkeypatch) -> None:
+    release, entered = threading.Event(), threading.Event()
+    original = locate_service.locate
+    calls = {"n": 0}
+
+    def slow_first(*args: Any, **kwargs: Any) -> Any:
+        calls["n"] += 1
+        if calls["n"] == 1:
+            entered.set()
+            assert release.wait(10)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(locate_service, "locate", slow_first)
+    cfg = {"cpu_concurrency": {"locate": 1}, "cpu_queue_wait_s": 0.0, "request_queue_wait_s": 5}
+    with app_client(url, **cfg) as c:
+        make_lab(c)
+        with ThreadPoolExecutor(2) as pool:
+            held = pool.submit(c.post, "/v1/locate", json=locate_body())
+            assert entered.wait(10)
+            queued = pool.submit(c.post, "/v1/locate", json=locate_body())
+            time.sleep(0.3)
+            assert not queued.done()  # waiting for the locate pool, not refused at once
+            release.set()
+            assert [held.result(timeout=20).status_code, queued.result(timeout=20).status_code] == [
+                200,
+                200,
+            ]
