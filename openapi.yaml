@@ -18,19 +18,22 @@ paths:
     get:
       tags:
       - health
-      summary: The process is up
+      summary: The process is up and can serve
       operationId: healthz_healthz_get
       responses:
         '200':
           description: Successful Response
           content:
             application/json:
-              schema:
-                additionalProperties: true
-                type: object
-                title: Response Healthz Healthz Get
+              schema: {}
         '429':
           description: Too many requests
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: 'Not live: every request slot has been held too long, none released'
           content:
             application/problem+json:
               schema:
