@@ -116,8 +116,8 @@ def _refuse(request: Request, detail: str) -> NoReturn:
 
 def screen_key(request: Request, secret: str | None) -> str:
     """The part of authentication that needs neither the database nor the body: refuse a
-    locked-out address (429), a missing key, and a key the Idempotency-Key middleware already
-    found unknown (401). Returns the secret to look up.
+    locked-out address (429), a missing or malformed key, and a key the Idempotency-Key
+    middleware already found unknown (401). Returns the secret to look up.
 
     Every route that needs a key runs it before FastAPI reads the body
     (``server.api.routing.KeyFirstRoute``); the secret it passed is kept on the request, so

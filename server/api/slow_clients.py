@@ -54,7 +54,8 @@ class BodyDeadline:
         started = time.monotonic()
         declared = _declared_length(scope)
         received = 0
-        done = declared == 0 and not _chunked(scope)
+        # No Content-Length and not chunked: no body (HTTP/1.1), nothing to wait for.
+        done = not _chunked(scope) and not declared
         response_started = False
 
         async def timed_receive() -> Message:

@@ -164,3 +164,10 @@ def test_a_json_body_arrives_then_is_judged(live: Live) -> None:
     # The control: the same framing with a valid key and a whole body is read and answered.
     raw = json.dumps(locate_body()).encode()
     assert _send_and_read(live, live.locate_key, raw) == 200
+
+
+def test_requests_answered_after_their_body_keep_their_connection(live: Live) -> None:
+    with httpx.Client(base_url=live.url, headers={"X-API-Key": live.locate_key}) as c:
+        for r in (c.get("/v1/ping"), c.post("/v1/locate", json=locate_body())):
+            assert r.status_code == 200
+            assert r.headers.get("connection") != "close", r.request.url
