@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, text
+from sqlalchemy import URL, Engine, create_engine, event, make_url, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.db.repositories import count_locate_input_changes_in_flush
@@ -43,7 +43,7 @@ def make_engine(url: str, settings: Settings | None = None, **kwargs: Any) -> En
         connect_timeout = settings.db_connect_timeout_s if settings else 3
         kwargs.setdefault("connect_args", {}).setdefault("connect_timeout", connect_timeout)
         if settings is not None:
-            kwargs["connect_args"].update(_socket_options(settings))
+            kwargs["connect_args"].update(_socket_options(settings, make_url(url)))
     kwargs.setdefault("pool_pre_ping", True)
     kwargs.setdefault("pool_size", 10)
     kwargs.setdefault("max_overflow", 10)
@@ -54,10 +54,14 @@ def make_engine(url: str, settings: Settings | None = None, **kwargs: Any) -> En
     return engine
 
 
-def _socket_options(settings: Settings) -> dict[str, Any]:
+def _socket_options(settings: Settings, url: URL) -> dict[str, Any]:
+    # Server side: a statement that runs too long is cancelled by the database itself. Added
+    # to the URL's own options (a search_path, say), which connect_args would replace.
+    given = url.query.get("options", "")
+    options = " ".join(given) if isinstance(given, tuple) else given
+    timeout = f"-c statement_timeout={int(settings.db_statement_timeout_s * 1000)}"
     return {
-        # Server side: a statement that runs too long is cancelled by the database itself.
-        "options": f"-c statement_timeout={int(settings.db_statement_timeout_s * 1000)}",
+        "options": f"{options} {timeout}".strip(),
         # TCP: a peer that vanished (a partition drops packets) is noticed on idle pooled
         # connections, and unacknowledged data fails the socket.
         "keepalives": 1,

@@ -275,3 +275,18 @@ def test_a_hung_database_behaves_like_a_stopped_one(cluster: PgCluster, db: str)
         print(f"hung db: recovered {time.monotonic() - resumed:.2f} s after the resume")
         assert time.monotonic() - resumed < 5.0
         assert c.post("/v1/buildings", json={"building_id": "b2", "name": "B"}).status_code == 201
+
+
+def test_the_service_engine_bounds_statements_and_keeps_the_url_options(postgres_url: str) -> None:
+    from server.db.session import make_engine
+    from server.settings import Settings
+
+    engine = make_engine(postgres_url, Settings(db_statement_timeout_s=1.5))
+    try:
+        with engine.connect() as conn:
+            assert conn.execute(text("SHOW statement_timeout")).scalar() == "1500ms"
+            # The URL's own options (the tests' per-test schema) still apply.
+            path = str(conn.execute(text("SHOW search_path")).scalar())
+            assert path.strip('"') in postgres_url
+    finally:
+        engine.dispose()
