@@ -94,6 +94,22 @@ class Association:
     pose: PoseEstimate | None = None
 
 
+@dataclass(frozen=True)
+class _Scene:
+    """What every step of one association shares: the detections, the building, the camera,
+    the IMU orientation (or None) and the measurement sigmas."""
+
+    by_index: Mapping[int, Detection]
+    snap: BuildingSnapshot
+    camera: CameraIntrinsics
+    R_wc: np.ndarray | None
+    sigmas: InputSigmas
+
+    @property
+    def imu(self) -> bool:
+        return self.R_wc is not None
+
+
 def _lamp_matches(lamp: CachedLamp, signal: Mapping[str, object]) -> bool:
     if signal.get("scheme") == "itf":
         return lamp.scheme == "itf" and lamp.itf_code == signal.get("code")
@@ -134,17 +150,10 @@ def _enough(n_lamps: int, imu: bool) -> bool:
     return n_lamps >= (2 if imu else 3)
 
 
-def _solve(
-    chosen: Mapping[int, str],
-    by_index: Mapping[int, Detection],
-    snap: BuildingSnapshot,
-    camera: CameraIntrinsics,
-    R_wc: np.ndarray | None,
-    sigmas: InputSigmas,
-) -> tuple[PoseEstimate, list[int]]:
+def _solve(chosen: Mapping[int, str], scene: _Scene) -> tuple[PoseEstimate, list[int]]:
     order = sorted(chosen)
-    pairs = [(by_index[i].observation, snap.lamps[chosen[i]].model) for i in order]
-    est = multi_lamp(pairs, camera, R_wc, sigmas=sigmas, reject_outliers=True)
+    pairs = [(scene.by_index[i].observation, scene.snap.lamps[chosen[i]].model) for i in order]
+    est = multi_lamp(pairs, scene.camera, scene.R_wc, sigmas=scene.sigmas, reject_outliers=True)
     rejected = [i for k, i in enumerate(order) if est.diagnostics.get(f"lamp{k}.outlier") == 1.0]
     return est, rejected
 
@@ -200,16 +209,10 @@ def _core(detections: Sequence[Detection], imu: bool) -> tuple[dict[int, str], d
 
 
 def _complete(
-    chosen: dict[int, str],
-    pending: Mapping[int, str],
-    by_index: Mapping[int, Detection],
-    snap: BuildingSnapshot,
-    camera: CameraIntrinsics,
-    R_wc: np.ndarray | None,
-    sigmas: InputSigmas,
+    chosen: dict[int, str], pending: Mapping[int, str], scene: _Scene
 ) -> tuple[dict[int, str], PoseEstimate | None]:
     """Too few core lamps for a pose: try the pending detections' plausible lamps."""
-    imu = R_wc is not None
+    by_index = scene.by_index
     uncertain = sorted(pending, key=lambda i: -by_index[i].evidence)[:3]
     options = [
         [*(c.lamp_id for c in sorted(by_index[i].candidates, key=lambda c: c.cost)[:3]), None]
@@ -227,9 +230,9 @@ def _complete(
         for i, lamp_id in zip(uncertain, combo, strict=True):
             if lamp_id is not None and lamp_id not in trial.values():
                 trial[i] = lamp_id
-        if len(trial) == len(chosen) or not _enough(len(trial), imu):
+        if len(trial) == len(chosen) or not _enough(len(trial), scene.imu):
             continue
-        est, rejected = _solve(trial, by_index, snap, camera, R_wc, sigmas)
+        est, rejected = _solve(trial, scene)
         if not est.ok or rejected or "lamps-inconsistent" in est.quality_flags:
             continue
         cost = sum(
@@ -250,24 +253,17 @@ def _consistent(est: PoseEstimate) -> bool:
 
 
 def _leave_one_out(
-    chosen: Mapping[int, str],
-    by_index: Mapping[int, Detection],
-    snap: BuildingSnapshot,
-    camera: CameraIntrinsics,
-    R_wc: np.ndarray | None,
-    sigmas: InputSigmas,
-    first: PoseEstimate,
+    chosen: Mapping[int, str], scene: _Scene, first: PoseEstimate
 ) -> tuple[PoseEstimate, list[int]]:
     """The core without the one detection whose absence leaves a consistent fit with a lamp
     to spare (so that consistency means something), lowest chi-square first; else the
     first fit as it was."""
-    imu = R_wc is not None
-    if not _enough(len(chosen) - 2, imu):
+    if not _enough(len(chosen) - 2, scene.imu):
         return first, []
     best: tuple[float, PoseEstimate, int] | None = None
     for i in chosen:
         rest = {k: v for k, v in chosen.items() if k != i}
-        est, rejected = _solve(rest, by_index, snap, camera, R_wc, sigmas)
+        est, rejected = _solve(rest, scene)
         if rejected or not _consistent(est):
             continue
         chi2 = est.diagnostics.get("chi2", math.inf)
@@ -277,24 +273,19 @@ def _leave_one_out(
 
 
 def _verify(
-    pending: Mapping[int, str],
-    chosen: dict[int, str],
-    by_index: Mapping[int, Detection],
-    est: PoseEstimate,
-    snap: BuildingSnapshot,
-    camera: CameraIntrinsics,
+    pending: Mapping[int, str], chosen: dict[int, str], est: PoseEstimate, scene: _Scene
 ) -> tuple[dict[int, str], dict[int, str]]:
     """Give each pending detection the plausible lamp its position shows, if any."""
     residual = _residual_px(est, len(chosen))
     unassigned: dict[int, str] = {}
-    for i in sorted(pending, key=lambda i: -by_index[i].evidence):
-        det = by_index[i]
+    for i in sorted(pending, key=lambda i: -scene.by_index[i].evidence):
+        det = scene.by_index[i]
         gate = _gate_px(det, residual)
         best: tuple[float, str] | None = None
         for cand in det.candidates:
             if cand.lamp_id in chosen.values():
                 continue
-            uv = _predicted(est, snap.lamps[cand.lamp_id], camera)
+            uv = _predicted(est, scene.snap.lamps[cand.lamp_id], scene.camera)
             dist = float(np.hypot(*(uv - det.observation.center_px)))
             if math.isfinite(dist) and dist <= gate and (best is None or dist < best[0]):
                 best = (dist, cand.lamp_id)
@@ -333,29 +324,28 @@ def associate(
     -------
     Association
     """
-    by_index = {d.index: d for d in detections}
-    imu = R_wc is not None
-    chosen, pending = _core(detections, imu)
+    scene = _Scene({d.index: d for d in detections}, snap, camera, R_wc, sigmas)
+    chosen, pending = _core(detections, scene.imu)
     flags: list[str] = []
     est: PoseEstimate | None = None
-    if _enough(len(chosen), imu):
-        est, rejected = _solve(chosen, by_index, snap, camera, R_wc, sigmas)
+    if _enough(len(chosen), scene.imu):
+        est, rejected = _solve(chosen, scene)
         if not est.ok or "lamps-inconsistent" in est.quality_flags:
             # No single lamp the solver could leave out explains the misfit (or no pose at
             # all: a reflection of a lamp out of view can put it behind the camera).
-            est, rejected = _leave_one_out(chosen, by_index, snap, camera, R_wc, sigmas, est)
+            est, rejected = _leave_one_out(chosen, scene, est)
         for i in rejected:
             flags.append(f"detection-rejected-by-pose:{chosen.pop(i)}")
             pending[i] = "inconsistent-with-pose"
         if not est.ok:
             est = None
     elif pending:
-        chosen, est = _complete(chosen, pending, by_index, snap, camera, R_wc, sigmas)
+        chosen, est = _complete(chosen, pending, scene)
         for i in chosen:
             pending.pop(i, None)
     unassigned: dict[int, str] = {}
     if est is not None and est.ok and pending:
-        chosen, unassigned = _verify(pending, chosen, by_index, est, snap, camera)
+        chosen, unassigned = _verify(pending, chosen, est, scene)
     else:
         unassigned = {i: ("unverified" if r == "not-identified" else r) for i, r in pending.items()}
     for _, reason in sorted(unassigned.items()):
