@@ -21,11 +21,6 @@ from server.services.convert import calibration_from_record, camera_intrinsics, 
 from server.services.views import modulation_view
 
 
-def load_snapshot(session: Session, cache: LampCache, building_id: str) -> BuildingSnapshot:
-    """The building's lamps, as :func:`load_for_locate` reads them."""
-    return load_for_locate(session, cache, building_id, None)[0]
-
-
 def load_for_locate(
     session: Session,
     cache: LampCache,
