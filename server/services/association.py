@@ -12,7 +12,10 @@ positions must all be seen from one camera pose. The rule, in order:
 2. **Pose.** With enough core lamps (two with the IMU, three otherwise) the multi-lamp solver
    (:func:`server.positioning.multi.multi_lamp`) fits one pose and leaves out a lamp its
    chi-square test rejects. With too few, the other detections' plausible lamps are tried,
-   at most :data:`MAX_COMPLETIONS` combinations, and the consistent one with most lamps wins.
+   at most :data:`MAX_COMPLETIONS` combinations, and the consistent one with most lamps wins
+   -- among those whose fit keeps a degree of freedom: an exact fit (three lamps without
+   the IMU) agrees with a wrong lamp as readily as with the right one, so it confirms no
+   unsure identity.
 3. **Verification.** Every other detection -- not identified, a duplicate, a lamp whose
    signal several lamps share, a lamp the fit rejected -- is given the plausible lamp whose
    predicted image (from that pose) is nearest its centre, when within the gate
@@ -233,7 +236,9 @@ def _complete(
         if len(trial) == len(chosen) or not _enough(len(trial), scene.imu):
             continue
         est, rejected = _solve(trial, scene)
-        if not est.ok or rejected or "lamps-inconsistent" in est.quality_flags:
+        if not _consistent(est) or rejected or est.diagnostics.get("dof", 0.0) < 1.0:
+            # An exact fit (no degree of freedom left) agrees with any lamp it is given: it
+            # cannot tell a detection's true lamp from a wrong one, so it confirms nothing.
             continue
         cost = sum(
             next(c.cost for c in by_index[i].candidates if c.lamp_id == lamp)

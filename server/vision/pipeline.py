@@ -118,13 +118,18 @@ class Identity:
 
 
 def _pwm_identity(
-    hypotheses: list[Any], unregistered_gain: float | None, rows: int, scheme: str = "pwm"
+    hypotheses: list[Any],
+    unregistered_gain: float | None,
+    rows: int,
+    reading: PwmSignal | None = None,
+    row_time_sigma: float = 0.01,
 ) -> Identity:
     """The decision rule of :mod:`.pwm_model` on scored PWM hypotheses of a ``rows``-row
-    profile: a clear margin, and at least ``MIN_IDENTIFYING_PERIODS`` periods in view."""
+    profile: a clear margin, at least ``MIN_IDENTIFYING_PERIODS`` periods in view, and a
+    best hypothesis the free ``reading`` does not contradict (:func:`_reading_disagrees`)."""
     out = tuple(
         SignalHypothesis(
-            {"scheme": scheme, "frequency_hz": h.registered_hz, "duty": h.registered_duty},
+            {"scheme": "pwm", "frequency_hz": h.registered_hz, "duty": h.registered_duty},
             h.log_likelihood,
             {"frequency_hz": h.frequency_hz, "duty": h.duty},
         )
@@ -139,11 +144,32 @@ def _pwm_identity(
         reason = "stripes-unclear"
     elif unregistered_gain is not None and unregistered_gain >= UNREGISTERED_MIN:
         reason = "unregistered-signal"
-    elif margin < MARGIN_MIN:
+    elif margin < MARGIN_MIN or _reading_disagrees(out, reading, row_time_sigma):
         reason = "ambiguous"
     elif rows / hypotheses[0].fit.period_rows < MIN_IDENTIFYING_PERIODS:
         reason = "short-window"
     return Identity(out, margin, unregistered_gain, r2, reason)
+
+
+def _reading_disagrees(
+    hypotheses: Sequence[SignalHypothesis], reading: PwmSignal | None, row_time_sigma: float
+) -> bool:
+    """Whether a trustworthy free reading points at another registered signal than the best.
+
+    From ``MODEL_FIT_BELOW_PERIODS`` periods on, the edge-fit (or spectral) reading is good to
+    a few per cent and independent of the model fit: when it lies outside the row-time
+    spread of the best hypothesis and nearer another scored signal, the two estimators
+    disagree, and the margin (of a model that blur or LED-chip texture can mislead) is no
+    proof. The lamp stays unidentified with its hypotheses; geometry decides.
+    """
+    if reading is None or reading.n_periods < MODEL_FIT_BELOW_PERIODS or len(hypotheses) < 2:
+        return False
+
+    def distance(h: SignalHypothesis) -> float:
+        return abs(math.log(reading.frequency_hz / float(h.signal["frequency_hz"])))
+
+    best = distance(hypotheses[0])
+    return best > 3.0 * row_time_sigma and any(distance(h) < best for h in hypotheses[1:])
 
 
 @dataclass(frozen=True)
@@ -414,6 +440,13 @@ MIN_IDENTIFYING_PERIODS = 2.0
 #: Registered PWM signals scored per lamp: the nearest to its reading (``_pwm_identity_of``).
 #: Three, so the runner-up on either side of the best is always among them.
 HYPOTHESES_SCORED = 3
+#: A reading from fewer than ``MODEL_FIT_BELOW_PERIODS`` periods can be off by up to this
+#: log-ratio times the periods in view (bench_gauntlet.py's ``fast`` profile: readings of
+#: 3000 Hz for a 2000 Hz lamp at one period), so every registered signal that close is
+#: scored, up to ``SHORT_WINDOW_HYPOTHESES`` of them: the nearest three would leave the
+#: true signal out, and geometry could then only pick a wrong lamp.
+SHORT_WINDOW_SPREAD = 0.5
+SHORT_WINDOW_HYPOTHESES = 12
 #: Candidate regions measured per frame, the strongest first: a ceiling full of lamps shows
 #: a dozen, and positioning needs three; beyond this a frame of glints and reflections would
 #: cost seconds (flag ``candidates-over-budget``, regions rejected as ``"over-budget"``).
@@ -451,6 +484,21 @@ def _refine_pwm(
     return PwmSignal(1.0 / (period * row_time_s), fit.duty, period, prof.size / period, "model")
 
 
+def _signals_to_score(
+    sig: PwmSignal, registered: Sequence[tuple[float, float | None]]
+) -> list[tuple[float, float | None]]:
+    """The registered signals a reading could be: the ``HYPOTHESES_SCORED`` nearest, and on a
+    short window every one within its reading's spread (``SHORT_WINDOW_SPREAD``)."""
+    distance = [abs(math.log(sig.frequency_hz / f)) for f, _ in registered]
+    order = sorted(range(len(registered)), key=distance.__getitem__)
+    count = HYPOTHESES_SCORED
+    if sig.n_periods < MODEL_FIT_BELOW_PERIODS:
+        spread = min(math.log(2.0), SHORT_WINDOW_SPREAD / max(sig.n_periods, 0.5))
+        close = sum(1 for d in distance if d <= spread)
+        count = max(count, min(close, SHORT_WINDOW_HYPOTHESES))
+    return [registered[k] for k in order[:count]]
+
+
 def _pwm_identity_of(
     prof: np.ndarray,
     sig: PwmSignal,
@@ -473,17 +521,16 @@ def _pwm_identity_of(
         if outside
         else None
     )
-    nearest = sorted(exp.pwm_signals, key=lambda fd: abs(math.log(sig.frequency_hz / fd[0])))
     hypotheses, gain = score_hypotheses(
         prof,
-        nearest[:HYPOTHESES_SCORED],
+        _signals_to_score(sig, exp.pwm_signals),
         row_time_s=row_time_s,
         period_hint_rows=sig.period_rows,
         row_time_sigma=row_time_sigma,
         exposure_rows=exposure_rows,
         free=free,
     )
-    return _pwm_identity(hypotheses, gain, prof.size)
+    return _pwm_identity(hypotheses, gain, prof.size, sig, row_time_sigma)
 
 
 def _itf_identity(sig: ItfSignal) -> Identity:

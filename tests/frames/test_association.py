@@ -167,14 +167,30 @@ def test_a_signal_two_lamps_send_is_given_to_the_one_in_view() -> None:
     assert dict(out.assigned)[0] == "f2000"
 
 
-def test_two_lamps_without_the_imu_are_sent_unverified_only_when_identified() -> None:
+@pytest.mark.parametrize("true_first", [True, False])
+def test_an_unsure_third_lamp_without_the_imu_is_not_guessed(true_first: bool) -> None:
     snap, uv, lamps = _scene("level-under-rig", 7)
     dets = _truthful(snap, uv, lamps)[:2]
-    dets.append(_detection(2, uv["f3000"], [("f3000", 0.0), ("f3500", 0.5)], False))
+    # Two clear lamps cannot make a pose without the IMU, and three make an exact one that
+    # fits a wrong third lamp as well as the right one: the unsure one is not guessed, even
+    # when its likelier reading is right.
+    options = [("f3000", 0.0), ("f3500", 0.5)]
+    dets.append(_detection(2, uv["f3000"], options if true_first else options[::-1], False))
     out = _solve(dets, snap)
-    # Two clear lamps cannot make a pose without the IMU; the unsure one is not guessed
-    # into the solve, unless trying it gives a consistent three-lamp pose (it does here).
-    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 2: "f3000"}
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500"}
+    assert dict(out.unassigned) == {2: "ambiguous"}  # its own reason: not identified
+
+
+@pytest.mark.parametrize("true_first", [True, False])
+def test_unsure_lamps_enter_when_the_pose_can_check_them(true_first: bool) -> None:
+    snap, uv, lamps = _scene("level-under-rig", 7)
+    dets = _truthful(snap, uv, lamps)[:2]
+    # With a fourth lamp the fit has a degree of freedom left, and a wrong lamp breaks it.
+    for i, (right, wrong) in enumerate([("f3000", "f3500"), ("f4000", "f3500")], start=2):
+        options = [(right, 0.0), (wrong, 0.5)]
+        dets.append(_detection(i, uv[right], options if true_first else options[::-1], False))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 2: "f3000", 3: "f4000"}
 
 
 @pytest.mark.parametrize("geometry", ["level-under-rig", "tilted-under-rig"])

@@ -55,7 +55,7 @@ def test_real_frame_multi_lamp_pose(client, name: str) -> None:
     )
     assert r.status_code == 200, r.text
     out = r.json()
-    assert {lamp["lamp_id"] for lamp in out["lamps"]} == FRAMES[name]
+    assert {lamp["lamp_id"] for lamp in out["lamps"]} == FRAMES[name], out["unidentified"]
     assert out["algorithm"] == "multi-lamp"
     assert out["unidentified"] == [], out["unidentified"]  # nothing spurious, nothing left out
     assert out["position"]["z"] < 2.46 - 0.5, out["position"]

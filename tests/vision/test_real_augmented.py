@@ -38,22 +38,51 @@ def _sensor(name: str) -> np.ndarray:
     return next(iter(sensor_views(grey, turned)))[1]
 
 
-def _named(features) -> tuple[set[float], list[float]]:
-    """The frequencies named, as a set and as named (one per identified detection)."""
-    named = [
-        lp.identity.best.signal["frequency_hz"] for lp in features.lamps if lp.identity.identified
+def _lamps(sensor: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """Each lamp's centre and frequency from the full frame: its best hypothesis (one lamp cut
+    by the frame's edge is short of periods there; the frame path names every one right
+    with geometry's help: test_luxapose_frames.py)."""
+    full = extract_lamps(
+        sensor, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"], expected=RIG
+    )
+    return [
+        (np.asarray(lp.center_px), lp.identity.best.signal["frequency_hz"])
+        for lp in full.lamps
+        if lp.identity.best is not None
     ]
-    return set(named), named
+
+
+def _readings(features, lamps, scale: float) -> tuple[dict[float, set], list]:
+    """Per true lamp (by frequency), what the detections at its place were named (None for a
+    detection left unidentified); and the names given to detections on no lamp."""
+    at_lamp: dict[float, set] = {hz: set() for _, hz in lamps}
+    stray = []
+    for lp in features.lamps:
+        name = lp.identity.best.signal["frequency_hz"] if lp.identity.identified else None
+        centre = np.asarray(lp.center_px) / scale
+        near = [hz for c, hz in lamps if np.hypot(*(centre - c)) < 0.5 * _minor(lp) / scale]
+        if near:
+            at_lamp[near[0]].add(name)
+        elif name is not None:
+            stray.append(name)
+    return at_lamp, stray
+
+
+def _minor(lp) -> float:
+    u0, v0, u1, v1 = lp.bbox
+    return float(min(u1 - u0, v1 - v0))
 
 
 @pytest.fixture(scope="module", params=sorted(FRAMES))
 def frame(request):
-    return request.param, _sensor(request.param)
+    sensor = _sensor(request.param)
+    return request.param, sensor, _lamps(sensor)
 
 
 @pytest.mark.parametrize("factor", [2, 3])
-def test_downscaled_real_frames_still_name_every_lamp(frame, factor: int) -> None:
-    name, sensor = frame
+def test_downscaled_real_frames_name_every_lamp_right_or_refuse(frame, factor: int) -> None:
+    name, sensor, lamps = frame
+    assert {hz for _, hz in lamps} == FRAMES[name]
     h, w = sensor.shape
     small = cv2.resize(sensor, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
     found = extract_lamps(
@@ -62,17 +91,20 @@ def test_downscaled_real_frames_still_name_every_lamp(frame, factor: int) -> Non
         exposure_s=CAMERA["exposure_s"],
         expected=RIG,
     )
-    # (a lamp split into two blobs may be named twice here; the frame path's association
-    # keeps one and reports the other as a duplicate)
-    named, _ = _named(found)
-    assert named <= FRAMES[name], (named, FRAMES[name])
-    # Every lamp still named at 1/2; at 1/3 the smallest may honestly drop out.
-    missing = FRAMES[name] - named
-    assert len(missing) <= (0 if factor == 2 else 1), missing
+    at_lamp, stray = _readings(found, lamps, 1.0 / factor)
+    # Never a wrong name, at a lamp or off one (a lamp split into two blobs may be named
+    # twice; the frame path's association keeps one and reports the other as a duplicate).
+    assert not stray, stray
+    assert all(names <= {hz, None} for hz, names in at_lamp.items()), at_lamp
+    # Every lamp is still detected; at 1/2 every one is named. At 1/3 (stripes of 5-11 rows
+    # per period) a lamp may be left unidentified with its reason, never silently lost.
+    assert all(at_lamp.values()), at_lamp
+    if factor == 2:
+        assert all(hz in names for hz, names in at_lamp.items()), at_lamp
 
 
 def test_windows_cut_to_two_periods_name_right_or_nothing(frame) -> None:
-    name, sensor = frame
+    name, sensor, _ = frame
     full = extract_lamps(
         sensor, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"], expected=RIG
     )
@@ -86,8 +118,11 @@ def test_windows_cut_to_two_periods_name_right_or_nothing(frame) -> None:
     found = extract_lamps(
         cut, row_time_s=CAMERA["row_time_s"], exposure_s=CAMERA["exposure_s"], expected=RIG
     )
-    named, all_named = _named(found)
-    assert named <= FRAMES[name], (named, all_named)
+    # (the cut lamp's centre moves up: match by frequency names, never a wrong one)
+    named = {
+        lp.identity.best.signal["frequency_hz"] for lp in found.lamps if lp.identity.identified
+    }
+    assert named <= FRAMES[name], named
 
 
 def test_a_frame_of_many_glints_is_measured_within_budget() -> None:
