@@ -1,4 +1,5 @@
-"""OneLamp positioning: pure numpy/scipy single-lamp pose algorithms (DESIGN sections 3 and 8).
+"""OneLamp positioning: pure numpy/scipy single-lamp pose algorithms (docs/conventions.md,
+docs/algorithms.md).
 
 Algorithms (see :mod:`.registry` for what each needs):
 

@@ -1,8 +1,8 @@
 """``conic-pose``: the project's exact single-lamp pose from the lamp's projected conic.
 
-DESIGN section 8. A circular lamp of radius ``rho`` seen by a pinhole camera projects to the
-conic ``p^T M p = 0``; back-projected, ``Q = K^T M K`` is the cone of rays through the rim. For
-a disc with unit normal ``n`` and centre ``P`` (camera frame) at plane offset ``h = n . P``, the
+docs/algorithms.md#conic-pose. A circular lamp of radius ``rho`` seen by a pinhole camera projects
+to the conic ``p^T M p = 0``; back-projected, ``Q = K^T M K`` is the cone of rays through the rim.
+For a disc with unit normal ``n`` and centre ``P`` (camera frame) at plane offset ``h = n . P``, the
 cone is, up to scale (see :func:`server.positioning.projection.disc_cone`),
 
 ``Q ~ h^2 I - h (n P^T + P n^T) + (|P|^2 - rho^2) n n^T``.

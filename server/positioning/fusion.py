@@ -1,6 +1,6 @@
 """``fused-range``: one lamp, two ranges -- from its imaged size and from the photodiode's RSS.
 
-The project's own method (DESIGN section 8, "fusion of size-based and RSS-based range"). A phone
+The project's own method (docs/algorithms.md#fused-range). A phone
 that has both a camera outline of the lamp and a photodiode reading measures the camera-lamp
 distance twice, with independent noise sources:
 

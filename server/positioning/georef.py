@@ -1,6 +1,6 @@
 """WGS84 georeference of a building's world frame: ellipsoidal geodetic <-> ECEF <-> ENU.
 
-Conventions (DESIGN sections 3-4, as this project fixes them):
+Conventions (docs/conventions.md#georeference):
 
 * The building frame is metres, ``x`` east, ``y`` north, ``z`` up *when the building is aligned
   with the compass*; in general it is turned about the vertical. ``rotation_deg`` is the compass

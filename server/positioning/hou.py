@@ -33,11 +33,12 @@ the phone: ``d R_wc (cos w, sin w, 0)``, see :func:`hou_device_offset`, taking t
 as the camera's ``x_c``. :func:`pd_offset_from_hou` converts ``d1, w1, d2, w2`` to
 ``pd_offset_c``.
 
-Misprints noted (DESIGN section 8): eq. 14 and 17 print ``(z_t - z_r1)^2`` in the denominator of
-``tan theta_p``; the geometry says ``z_t - z_r1`` (the two agree only at 1 m vertical distance),
-see :func:`hou_polar_angle`. Eq. 14 also writes ``alpha_p = atan((x_t - x_r1) / (y_t - y_r1))``,
-an angle from the y axis, while the text and eq. 18 define it from the x axis; the bearing
-vector used here needs neither. Heading: this method does not determine it; the IMU's yaw is
+Misprints noted (docs/algorithms.md#hou-misprints): eq. 14 and 17 print ``(z_t - z_r1)^2`` in the
+denominator of ``tan theta_p``; the geometry says ``z_t - z_r1`` (the two agree only at 1 m
+vertical distance), see :func:`hou_polar_angle`. Eq. 14 also writes
+``alpha_p = atan((x_t - x_r1) / (y_t - y_r1))``, an angle from the y axis, while the text and
+eq. 18 define it from the x axis; the bearing vector used here needs neither. Heading: this
+method does not determine it; the IMU's yaw is
 reported (``inputs_used`` says ``imu_yaw_as_heading``).
 """
 

@@ -1,6 +1,6 @@
 """``multi-lamp``: one 6-DoF camera pose from several identified lamps in one frame.
 
-The project's own method (DESIGN section 8, "multi-lamp solve when several lamps are in view").
+The project's own method (docs/algorithms.md#multi-lamp).
 Every measurement of every lamp enters one weighted least-squares problem, solved by
 Levenberg-Marquardt (Marquardt 1963; Hartley and Zisserman, *Multiple View Geometry*, 2nd ed.,
 appendix A6) from a closed-form start:

@@ -1,11 +1,11 @@
 """Pinhole projection of points and lamp discs, image conics, and lens distortion helpers.
 
-Conventions (DESIGN section 3): pixel origin at the top-left pixel's centre, ``u`` right, ``v``
-down; camera frame OpenCV (x right, y down, z out of the lens); ``R_wc`` maps camera vectors to
-world vectors, so a world point ``X`` is at ``P_c = R_wc^T (X - C)`` in the camera frame of a
-camera with optical centre ``C``. An :class:`~server.positioning.types.Ellipse` has full axis
-lengths and ``angle_rad`` = direction of the major axis measured from image ``+u`` toward ``+v``
-(OpenCV's ``RotatedRect`` angle when its width is the major axis), in ``[0, pi)``.
+Conventions (docs/conventions.md#camera-frame-and-intrinsics): pixel origin at the top-left pixel's
+centre, ``u`` right, ``v`` down; camera frame OpenCV (x right, y down, z out of the lens); ``R_wc``
+maps camera vectors to world vectors, so a world point ``X`` is at ``P_c = R_wc^T (X - C)`` in the
+camera frame of a camera with optical centre ``C``. An :class:`~server.positioning.types.Ellipse`
+has full axis lengths and ``angle_rad`` = direction of the major axis measured from image ``+u``
+toward ``+v`` (OpenCV's ``RotatedRect`` angle when its width is the major axis), in ``[0, pi)``.
 
 Lens distortion: the positioning algorithms take *undistorted* pixel features. The service (or
 the vision pipeline) removes OpenCV-model distortion with :func:`undistort_points` on the centre,

@@ -42,7 +42,8 @@ SINGLE_LAMP_ALGORITHMS: frozenset[str] = frozenset(
 )
 MULTI_LAMP_ALGORITHMS: frozenset[str] = frozenset({"multi-lamp"})
 ALGORITHMS: frozenset[str] = SINGLE_LAMP_ALGORITHMS | MULTI_LAMP_ALGORITHMS
-# The project's own methods (DESIGN section 8): no paper mode, not part of a paper-mode run.
+# The project's own methods (docs/algorithms.md#paper-mode-and-best-mode): no paper mode, not
+# part of a paper-mode run.
 PROJECT_OWN: frozenset[str] = frozenset({"conic-pose", "fused-range", "multi-lamp"})
 
 INPUTS: frozenset[str] = frozenset(
@@ -108,7 +109,7 @@ _REQ = {
         any_of=(frozenset({"orientation"}), frozenset({"beacon", "beacon_offset"})),
         optional=frozenset({"beacon", "beacon_offset", "orientation"}),
         determines_heading="beacon",
-        paper="project's own (DESIGN section 8)",
+        paper="project's own (docs/algorithms.md#conic-pose)",
         description="exact disc pose from the projected conic; IMU tilt, heading from the "
         "beacon when present (IMU yaw otherwise); 6-DoF from the beacon without an IMU",
     ),
@@ -117,7 +118,7 @@ _REQ = {
         frozenset({"ellipse", "diameter", "orientation", "rss", "rss_model"}),
         optional=frozenset({"beacon", "beacon_offset", "center"}),
         determines_heading="beacon",
-        paper="project's own (DESIGN section 8); RSS model of Hou et al. eq. 6",
+        paper="project's own (docs/algorithms.md#fused-range); RSS model of Hou et al. eq. 6",
         description="conic-pose bearing with the size-based and the RSS-based range fused by "
         "inverse variance; the RSS is dropped when the two disagree by more than 4 sigma",
     ),
@@ -129,7 +130,7 @@ _REQ = {
             {"ellipse", "diameter", "beacon", "beacon_offset", "orientation", "rss", "rss_model"}
         ),
         determines_heading="image",
-        paper="project's own (DESIGN section 8)",
+        paper="project's own (docs/algorithms.md#multi-lamp)",
         description="one 6-DoF pose from every lamp of the frame: weighted Levenberg-Marquardt "
         "on centres / exact outlines, beacons, RSS and the IMU prior, from a closed-form start "
         "(ray intersection with an IMU, P3P without); outlier lamps rejected; call solve_multi",

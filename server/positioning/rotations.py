@@ -1,4 +1,5 @@
-"""Camera orientation ``R_wc`` (camera-frame vectors -> world-frame vectors), DESIGN section 3.
+"""Camera orientation ``R_wc`` (camera-frame vectors -> world-frame vectors),
+docs/conventions.md#orientation.
 
 Euler convention: ``R_wc = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` with the elementary right-handed
 rotations about the *world* axes. All angles zero is a camera looking straight up: the camera's

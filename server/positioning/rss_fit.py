@@ -1,4 +1,4 @@
-"""Fitting a lamp's RSS model to a photodiode survey (DESIGN section 4).
+"""Fitting a lamp's RSS model to a photodiode survey (docs/algorithms.md#rss-model-fitting).
 
 The two model forms are linear in their parameters once logarithms are taken:
 

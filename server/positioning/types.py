@@ -1,6 +1,6 @@
 """Plain, frozen inputs and results of the positioning algorithms.
 
-Conventions (DESIGN section 3): world frame in metres, x east, y north, z up; pixel origin at
+Conventions (docs/conventions.md): world frame in metres, x east, y north, z up; pixel origin at
 the top-left pixel's centre, u right, v down; camera frame is OpenCV's (x right, y down, z out of
 the lens); ``R_wc`` takes camera-frame vectors to world-frame vectors. Angles are radians here.
 
@@ -44,7 +44,7 @@ class CameraIntrinsics:
 
 @dataclass(frozen=True)
 class RssModel:
-    """A lamp's fitted received-signal-strength model (DESIGN section 4).
+    """A lamp's fitted received-signal-strength model (docs/conventions.md#rss-model-forms).
 
     ``electrical`` is Hou et al. eq. 6-7, ``P = c cos^{2m} phi cos^2 psi / d^4``.
     ``optical`` is ``RSS = a (m + 1) cos^m phi cos^M psi / d^2``.
