@@ -1,4 +1,5 @@
-"""OneLamp frame pipeline (DESIGN section 7): upload bytes -> grey frame -> lamp features.
+"""OneLamp frame pipeline: upload bytes -> grey frame -> lamp features
+(docs/algorithms.md#frame-pipeline).
 
 Plain arrays in, frozen dataclasses out; nothing here imports the web, database or settings
 layers. The service calls, in order::

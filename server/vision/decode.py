@@ -1,4 +1,4 @@
-"""Upload bytes -> one grey ``uint8`` channel (DESIGN section 7 step 1, section 11).
+"""Upload bytes -> one grey ``uint8`` channel (docs/algorithms.md#decoding-uploads).
 
 Order of checks, cheapest first, so that hostile uploads cost (almost) nothing:
 
@@ -374,7 +374,7 @@ def probe(
     data : bytes-like or 1-D uint8 array
         The encoded file.
     max_bytes, max_pixels : int
-        Limits (DESIGN section 11: sizes bounded).
+        Limits (docs/api.md#request-bounds).
     max_scans : int
         Most scans a JPEG may have; with ``max_pixels`` it bounds the decode's work, since
         each scan is a pass over the image (see :func:`_jpeg_scans`).
@@ -447,8 +447,9 @@ def decode_grey(
     apply_exif_orientation : bool
         Default ``False``: return the *stored* pixel grid, which is the sensor grid or a
         90-degree turn of it; the frame pipeline detects the stripe direction itself and the
-        caller swaps intrinsics by the stored size (DESIGN section 3). ``True`` rotates by the
-        EXIF orientation tag as a viewer would.
+        caller swaps intrinsics by the stored size
+        (docs/conventions.md#frames-stored-turned-by-90-degrees). ``True`` rotates by the EXIF
+        orientation tag as a viewer would.
     check : callable, optional
         Called with the header's :class:`ImageInfo` after the limits pass and before any
         pixel is decoded; it refuses a frame (e.g. of the wrong size) by raising (what it

@@ -1,4 +1,5 @@
-"""Least-squares ellipse fitting on sub-pixel edge points (DESIGN section 7 step 3).
+"""Least-squares ellipse fitting on sub-pixel edge points
+(docs/algorithms.md#lamp-shape-and-beacon).
 
 Halir & Flusser's numerically stable form of Fitzgibbon's direct least-squares fit (the
 "least squares on edge points" of Cheng et al., paper 002 section 3.3, eq. 7), in float64 on
@@ -18,7 +19,7 @@ __all__ = ["EllipseFit", "fit_ellipse", "sampson_distance"]
 
 @dataclass(frozen=True)
 class EllipseFit:
-    """An ellipse in pixel coordinates (DESIGN section 3).
+    """An ellipse in pixel coordinates (docs/conventions.md#ellipses).
 
     Attributes
     ----------
@@ -42,7 +43,7 @@ class EllipseFit:
     n_points: int = 0
 
     def as_dict(self) -> dict[str, object]:
-        """The API's ``ellipse`` object (DESIGN section 6)."""
+        """The API's ``ellipse`` object (docs/api.md#locate)."""
         return {
             "center_px": [self.center[0], self.center[1]],
             "major_px": self.major_px,

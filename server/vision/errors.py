@@ -1,4 +1,4 @@
-"""Typed refusals of the frame decoder (DESIGN section 7 step 1, section 11).
+"""Typed refusals of the frame decoder (docs/algorithms.md#decoding-uploads).
 
 The vision package raises these only from :func:`server.vision.decode.decode_grey` and
 :func:`server.vision.decode.probe`, i.e. before any pixel work starts. Lamp extraction itself

@@ -1,13 +1,13 @@
-"""Grey frame -> lamp features and decoded signals (DESIGN section 7 steps 2-4).
+"""Grey frame -> lamp features and decoded signals (docs/algorithms.md#frame-pipeline).
 
 :func:`extract_lamps` is the one entry point the service calls after
 :func:`server.vision.decode.decode_grey`. It takes a plain ``uint8`` array and returns frozen
 dataclasses; a frame without a usable lamp is an empty :class:`FrameFeatures` (``ok`` is
 ``False``, ``flags`` says why), never an exception.
 
-Cost model (section 10): the ROI search reads ``1/stride^2`` of the frame (:mod:`.roi`); all
-later work -- thresholds, closing, contours, edges, profiles, FFTs -- runs on small copies of
-the ROIs. No full-frame copy, float or otherwise, is made.
+Cost model (docs/simulator.md#benchmark-protocols): the ROI search reads ``1/stride^2`` of the frame
+(:mod:`.roi`); all later work -- thresholds, closing, contours, edges, profiles, FFTs -- runs on
+small copies of the ROIs. No full-frame copy, float or otherwise, is made.
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ def _pwm_identity(
 
 @dataclass(frozen=True)
 class LampFeatures:
-    """One lamp seen in the frame (pixel conventions of DESIGN section 3).
+    """One lamp seen in the frame (pixel conventions of docs/conventions.md#pixel-coordinates).
 
     Attributes
     ----------
@@ -160,7 +160,8 @@ class LampFeatures:
         blob's bounding-box centre and the lamp is flagged ``"no-ellipse"``).
     beacon_px : tuple of float or None
         Centre (intensity-weighted) of the small blob just outside the lamp's rim that was
-        proven constantly lit (DESIGN section 7 step 3; see ``_beacon_lit_check``), if any.
+        proven constantly lit (docs/algorithms.md#lamp-shape-and-beacon; see
+        ``_beacon_lit_check``), if any.
     signal : PwmSignal or ItfSignal or None
         Decoded modulation; ``signal.as_dict()`` is the API's ``signal`` object.
     decode_score : float
@@ -233,8 +234,9 @@ class FrameFeatures:
         Largest first.
     rolling_axis : {"rows", "columns"} or None
         Direction along which the stripes run in the *stored* frame (``"columns"``: stored
-        turned by 90 degrees; swap ``fx/fy`` and ``cx/cy``, DESIGN section 3). ``None`` when
-        there was nothing to decide it from and the caller gave none.
+        turned by 90 degrees; swap ``fx/fy`` and ``cx/cy``,
+        docs/conventions.md#frames-stored-turned-by-90-degrees). ``None`` when there was nothing
+        to decide it from and the caller gave none.
     rolling_axis_source : {"given", "detected", "default", "none"}
     rolling_axis_strength : float
         ``|ln(G_across / G_along)|`` of the stripe gradients (0: no evidence).
@@ -713,7 +715,7 @@ def _beacon_lit_check(
     exp: _Expected,
     exposure_rows: float | None,
 ) -> bool:
-    """Is the beacon candidate constantly lit (DESIGN section 7 step 3)?
+    """Is the beacon candidate constantly lit (docs/algorithms.md#lamp-shape-and-beacon)?
 
     First it must be lit evenly in every core row (:attr:`_BeaconProfile.flat`). When lamp
     bodies were passed as ``expected``, it must also be where the lamps of its signal have
@@ -1002,7 +1004,7 @@ def extract_lamps(
     grey : (H, W) uint8 array
         The decoded frame (:func:`~server.vision.decode.decode_grey`), any strides.
     row_time_s : float
-        Sensor row readout time (camera profile, DESIGN section 3).
+        Sensor row readout time (camera profile, docs/conventions.md#rolling-shutter).
     exposure_s : float, optional
         Row exposure; used to qualify ITF decodes (widths are exact only below two units).
     rolling_axis : {"rows", "columns"}, optional

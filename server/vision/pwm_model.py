@@ -7,7 +7,7 @@ of a lamp blinking a square wave of period ``P`` rows, duty ``d`` and phase ``ph
     p(y) = A(t) + sum_j (b_j + c_j tau) g_j(y; P, phi, d, w),
     g(y) = (1 / w) * on-time of the square wave in [y - w/2, y + w/2),
 
-the exposure's box blur of the square wave (docs/algorithms.md, "Rolling-shutter stripes"),
+the exposure's box blur of the square wave (docs/algorithms.md#rolling-shutter-stripes),
 with ``g_j`` its part in the rows nearest pulse ``j`` and ``tau`` the row's offset from that
 pulse's middle in periods. ``w`` is the exposure in rows widened by what else smears the
 edges -- the LED driver's rise and fall, lens blur, JPEG -- a nuisance on a short grid above

@@ -1,4 +1,5 @@
-"""Fast region-of-interest search on a sparse sample of the frame (DESIGN section 7 step 2).
+"""Fast region-of-interest search on a sparse sample of the frame
+(docs/algorithms.md#region-of-interest-search).
 
 This is Cheng et al.'s virtual grid (paper 002, section 3.2): the frame is divided into
 ``cell x cell`` blocks, a few pixels of each block are sampled, blocks whose samples are
@@ -138,7 +139,7 @@ def find_rois(
         background`` for anything to be found: a flat frame (all black, all white) has no ROI.
     margin_cells, margin_frac : int, float
         Padding of each merged region: ``margin_cells`` blocks plus ``margin_frac`` of its
-        size on every side (DESIGN section 7: "padded by a margin").
+        size on every side (docs/algorithms.md#region-of-interest-search: "padded by a margin").
     max_rois : int
         Keep the brightest ``max_rois`` regions.
 

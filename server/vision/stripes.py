@@ -1,5 +1,5 @@
 """Rolling-shutter stripes: direction, row profile, PWM and ITF decoding
-(DESIGN sections 3 and 5, section 7 step 4).
+(docs/conventions.md#lamp-signals, docs/algorithms.md#rolling-shutter-stripes).
 
 Everything here works on an *oriented* ROI ``a`` whose stripes run along rows (the rolling
 axis is vertical); :func:`stripe_axis` decides the orientation from the image itself.
@@ -12,7 +12,7 @@ Row profile
     (real lamps are unevenly lit: LED chips, vignetting), ITF by its quiet-zone and wide-bar
     plateaus, to a 0 (off) .. 1 (on) signal.
 
-PWM (section 5)
+PWM (docs/conventions.md#pwm)
     After removing a quadratic brightness dome, a Hann-windowed, 16x zero-padded FFT gives
     the period (Gaussian interpolation of the log magnitude around the peak; for an ideal
     square wave the fundamental is always the strongest line, ``|a_k| ~ |sin(pi k d)| / k``,
@@ -26,7 +26,7 @@ PWM (section 5)
     period at the half level, which the exposure smear preserves while the exposure is
     shorter than both the on and the off time.
 
-ITF (section 5)
+ITF (docs/conventions.md#itf-packet-layout)
     Threshold at half the on/off amplitude, runs between crossings, the unit from the narrow
     width (or the registered ``unit_hz``) refined on the lattice where all crossings are most
     coherent and then by least squares, unit values sampled at unit centres -- and, when the
@@ -69,7 +69,7 @@ __all__ = [
     "stripe_axis",
 ]
 
-#: Digit patterns of Interleaved 2 of 5 (N = narrow, W = wide), DESIGN section 5.
+#: Digit patterns of Interleaved 2 of 5 (N = narrow, W = wide), docs/conventions.md#itf.
 ITF_PATTERNS: dict[str, str] = {
     "0": "NNWWN",
     "1": "WNNNW",
@@ -87,7 +87,7 @@ _PATTERN_DIGIT = {v: k for k, v in ITF_PATTERNS.items()}
 
 @dataclass(frozen=True)
 class PwmSignal:
-    """A decoded square wave (DESIGN section 5 ``pwm``).
+    """A decoded square wave (docs/conventions.md#pwm).
 
     Attributes
     ----------
@@ -113,7 +113,7 @@ class PwmSignal:
 
 @dataclass(frozen=True)
 class ItfSignal:
-    """A decoded Interleaved-2-of-5 code (DESIGN section 5 ``itf``).
+    """A decoded Interleaved-2-of-5 code (docs/conventions.md#itf).
 
     Attributes
     ----------
@@ -138,7 +138,8 @@ class ItfSignal:
 
 @dataclass(frozen=True)
 class ItfParams:
-    """Packet layout parameters of DESIGN section 5 (``unit_hz`` may be unknown)."""
+    """Packet layout parameters, docs/conventions.md#itf-packet-layout (``unit_hz`` may be
+    unknown)."""
 
     unit_hz: float | None = None
     wide_ratio: int = 3
@@ -539,7 +540,7 @@ def decode_itf(
     exposure_s: float | None = None,
     blur_rows: float = 1.0,
 ) -> tuple[ItfSignal | None, float]:
-    """Read an Interleaved-2-of-5 code from a row profile (DESIGN section 5).
+    """Read an Interleaved-2-of-5 code from a row profile (docs/conventions.md#itf-packet-layout).
 
     Parameters
     ----------
@@ -547,7 +548,7 @@ def decode_itf(
         Raw row profile (consecutive rows).
     row_time_s : float
     params : sequence of ItfParams
-        Candidate packet layouts (from the registered lamps; default the DESIGN defaults with
+        Candidate packet layouts (from the registered lamps; default the documented defaults with
         the unit estimated from the data).
     codes : sequence of (code, ItfParams)
         Registered codes: used when the window is too short to parse a packet alone.
@@ -605,7 +606,8 @@ def decode_itf(
         return None, 0.0
     score, sig = best
     if exposure_s is not None and exposure_s > 2.0 * sig.unit_rows * row_time_s:
-        score *= 0.5  # widths not guaranteed (section 5); whatever parsed is suspect
+        # Widths not guaranteed (docs/conventions.md#itf-packet-layout); whatever parsed is suspect.
+        score *= 0.5
     return sig, float(np.clip(score, 0.0, 1.0))
 
 

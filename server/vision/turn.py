@@ -1,4 +1,5 @@
-"""Frames stored turned by 90 degrees, seen in the sensor grid (DESIGN section 3).
+"""Frames stored turned by 90 degrees, seen in the sensor grid
+(docs/conventions.md#frames-stored-turned-by-90-degrees).
 
 A phone held in portrait stores its frame turned; the rolling shutter still reads sensor
 rows, so the pipeline runs on the frame turned back, where rows are read in shutter order (an
