@@ -7,7 +7,9 @@ info:
 
     rolling-shutter stripes) and its pixel features, against a surveyed lamp database.
 
-    Conventions, algorithms and the stable contract: DESIGN.md sections 3, 6 and 8.
+    Conventions, frames and units: docs/conventions.md; algorithms: docs/algorithms.md; the stable
+
+    contract and the API guide: docs/api.md (in the repository).
 
     Authentication: `X-API-Key`. Errors: RFC 9457 problem+json.
 
@@ -6296,7 +6298,9 @@ components:
       additionalProperties: false
       type: object
       title: Orientation
-      description: '``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles (DESIGN section 3).'
+      description: '``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles
+
+        (docs/conventions.md#orientation).'
     Page_BuildingOut_:
       properties:
         items:
@@ -7090,7 +7094,9 @@ components:
       required:
       - rows
       title: RssFitRequest
-      description: 'Survey rows to fit the lamp''s RSS model to (DESIGN section 4), in log space.
+      description: 'Survey rows to fit the lamp''s RSS model to, in log space
+
+        (docs/algorithms.md#rss-model-fitting).
 
 
         ``validation_rows`` are not fitted, only evaluated (held-out error). ``fixed`` holds

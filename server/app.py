@@ -47,7 +47,8 @@ log = logging.getLogger("onelamp")
 API_DESCRIPTION = """\
 OneLamp locates a phone camera from one ceiling LED lamp: the lamp's identity (decoded from its
 rolling-shutter stripes) and its pixel features, against a surveyed lamp database.
-Conventions, algorithms and the stable contract: DESIGN.md sections 3, 6 and 8.
+Conventions, frames and units: docs/conventions.md; algorithms: docs/algorithms.md; the stable
+contract and the API guide: docs/api.md (in the repository).
 Authentication: `X-API-Key`. Errors: RFC 9457 problem+json.
 """
 

@@ -24,7 +24,7 @@ class Settings(BaseSettings):
     )
     seed_demo: bool = True
 
-    # Request bounds (DESIGN section 11): bodies, observations, imports.
+    # Request bounds (docs/api.md#request-bounds): bodies, observations, imports.
     max_json_bytes: int = 1_000_000
     max_import_bytes: int = 5_000_000
     max_import_rows: int = 5_000

@@ -1,4 +1,4 @@
-"""Pydantic request and response bodies of the v1 API (DESIGN section 6).
+"""Pydantic request and response bodies of the v1 API (docs/api.md#stable-contract).
 
 Requests forbid unknown fields and non-finite numbers; every number has the range that makes
 physical sense. Responses are what the contract names, and may only grow.
@@ -240,7 +240,8 @@ class LampFields(Request):
 
 
 def lambertian_order_from_semi_angle(deg: float) -> float:
-    """DESIGN section 4: ``m = -ln 2 / ln cos(Phi_1/2)``; ``inf`` where ``cos`` rounds to 1."""
+    """``m = -ln 2 / ln cos(Phi_1/2)`` (docs/conventions.md#rss-model-forms); ``inf`` where
+    ``cos`` rounds to 1."""
     c = math.cos(math.radians(deg))
     if not 0.0 < c < 1.0:
         return math.inf if c >= 1.0 else 0.0
@@ -482,7 +483,8 @@ def _unit_quaternion(q: list[float]) -> list[float]:
 
 
 class Orientation(Request):
-    """``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles (DESIGN section 3)."""
+    """``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles
+    (docs/conventions.md#orientation)."""
 
     quaternion: (
         Annotated[

@@ -159,7 +159,8 @@ class RssFitFixed(Request):
 
 
 class RssFitRequest(Request):
-    """Survey rows to fit the lamp's RSS model to (DESIGN section 4), in log space.
+    """Survey rows to fit the lamp's RSS model to, in log space
+    (docs/algorithms.md#rss-model-fitting).
 
     ``validation_rows`` are not fitted, only evaluated (held-out error). ``fixed`` holds
     parameters at given values. ``loss`` is the robust loss on log residuals and

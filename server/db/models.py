@@ -1,4 +1,4 @@
-"""SQLAlchemy models of the admin data (DESIGN section 4).
+"""SQLAlchemy models of the admin data (docs/api.md#data-model).
 
 Public identifiers (``building_id``, ``lamp_id``, ``camera_id``, …) are the ones the API uses;
 integer primary keys stay internal. Every row that an administrator can update carries a

@@ -3,8 +3,8 @@
 - ``idempotency_records``: one per (principal, Idempotency-Key) of a POST, with the request's
   hash and, once answered, the response to replay; expires after the retention window.
 - ``building_privacy``: a building's opt-ins — the fix log and its retention, raw frames.
-- ``fix_log``: the opt-in log of locate requests (DESIGN section 4): request id, time, the
-  inputs (features, never a frame), the result; a device's rows can be deleted on request.
+- ``fix_log``: the opt-in log of locate requests (docs/api.md#privacy-and-fix-log): request id,
+  time, the inputs (features, never a frame), the result; a device's rows can be deleted on request.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The opt-in fix log and a building's privacy settings (DESIGN section 4).
+"""The opt-in fix log and a building's privacy settings (docs/api.md#privacy-and-fix-log).
 
 A building opts in with ``PUT /v1/buildings/{id}/privacy`` (``fix_log_enabled``); from then
 on every locate request against it is logged: request id, time, the key id, a pseudonymous

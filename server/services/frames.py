@@ -5,8 +5,8 @@ The frame's features are turned into the same observations a phone would send to
 
 Orientation, intrinsics and the echoed features always refer to the camera profile's sensor
 frame. A frame whose stored size is the profile's size transposed was stored turned by 90°
-(DESIGN section 3): it is turned back to the sensor grid before the lamps are measured, and the
-response says so with the ``frame-turned-90`` flag.
+(docs/conventions.md#frames-stored-turned-by-90-degrees): it is turned back to the sensor grid
+before the lamps are measured, and the response says so with the ``frame-turned-90`` flag.
 """
 
 from __future__ import annotations

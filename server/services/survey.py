@@ -10,10 +10,11 @@ fixes will fail or be wrong, ``warning`` that they may, ``info`` what is merely 
   ``pwm-ambiguous-without-duty`` -- only the frequency windows overlap: the lamps are told
   apart only when the phone measures the duty.
 * ``itf-duplicate-code`` -- one ITF code on several lamps (error on one level, else warning).
-* ``itf-packet-too-long`` -- a frame cannot hold one packet (DESIGN section 5): the packet lasts
-  ``units / unit_hz`` with ``units = quiet + 4 + (wide + 2) + digits (2 wide + 3)``, the lamp
-  spans ``f D / h`` rows of ``row_time_s`` each for a camera ``h`` below it (``h`` = lamp height
-  above its level's floor minus ``receiver_height_m``), per registered camera with a row time.
+* ``itf-packet-too-long`` -- a frame cannot hold one packet
+  (docs/conventions.md#itf-packet-layout): the packet lasts ``units / unit_hz`` with
+  ``units = quiet + 4 + (wide + 2) + digits (2 wide + 3)``, the lamp spans ``f D / h`` rows of
+  ``row_time_s`` each for a camera ``h`` below it (``h`` = lamp height above its level's floor
+  minus ``receiver_height_m``), per registered camera with a row time.
   ``itf-unit-shorter-than-exposure`` -- a unit shorter than half the exposure blurs elements.
 * ``pwm-period-too-short`` (period under two rows: aliased) and ``pwm-too-few-periods`` (the
   lamp shows fewer than two periods) per camera.
@@ -66,7 +67,8 @@ class CheckParameters:
 
 
 def itf_packet_units(digits: int, wide_ratio: int, quiet_units: int) -> int:
-    """Units of one ITF packet (DESIGN section 5): quiet, start, digit pairs, stop."""
+    """Units of one ITF packet: quiet, start, digit pairs, stop
+    (docs/conventions.md#itf-packet-layout)."""
     return quiet_units + 4 + (wide_ratio + 2) + digits * (2 * wide_ratio + 3)
 
 

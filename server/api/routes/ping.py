@@ -2,7 +2,7 @@
 
 It passes the same authentication (one indexed key lookup), scope check and rate limit as
 ``POST /v1/locate`` and nothing else, so a client can check its key and connectivity, and the
-load test compares the locate path's throughput against it (DESIGN section 10).
+load test compares the locate path's throughput against it (docs/simulator.md#benchmark-protocols).
 """
 
 from __future__ import annotations
