@@ -422,7 +422,9 @@ def rss_fit(
     survey: Annotated[
         Path, typer.Argument(exists=True, dir_okay=False, help="Survey rows, .csv or .json.")
     ],
-    form: Annotated[RssForm, typer.Option(help="Model form (DESIGN section 4).")] = RssForm.optical,
+    form: Annotated[
+        RssForm, typer.Option(help="Model form (docs/conventions.md#rss-model-forms).")
+    ] = RssForm.optical,
     holdout: Annotated[
         float, typer.Option(min=0.0, max=0.9, help="Fraction of rows held out for validation.")
     ] = 0.0,

@@ -1,7 +1,7 @@
 """Typed request and response models of the OneLamp v1 API, as the client sees them.
 
 The client never imports the server: these models are written from the contract
-(DESIGN section 6, ``spec/API.md``), not shared with it.
+(docs/api.md), not shared with it.
 
 Three kinds of model, by how they treat fields they do not know:
 
@@ -188,7 +188,7 @@ class Level(_Stored):
 
 
 class PwmModulation(Resource):
-    """Square wave of ``frequency_hz`` and ``duty`` (DESIGN section 5)."""
+    """Square wave of ``frequency_hz`` and ``duty`` (docs/conventions.md#pwm)."""
 
     scheme: Literal["pwm"] = "pwm"
     frequency_hz: float
@@ -196,7 +196,7 @@ class PwmModulation(Resource):
 
 
 class ItfModulation(Resource):
-    """On-off keyed Interleaved 2-of-5 code (DESIGN section 5)."""
+    """On-off keyed Interleaved 2-of-5 code (docs/conventions.md#itf)."""
 
     scheme: Literal["itf"] = "itf"
     code: str

@@ -1,7 +1,7 @@
 """Phone attitude (Android rotation vector, iOS CMAttitude) → the contract's orientation ``R_wc``.
 
-The contract (DESIGN section 3) wants ``R_wc``, taking camera-frame vectors to world-frame
-vectors, where the **camera frame** is OpenCV's for *the image whose pixels the request
+The contract (docs/conventions.md#orientation) wants ``R_wc``, taking camera-frame vectors to
+world-frame vectors, where the **camera frame** is OpenCV's for *the image whose pixels the request
 describes* (x along image rows, +u; y down the image, +v; z out of the lens) and the **world
 frame** is the building's (x east, y north, z up, unless the building is rotated from north).
 

@@ -9,7 +9,8 @@ render
 rss
     Photodiode RSS: Lambertian LoS (both model forms) and first-order wall/ceiling reflections.
 nuisance
-    True-vs-nominal camera, IMU, survey and pixel noise (DESIGN section 9 defaults).
+    True-vs-nominal camera, IMU, survey and pixel noise (defaults:
+    docs/simulator.md#nuisance-model).
 scenarios
     ``chen2024``, ``cheng2024``, ``hou2016`` and ``building``.
 dataset

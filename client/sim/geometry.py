@@ -1,6 +1,6 @@
 """Camera geometry for the simulator: rotations, pinhole projection, disc conics.
 
-Conventions (DESIGN section 3):
+Conventions (docs/conventions.md):
 
 - ``R_wc`` takes camera-frame vectors to world-frame vectors; from Euler degrees
   ``R_wc = Rz(yaw) · Ry(pitch) · Rx(roll)``. All zero: the camera looks straight up with image

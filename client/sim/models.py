@@ -1,10 +1,10 @@
 """Frozen records of the things the simulator renders: lamps, their signals, cameras.
 
-Each record converts to and from the JSON body of the admin API (``openapi.yaml``, DESIGN
-section 6), so a scenario written by the simulator can be POSTed as it is and a captured
-data set in the same layout can be read back into the same objects.
+Each record converts to and from the JSON body of the admin API (``openapi.yaml``,
+docs/api.md#data-model), so a scenario written by the simulator can be POSTed as it is and a
+captured data set in the same layout can be read back into the same objects.
 
-Conventions (DESIGN section 3): world frame in metres, x east, y north, z up; pixel origin at
+Conventions (docs/conventions.md): world frame in metres, x east, y north, z up; pixel origin at
 the top-left pixel's centre; camera frame OpenCV (x right, y down, z out of the lens).
 """
 
@@ -55,7 +55,7 @@ class PwmModulation:
 
 @dataclass(frozen=True)
 class ItfModulation:
-    """On-off keying of an Interleaved 2-of-5 code (Chen et al.; DESIGN section 5).
+    """On-off keying of an Interleaved 2-of-5 code (Chen et al.; docs/conventions.md#itf).
 
     Parameters
     ----------
@@ -144,7 +144,7 @@ class Beacon:
 
 @dataclass(frozen=True)
 class RssModel:
-    """A lamp's received-signal-strength model (DESIGN section 4).
+    """A lamp's received-signal-strength model (docs/conventions.md#rss-model-forms).
 
     ``electrical`` is Hou et al. eq. 6-7, ``P = c cos^{2m} phi cos^2 psi / d^4``;
     ``optical`` is ``RSS = a (m + 1) cos^m phi cos^M psi / d^2``.

@@ -1,7 +1,7 @@
 """Realistic nuisance: what separates the phone's view of the world from the truth.
 
-Defaults are DESIGN section 9's: the true principal point is off the nominal one by up to
-±1.5 % of the image size, the focal length by ±1 %, the row time by ±0.5 % (uniform, drawn once
+Defaults (docs/simulator.md#nuisance-model): the true principal point is off the nominal one by up
+to ±1.5 % of the image size, the focal length by ±1 %, the row time by ±0.5 % (uniform, drawn once
 per data set: one phone); IMU roll/pitch σ 0.5° and yaw σ 2° (Gaussian, per frame); lamp survey
 σ 3 mm per axis (per lamp, once); plus pixel noise on the ideal features (per feature, per frame).
 

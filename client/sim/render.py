@@ -1,6 +1,6 @@
 """Render what a phone camera records of ceiling lamps: rolling-shutter stripes on a disc.
 
-Physics (DESIGN sections 5 and 9):
+Physics (docs/simulator.md#rendering):
 
 - Each lamp is a Lambertian disc of uniform radiance, so its image has uniform irradiance (no
   viewing-angle falloff; lens vignetting is not modelled). Its outline is found by casting the
@@ -61,7 +61,7 @@ __all__ = [
     "waveform_for",
 ]
 
-# Standard ITF digit patterns (N narrow, W wide), DESIGN section 5.
+# Standard ITF digit patterns (N narrow, W wide), docs/conventions.md#itf.
 ITF_DIGITS: dict[str, str] = {
     "0": "NNWWN",
     "1": "WNNNW",
@@ -79,7 +79,8 @@ ITF_DIGITS: dict[str, str] = {
 def itf_packet(code: str, wide_ratio: int = 3, quiet_units: int = 10) -> list[tuple[int, int]]:
     """Elements of one ITF packet as ``(level, units)`` pairs, level 1 = bar (on), 0 = off.
 
-    Layout (DESIGN section 5): quiet zone (off) · start = bar N, space N, bar N, space N · for each
+    Layout (docs/conventions.md#itf-packet-layout): quiet zone (off) · start = bar N, space N,
+    bar N, space N · for each
     digit pair ``(a, b)`` the five elements of ``a`` as bars interleaved with the five of ``b``
     as spaces · stop = bar W, space N, bar N. Narrow = 1 unit, wide = ``wide_ratio`` units.
 

@@ -1,7 +1,7 @@
 """Photodiode received signal strength: Lambertian line of sight plus first-order reflections.
 
-Line of sight (Hou et al. eq. 1, DESIGN section 4). Per square metre of detector, the optical
-channel gain of a lamp of Lambertian order ``m`` is::
+Line of sight (Hou et al. eq. 1; docs/simulator.md#photodiode-rss). Per square metre of detector,
+the optical channel gain of a lamp of Lambertian order ``m`` is::
 
     g_LoS = (m + 1) / (2π) · cos^m φ · cos^M ψ / d²
 

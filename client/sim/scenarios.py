@@ -6,8 +6,8 @@ the rooms whose walls reflect light onto a photodiode, and the paper's reported 
 Nuisance (true camera vs. nominal, survey error, IMU noise, pixel noise) is applied later by
 :mod:`client.sim.dataset` from :class:`client.sim.nuisance.Nuisance`.
 
-Parameters come from the papers and DESIGN section 9. Where both are silent, the choice is
-written next to the code and in :data:`Scenario.notes` (copied into ``scenario.json``).
+Parameters come from the papers and docs/simulator.md#scenarios. Where both are silent, the
+choice is written next to the code and in :data:`Scenario.notes` (copied into ``scenario.json``).
 """
 
 from __future__ import annotations
