@@ -48,7 +48,7 @@ CAMERA: dict[str, Any] = {
     "rolling_axis": "rows",
 }
 
-# DESIGN section 6's example references: the ITF lamp seen from 2 m below.
+# The example references of docs/api.md#references-and-calibrations: the ITF lamp seen from 2 m below.
 REFERENCES = [
     {
         "receiver_position": {"x": 0.2, "y": 0.3, "z": 0.0},

@@ -70,7 +70,7 @@ def test_design_example_calibration(client) -> None:
     r = client.post("/v1/calibrations", json=body)
     assert r.status_code == 201, r.text
     cal = r.json()
-    # DESIGN's numbers were made with the principal point at (2080, 1560).
+    # The documented example's numbers (docs/api.md#references-and-calibrations) were made with the principal point at (2080, 1560).
     assert cal["optical_center_px"] == pytest.approx([2080.0, 1560.0], abs=0.2)
     assert cal["vertical_distance_m"] == pytest.approx(2.0)
     assert cal["k"][0] == pytest.approx(-2.0 / 3571.0, rel=2e-3)
@@ -331,7 +331,7 @@ def test_paper_mode_excludes_the_projects_own_method(client) -> None:
 
 
 def test_design_section_6_example_request(client) -> None:
-    """DESIGN's locate example, verbatim: lamp_id wins over a signal that disagrees."""
+    """The locate example of docs/api.md#locate, verbatim: lamp_id wins over a signal that disagrees."""
     make_lab(client)
     body = {
         "building_id": "lab",

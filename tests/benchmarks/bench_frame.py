@@ -1,4 +1,4 @@
-"""Frame-path benchmark (DESIGN section 10): not a test, a script that prints ratios measured
+"""Frame-path benchmark (docs/simulator.md#benchmark-protocols): not a test, a script that prints ratios measured
 side by side in one run.
 
 Frames:
@@ -111,7 +111,7 @@ class Case:
 
 
 def synthetic_chen(quality: int = 92) -> tuple[bytes, float, float]:
-    """The ``chen2024`` set-up (DESIGN section 9): 4160x3120 (13 MP), one 250-px ITF lamp
+    """The ``chen2024`` set-up (docs/simulator.md#chen2024): 4160x3120 (13 MP), one 250-px ITF lamp
     (code 47, 20 kHz units) with its beacon at the rim, 10 us rows, 80 us exposure."""
     h, w = 3120, 4160
     grey = np.random.default_rng(2).integers(2, 9, (h, w), dtype=np.uint8)

@@ -1,10 +1,10 @@
-"""Pure-solve and covariance-propagation time per call, per algorithm (DESIGN section 10).
+"""Pure-solve and covariance-propagation time per call, per algorithm (docs/simulator.md#benchmark-protocols).
 
 A script, not a test: ``.venv/bin/python tests/benchmarks/bench_solve.py [--repeat N]``.
 Each figure is the median over ``repeat`` timeit runs of ``number`` calls each, all measured in
 this one run so the columns compare like with like. Target: pure solve <= 100 us per call for the
 single-lamp solvers. The frame solves (``multi-lamp``: every lamp of a frame in one
-Levenberg-Marquardt fit) are listed apart, per call and per lamp; DESIGN sets no target for them
+Levenberg-Marquardt fit) are listed apart, per call and per lamp; the protocol sets no target for them
 beyond "a small fraction of the frame's decode".
 """
 
@@ -56,7 +56,7 @@ def _obs(lamp: Lamp, cam: CameraIntrinsics, C: np.ndarray, R: np.ndarray) -> Obs
 
 
 def _cases():
-    # chen2024 scenario (DESIGN section 9)
+    # chen2024 scenario (docs/simulator.md#chen2024)
     cam = CameraIntrinsics(4160, 3120, 3571.0, 3571.0, 2079.5, 1559.5)
     lamp = Lamp(np.array([0.5, 0.5, 2.0]), 0.14, beacon_offset=np.array([0.085, 0.0]))
     refs = []
@@ -78,7 +78,7 @@ def _cases():
         center_px=project_point(hlamp.position, Ch, Rh, hcam),
         rss=float(rss_forward(hlamp.rss_model, hlamp.position, hlamp.normal, pd, Rh[:, 2])),
     )
-    # fused-range: the chen2024 lamp with DESIGN's example RSS model, photodiode beside the lens
+    # fused-range: the chen2024 lamp with the example RSS model of docs/api.md#data-model, photodiode beside the lens
     flamp = Lamp(
         lamp.position,
         0.14,

@@ -1,4 +1,4 @@
-"""Frame-path accuracy on rendered frames (DESIGN sections 7, 9 and 10): not a test, a script
+"""Frame-path accuracy on rendered frames (docs/algorithms.md#frame-pipeline, docs/simulator.md): not a test, a script
 that prints its figures side by side from one run.
 
 Run (the figures quoted in reviews come from exactly this command)::

@@ -1,6 +1,6 @@
 """Load test of the feature path over real HTTP: throughput, latency, overload, recovery.
 
-A script, not a test (DESIGN section 10): it starts its own server, drives it, prints a
+A script, not a test (docs/simulator.md#benchmark-protocols): it starts its own server, drives it, prints a
 report and stops everything by itself; every loop is bounded in count and time, and all
 traffic goes to 127.0.0.1.
 

@@ -1,4 +1,4 @@
-"""The client talks HTTP only: it never imports the server package (DESIGN section 2)."""
+"""The client talks HTTP only: it never imports the server package (docs/architecture.md#layer-rules)."""
 
 from __future__ import annotations
 

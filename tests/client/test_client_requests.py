@@ -84,7 +84,7 @@ REFERENCE_BODY = {
     "beacon_px": [2767.4, 1917.1],
 }
 REFERENCE = {**REFERENCE_BODY, "reference_id": "ref-1", "building_id": "lab", "lamp_id": "L-017"}
-# DESIGN section 6: Chen's three references, in the paper's order.
+# docs/api.md#references-and-calibrations: Chen's three references, in the paper's order.
 CHEN_REFERENCES = [
     {"receiver_position": {"x": x, "y": y, "z": 0.0}, "center_px": center, "beacon_px": beacon}
     for x, y, center, beacon in [

@@ -47,7 +47,7 @@ def heading_error(a: float, b: float) -> float:
 
 
 def test_design_worked_example():
-    # DESIGN section 6: the example lamp seen by the chen2024 camera from 2 m below, level
+    # docs/api.md#references-and-calibrations: the example lamp seen by the chen2024 camera from 2 m below, level
     cam = replace(CHEN_CAMERA, cx=2080.0, cy=1560.0)
     refs = [
         ChenReference(

@@ -32,8 +32,8 @@ from server.positioning import (
     solve,
 )
 
-# cheng2024's lamp and camera (DESIGN section 9) with a photodiode 10 cm beside the lens and an
-# electrical RSS model of Hou's form (DESIGN section 6's example lamp: c = 7.6e-5, m = 1).
+# cheng2024's lamp and camera (docs/simulator.md#cheng2024) with a photodiode 10 cm beside the lens and an
+# electrical RSS model of Hou's form (the example lamp of docs/api.md#data-model: c = 7.6e-5, m = 1).
 CAM = replace(CHENG_CAMERA, pd_offset_c=(-0.10, 0.0, 0.0))
 LAMP = replace(CHENG_LAMP, rss_model=RssModel("electrical", 1.0, c=7.6e-5), lambertian_order=1.0)
 SIG = InputSigmas()

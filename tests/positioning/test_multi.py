@@ -1,4 +1,4 @@
-"""multi-lamp: one 6-DoF pose from several lamps in one frame (the project's own, DESIGN 8)."""
+"""multi-lamp: one 6-DoF pose from several lamps in one frame (the project's own, docs/algorithms.md#multi-lamp)."""
 
 import json
 import math
@@ -39,7 +39,7 @@ from server.positioning.multi import _p3p
 from tests.realdata import data_set, skip_unless
 
 # A phone camera (4000x3000, 67 deg x 56 deg field of view) under a ceiling of Luxapose-like
-# lamps (DESIGN section 9 has no multi-lamp scenario): four on the corners of 1.0 m x 0.8 m and
+# lamps (docs/simulator.md#scenarios has no multi-lamp scenario): four on the corners of 1.0 m x 0.8 m and
 # one in the middle, 2.6 m high, 15 cm discs, beacons 10 cm off the centre.
 CAM = CameraIntrinsics(4000, 3000, 2800.0, 2800.0, 1999.5, 1499.5)
 CEIL = 2.6
@@ -389,7 +389,7 @@ def test_registry_offers_multi_lamp_only_for_several_lamps():
 # ------------------------------------------------------------------------- Luxapose rig
 
 
-# DESIGN's real frames (data/luxapose): rig.json and camera.json, repeated here so the test does
+# The real frames of docs/datasets.md#real-data-the-tests-read (luxapose/): rig.json and camera.json, repeated here so the test does
 # not depend on the shared data (checked against it below when it is there).
 LUX_XY = {
     "f2000": (-0.3556, -0.3683),
@@ -419,7 +419,7 @@ def test_luxapose_rig_three_lamp_centres_no_imu(stored_turned):
     """The frame pipeline will hand over lamp centres only (no diameters, no IMU): three lamps
     (the 3000, 3500 and 4000 Hz ones of the second frame) and a camera below, looking up."""
     cam = LUX_CAM
-    if stored_turned:  # 4352 x 7712 storage: fx/fy and cx/cy swap (DESIGN section 3)
+    if stored_turned:  # 4352 x 7712 storage: fx/fy and cx/cy swap (docs/conventions.md#frames-stored-turned-by-90-degrees)
         cam = CameraIntrinsics(4352, 7712, 5620.0, 5620.0, 2175.5, 3855.5)
     rng = np.random.default_rng(46)
     ids = ("f3000", "f3500", "f4000")

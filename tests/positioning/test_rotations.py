@@ -1,4 +1,4 @@
-"""Orientation conventions (DESIGN section 3): Euler, quaternion, heading, tilt helpers."""
+"""Orientation conventions (docs/conventions.md#orientation): Euler, quaternion, heading, tilt helpers."""
 
 import math
 

@@ -136,7 +136,7 @@ def test_disc_conic_is_exact(position, euler, normal):
 
 
 def test_design_example_references_reproduce():
-    """DESIGN section 6's calibration example: the chen2024 lamp, level, 2 m below."""
+    """The calibration example of docs/api.md#references-and-calibrations: the chen2024 lamp, level, 2 m below."""
     lamp_c, n = np.array([0.5, 0.5, 2.0]), np.array([0, 0, -1.0])
     b = beacon_center(lamp_c, n, (0.085, 0.0))
     expected = [

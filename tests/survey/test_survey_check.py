@@ -115,7 +115,7 @@ def test_every_kind_of_problem_is_found(client) -> None:
     long = kinds["itf-packet-too-long"]
     assert [i["lamp_ids"] for i in long] == [["I-4"]]
     data = long[0]["data"]
-    assert data["packet_units"] == 10 + 4 + 5 + 8 * 9  # DESIGN section 5 layout
+    assert data["packet_units"] == 10 + 4 + 5 + 8 * 9  # docs/conventions.md#itf-packet-layout
     assert data["packet_s"] == data["packet_units"] / 8000
     assert data["lamp_rows"] == pytest.approx(CAMERA["fy"] * 0.14 / 1.8)
     assert data["camera_id"] == "vivo-y3" and data["packets_visible"] < 1

@@ -1,7 +1,7 @@
 """Small synthetic rolling-shutter frames for the vision tests, built with numpy only.
 
 Deliberately independent of ``client/sim`` (the project's simulator): the lamp extraction is
-tested against a second, minimal implementation of the same physics (DESIGN section 9):
+tested against a second, minimal implementation of the same physics (docs/simulator.md#rendering):
 
 * an elliptical lamp of uniform radiance, anti-aliased by 8x8 supersampling of its coverage;
 * rolling shutter: row ``v`` integrates the lamp signal over ``[t0 + v row_time, + exposure]``
@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-# DESIGN section 5, copied rather than imported so the decoder is checked against the spec.
+# docs/conventions.md#itf, copied rather than imported so the decoder is checked against the
+# documented format.
 ITF_PATTERNS = {
     "0": "NNWWN",
     "1": "WNNNW",
@@ -35,7 +36,7 @@ ITF_PATTERNS = {
 
 
 def itf_bits(code: str, wide: int = 3, quiet: int = 10) -> np.ndarray:
-    """One packet as unit bits, written from DESIGN section 5 independently of stripes.py."""
+    """One packet as unit bits, written from docs/conventions.md#itf-packet-layout independently of stripes.py."""
     els = [(0, quiet), (1, 1), (0, 1), (1, 1), (0, 1)]
     for a, b in zip(code[0::2], code[1::2], strict=True):
         for pa, pb in zip(ITF_PATTERNS[a], ITF_PATTERNS[b], strict=True):

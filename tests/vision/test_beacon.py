@@ -1,5 +1,5 @@
-"""Beacon separation on rendered scenario frames and against look-alikes (DESIGN section 7
-step 3).
+"""Beacon separation on rendered scenario frames and against look-alikes
+(docs/algorithms.md#lamp-shape-and-beacon).
 
 ``chen2024`` (``client.sim``): a 250-px ITF lamp (code 47, 5-row units, 8-row exposure) with
 a 21-px constantly lit beacon 16 px beyond its rim. Seed 7's first six poses hold three

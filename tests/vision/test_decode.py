@@ -1,4 +1,4 @@
-"""Upload decoding and refusals (DESIGN section 7 step 1, section 11)."""
+"""Upload decoding and refusals (docs/algorithms.md#decoding-uploads, docs/api.md#request-bounds)."""
 
 from __future__ import annotations
 

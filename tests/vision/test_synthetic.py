@@ -75,7 +75,8 @@ def test_pwm_frequency_within_1_percent_and_duty(pwm_case) -> None:
     assert 0.0 < r.lamps[0].decode_score <= 1.0
     off = (1 - lamp.signal.duty) / lamp.signal.frequency_hz
     on = lamp.signal.duty / lamp.signal.frequency_hz
-    if frame.exposure_s < min(on, off):  # the half-level widths are exact then (section 5)
+    # The half-level widths are exact then (docs/conventions.md#itf-packet-layout).
+    if frame.exposure_s < min(on, off):
         assert sig.duty == pytest.approx(lamp.signal.duty, abs=0.03)
 
 
