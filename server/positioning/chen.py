@@ -1,4 +1,4 @@
-"""``beacon-linear``: Chen, Zhang, He and Lu, IEEE Access 2024 (papers/000), section II.C-D.
+"""``beacon-linear``: Chen et al., IEEE Access 2024 (docs/algorithms.md#papers), section II.C-D.
 
 One ceiling lamp with a small non-flickering beacon at its rim. Three reference images calibrate
 the optical centre ``O`` and a per-axis linear map from *corrected* lamp pixels to the receiver's

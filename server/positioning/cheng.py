@@ -1,4 +1,4 @@
-"""``ellipse-pinhole``: Cheng, Ke and Qin, Photonics 2024 (papers/002), section 3.3.
+"""``ellipse-pinhole``: Cheng et al., Photonics 2024 (docs/algorithms.md#papers), section 3.3.
 
 Paper-faithful: the lamp's distance along the optical axis from its imaged size,
 ``Z_c = f D / d`` with ``d`` the mean of the fitted ellipse's full major and minor axes

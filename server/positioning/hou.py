@@ -1,4 +1,4 @@
-"""``rss-aoa``: Hou, Xiao, Bi, Xue, Pan and Hu, IEEE Photonics J. 2016 (papers/001), section 2.
+"""``rss-aoa``: Hou et al., IEEE Photonics J. 2016 (docs/algorithms.md#papers), section 2.
 
 The camera gives the bearing of the lamp (AOA), the photodiode the received signal strength
 (RSS), the gyroscope the orientation. In this project's conventions:

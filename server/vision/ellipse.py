@@ -2,7 +2,7 @@
 (docs/algorithms.md#lamp-shape-and-beacon).
 
 Halir & Flusser's numerically stable form of Fitzgibbon's direct least-squares fit (the
-"least squares on edge points" of Cheng et al., paper 002 section 3.3, eq. 7), in float64 on
+"least squares on edge points" of Cheng et al. 2024, section 3.3, eq. 7), in float64 on
 centred, scaled coordinates, followed by a few rounds of outlier rejection on the Sampson
 (first-order geometric) distance.
 """

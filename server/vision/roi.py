@@ -1,7 +1,7 @@
 """Fast region-of-interest search on a sparse sample of the frame
 (docs/algorithms.md#region-of-interest-search).
 
-This is Cheng et al.'s virtual grid (paper 002, section 3.2): the frame is divided into
+This is Cheng et al.'s virtual grid (Cheng et al. 2024, section 3.2): the frame is divided into
 ``cell x cell`` blocks, a few pixels of each block are sampled, blocks whose samples are
 brighter than a threshold are marked, neighbouring marked blocks are merged into regions, and
 each region is padded by a margin. Differences from the paper, and why:

@@ -1,6 +1,6 @@
 """Lamp outline inside one ROI: gap closing, outer contour, sub-pixel ellipse, beacon
-(docs/algorithms.md#lamp-shape-and-beacon; Cheng et al. paper 002 section 3.2, Chen et al.
-paper 000).
+(docs/algorithms.md#lamp-shape-and-beacon; Cheng et al. 2024 section 3.2, Chen et al. 2024:
+docs/algorithms.md#papers).
 
 All work happens on a small *oriented* copy of the ROI, ``a``, in which the stripes run along
 rows (the rolling axis is vertical); the pipeline transposes column-striped ROIs and maps the

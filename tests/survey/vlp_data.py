@@ -1,4 +1,4 @@
-"""The VLPCalibration surveys (README in ../shared/data/vlpcalibration): five ceiling LEDs
+"""The VLPCalibration surveys (docs/datasets.md#real-data-the-tests-read): five ceiling LEDs
 facing down, a photodiode facing up (``RSS.txt``) or tilted about x (``RSS_0616.txt``)."""
 
 from __future__ import annotations

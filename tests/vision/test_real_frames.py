@@ -1,5 +1,5 @@
 """The real Luxapose frames: every lamp found, nothing spurious, frequencies, stripe axis,
-centres consistent with the rig (README of ``shared/data/luxapose``).
+centres consistent with the rig (docs/datasets.md#real-data-the-tests-read).
 
 ``small_blob.jpg`` (7712x4352, stripes along rows): five lamps. The one "near the top edge"
 (2000 Hz) has its blob starting ~520 px below the top row and its whole outline inside the
