@@ -71,6 +71,13 @@ _ZOOMS = 7  # compass-search steps around the grid's best point (each halves the
 _DUTY_SPREAD = 0.3  # registered duty +- this is searched
 _DUTY_SIGMA = 0.15  # prior on the duty's bias (real drivers: 0.1-0.2)
 _BLUR_EXTRA_ROWS = (0.0, 3.0)
+#: Ridge on each pulse's slope, in units of its amplitude's information (``saa / 12`` is
+#: what a slope across a flat pulse would carry): a slope must earn its place. Free slopes
+#: trade against the period on blurred edges -- a ramp inside a pulse moves a soft edge --
+#: so that the fit hardly prefers the true period (bench_pwm_periods.py, seed 1, 150 trials:
+#: at two periods 64 % right and 2.7 % wrong without it, 77 % and 0 % with it;
+#: bench_gauntlet.py's blurred frames 78 -> 100 % right).
+_SLOPE_RIDGE = 0.1
 _MAX_PERIODS = 6.0  # periods of a long window the model is fitted to (its middle)
 _SAMPLES_PER_PERIOD = 16  # rows are averaged down to about this many samples per period
 _DARK_PULSE = 0.1  # a pulse may be dim, not darker than the background by 10 % of the brightest
@@ -168,7 +175,8 @@ class _Problem:
         """Residual sum of squares and number of free amplitudes, per model.
 
         Each pulse's amplitude is ``b + c tau`` (``tau``: rows from the pulse's middle over
-        the period), so a lamp that brightens across a pulse does not pull its edges. A model
+        the period), so a lamp that brightens across a pulse does not pull its edges (``c``
+        is shrunk by :data:`_SLOPE_RIDGE`, so it cannot stand in for the period). A model
         whose pulses would need to be darker than the background (below ``-_DARK_PULSE`` of
         its brightest pulse, at either end of a pulse) explains nothing (``pp``).
         """
@@ -192,6 +200,7 @@ class _Problem:
         # Per cell, the 2x2 block [[g.g, g.gt], [g.gt, gt.gt]], the data terms and the
         # columns' overlaps with the dome.
         saa, sab, sbb = per_cell(g * g), per_cell(g * gt), per_cell(gt * gt)
+        sbb = sbb + _SLOPE_RIDGE * saa / 12.0
         ra, rb = per_cell(g * self.p), per_cell(gt * self.p)
         Ca = np.stack([per_cell(g * self.Q[:, k]) for k in range(self.m)], axis=-1)
         Cb = np.stack([per_cell(gt * self.Q[:, k]) for k in range(self.m)], axis=-1)

@@ -56,7 +56,9 @@ def test_a_row_time_error_within_its_sigma_is_absorbed(seed) -> None:
     assert hyps[0].registered_hz == 3500.0
     # (the period fitted under the hypothesis stays inside its nuisance range; its bias is
     # what bench_pwm_periods.py reports)
-    assert abs(hyps[0].frequency_hz / 3500.0 - 1.0) <= 3 * 0.015 + 1e-9
+    # (the range is the period's: +-3 sigma of the period is -3 sigma .. +3.2 sigma of frequency)
+    period_ratio = 3500.0 / hyps[0].frequency_hz
+    assert abs(period_ratio - 1.0) <= 3 * 0.015 + 1e-9
 
 
 @pytest.mark.parametrize("seed", range(3))
