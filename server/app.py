@@ -29,6 +29,7 @@ from server.api.routes import (
 )
 from server.api.routing import KeyFirstRoute, key_first
 from server.api.slow_clients import BodyDeadline
+from server.console import router as console_router
 from server.db.session import make_engine, make_session_factory
 from server.errors import (
     PreconditionFailed,
@@ -151,4 +152,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(key_first(module.router))
     for router in operations.routers(settings):
         app.include_router(key_first(router))
+    app.include_router(console_router)
     return app

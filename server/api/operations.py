@@ -25,7 +25,7 @@ from server.settings import Settings
 # Routes that need no key (the route-table test allows exactly these).
 PUBLIC_PATHS = frozenset(
     {"/healthz", "/readyz", "/metrics", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"}
-)
+) | {"/console", "/console/{asset:path}"}  # the console's static files (server/console)
 
 
 def install_state(app: FastAPI, settings: Settings) -> None:

@@ -1,0 +1,146 @@
+// The console's shell: sign-in, the hash router (#/buildings, #/b/<id>/level/<ordinal>,
+// #/frame, #/b/<id>/fixes) and the buildings list. Nothing secret is ever put in the URL.
+
+import { api, clearKey, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
+import { $, h, setMessage } from "./dom.js";
+import { showLevel } from "./level.js";
+import { showFrame } from "./frame.js";
+import { showFixes } from "./fixes.js";
+
+const session = { scopes: [] };
+
+function showView(id) {
+  for (const v of document.querySelectorAll(".view")) v.hidden = v.id !== id;
+  const signedIn = id !== "view-signin";
+  $("#nav").hidden = !signedIn;
+  $("#sign-out").hidden = !signedIn;
+}
+
+function focusMain() {
+  const heading = $("main .view:not([hidden]) h1");
+  if (heading) {
+    heading.tabIndex = -1;
+    heading.focus({ preventScroll: true });
+  }
+}
+
+async function signIn(secret) {
+  setKey(secret);
+  const me = await whoAmI();
+  if (!me.scopes.includes("survey") && !me.scopes.includes("admin")) {
+    clearKey();
+    throw new Error(
+      "This key has only the locate scope: it can ask for positions but not read or change " +
+      "a building's survey. Sign in with a survey or admin key to use the console.");
+  }
+  session.scopes = me.scopes;
+  sessionStorage.setItem("onelamp.scopes", JSON.stringify(me.scopes));
+}
+
+function renderWho() {
+  const scopes = JSON.parse(sessionStorage.getItem("onelamp.scopes") || "[]");
+  session.scopes = scopes;
+  $("#who").textContent = scopes.length ? `Signed in · scopes: ${scopes.join(", ")}` : "";
+}
+
+export function canLocate() {
+  return session.scopes.includes("locate") || session.scopes.includes("admin");
+}
+
+async function showBuildings() {
+  showView("view-buildings");
+  const list = $("#building-list");
+  const msg = $("#buildings-message");
+  list.replaceChildren(h("li", {}, "Loading…"));
+  try {
+    const buildings = await listAll("/v1/buildings");
+    const cards = await Promise.all(buildings.map(async (b) => {
+      const levels = await listAll(`/v1/buildings/${enc(b.building_id)}/levels`);
+      return h("li", {},
+        h("h2", {}, b.name),
+        h("p", {}, `id ${b.building_id}`, b.georeference ? " · georeferenced" : ""),
+        h("ul", { class: "levels", "aria-label": `Levels of ${b.name}` },
+          levels.length
+            ? levels.map((lv) => h("li", {}, h("a", { href: `#/b/${enc(b.building_id)}/level/${lv.ordinal}` },
+              `Level ${lv.short_name} (${lv.ordinal})`)))
+            : h("li", {}, "No levels yet")),
+        h("p", {}, h("a", { href: `#/b/${enc(b.building_id)}/fixes` }, "Fixes")));
+    }));
+    list.replaceChildren(...(cards.length ? cards : [h("li", {}, "No buildings yet: create one below.")]));
+    setMessage(msg, "");
+  } catch (err) {
+    list.replaceChildren();
+    setMessage(msg, err.message, "error");
+  }
+}
+
+async function createBuilding(ev) {
+  ev.preventDefault();
+  const form = ev.target;
+  const msg = $("#buildings-message");
+  const id = form.building_id.value.trim();
+  try {
+    await api("POST", "/v1/buildings", { body: { building_id: id, name: form.name.value.trim() } });
+    await api("POST", `/v1/buildings/${enc(id)}/levels`, {
+      body: { ordinal: 0, short_name: form.short_name.value.trim() || "G", elevation_m: 0 },
+    });
+    form.reset();
+    location.hash = `#/b/${enc(id)}/level/0`;
+  } catch (err) {
+    setMessage(msg, err.message, "error");
+  }
+}
+
+async function route() {
+  if (!getKey()) {
+    showView("view-signin");
+    $("#signin-key").focus();
+    return;
+  }
+  renderWho();
+  const hash = location.hash || "#/buildings";
+  let m;
+  if ((m = hash.match(/^#\/b\/([^/]+)\/level\/(-?\d+)$/))) {
+    showView("view-level");
+    await showLevel(decodeURIComponent(m[1]), Number(m[2]));
+  } else if ((m = hash.match(/^#\/b\/([^/]+)\/fixes$/))) {
+    showView("view-fixes");
+    await showFixes(decodeURIComponent(m[1]));
+  } else if ((m = hash.match(/^#\/frame(?:\/([^/]+))?$/))) {
+    showView("view-frame");
+    await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate());
+  } else {
+    await showBuildings();
+  }
+  focusMain();
+}
+
+function start() {
+  $("#signin-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const input = $("#signin-key");
+    const msg = $("#signin-message");
+    setMessage(msg, "Checking the key…");
+    try {
+      await signIn(input.value.trim());
+      input.value = "";
+      setMessage(msg, "");
+      await route();
+    } catch (err) {
+      clearKey();
+      setMessage(msg, err.status === 401 ? "The service does not know this key (or it was revoked)." : err.message, "error");
+    }
+  });
+  $("#sign-out").addEventListener("click", () => {
+    clearKey();
+    sessionStorage.removeItem("onelamp.scopes");
+    $("#who").textContent = "";
+    location.hash = "#/buildings";
+    route();
+  });
+  $("#building-form").addEventListener("submit", createBuilding);
+  window.addEventListener("hashchange", route);
+  route();
+}
+
+start();

@@ -1,0 +1,58 @@
+// Recent fixes of a building that keeps a fix log: each on the plan with its 95 % circle and
+// age, filterable by device (the app's X-Device-ID) and time.
+
+import { api, ApiError, enc, listAll } from "./api.js";
+import { $, fmt, h, setMessage } from "./dom.js";
+import { COLORS, Plan } from "./plan.js";
+import { wireZoom } from "./level.js";
+
+const state = { plan: null, buildingId: null };
+
+function age(iso) {
+  const s = Math.max(0, (Date.now() - Date.parse(iso)) / 1000);
+  if (s < 90) return `${Math.round(s)} s ago`;
+  if (s < 5400) return `${Math.round(s / 60)} min ago`;
+  return `${(s / 3600).toFixed(1)} h ago`;
+}
+
+async function load() {
+  const msg = $("#fixes-message");
+  const device = $("#fx-device").value.trim();
+  const hours = Number($("#fx-hours").value || 24);
+  const base = `/v1/buildings/${enc(state.buildingId)}`;
+  try {
+    const query = device ? `?device_id=${enc(device)}` : "";
+    const [page, lamps, building] = await Promise.all([
+      api("GET", `${base}/fixes${query}${query ? "&" : "?"}limit=500`), listAll(`${base}/lamps`), api("GET", base)]);
+    const since = Date.now() - hours * 3600 * 1000;
+    const fixes = page.data.items.filter((f) => Date.parse(f.created_at) >= since);
+    const located = fixes.filter((f) => f.result && f.result.position);
+    state.plan.setGeoreference(building.data.georeference);
+    state.plan.setLamps(lamps.map((l) => ({ ...l, severity: "ok" })));
+    state.plan.setFixes(located.map((f) => ({
+      x: f.result.position.x, y: f.result.position.y, r95: f.result.accuracy?.horizontal_m ?? NaN,
+      heading_deg: NaN, color: COLORS.fix, small: true, label: age(f.created_at),
+    })));
+    $("#fixes-table tbody").replaceChildren(...fixes.map((f) => h("tr", {},
+      h("td", {}, `${new Date(f.created_at).toLocaleString()} (${age(f.created_at)})`),
+      h("td", {}, f.outcome), h("td", {}, f.algorithm || "—"),
+      h("td", { class: "num" }, fmt(f.result?.position?.x)), h("td", { class: "num" }, fmt(f.result?.position?.y)),
+      h("td", { class: "num" }, fmt(f.result?.accuracy?.horizontal_m)))));
+    setMessage(msg, `${fixes.length} fixes in the last ${hours} h (${located.length} with a position).`);
+  } catch (err) {
+    const text = err instanceof ApiError && err.status === 404 ? `${err.message}` : err.message;
+    setMessage(msg, text, "error");
+  }
+}
+
+export async function showFixes(buildingId) {
+  if (!state.plan) {
+    state.plan = new Plan($("#fixes-plan"));
+    wireZoom($("#fixes-plan").parentElement, state.plan);
+    $("#fixes-form").addEventListener("submit", (ev) => { ev.preventDefault(); load(); });
+  }
+  state.buildingId = buildingId;
+  $("#fixes-title").textContent = `Fixes · ${buildingId}`;
+  state.plan.fitted = false;
+  await load();
+}

@@ -1,0 +1,255 @@
+// The frame inspector: upload a frame to POST /v1/locate/frame, then draw what the service
+// saw on a downscaled preview (outline ellipse, centre, beacon, stripe axis, signal, the lamp
+// it was identified as or why not) and the fix on the level plan with its 95 % ellipse and
+// heading (and every algorithm's estimate when "all" was asked).
+
+import { api, enc, listAll } from "./api.js";
+import { $, fmt, h, setMessage, signalText } from "./dom.js";
+import { COLORS, Plan } from "./plan.js";
+import { wireZoom } from "./level.js";
+
+const PREVIEW_MAX_PX = 1280;
+const OVERLAY = { identified: "#00e676", unidentified: "#ff9100", beacon: "#40c4ff", stripes: "#ffea00" };
+const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null };
+
+/** Sensor-grid pixel -> stored-frame pixel for a frame stored turned by 90° (server/vision/turn.py). */
+export function sensorToStored(flags, width, height) {
+  if (flags.includes("frame-turned-90")) return ([u, v]) => [width - 1 - v, u];
+  if (flags.includes("frame-turned-90-ccw")) return ([u, v]) => [v, height - 1 - u];
+  return ([u, v]) => [u, v];
+}
+
+function stripeAxis(flags, camera) {
+  const detected = flags.find((f) => f.startsWith("rolling-axis-detected:"));
+  if (detected) return detected.split(":")[1];
+  return camera?.rolling_axis || "rows";
+}
+
+function drawDetection(ctx, det, map, scale, axis) {
+  const color = det.identified ? OVERLAY.identified : OVERLAY.unidentified;
+  const [cu, cv] = map(det.center_px);
+  const [x, y] = [cu * scale, cv * scale];
+  ctx.lineWidth = 2;
+  ctx.strokeStyle = color;
+  let half = 12;
+  if (det.ellipse) {
+    const e = det.ellipse;
+    const a = (e.angle_deg * Math.PI) / 180;
+    const [eu, ev] = map([e.center_px[0] + Math.cos(a), e.center_px[1] + Math.sin(a)]);
+    const [mu, mv] = map(e.center_px);
+    const angle = Math.atan2(ev - mv, eu - mu);
+    ctx.beginPath();
+    ctx.ellipse(mu * scale, mv * scale, Math.max((e.major_px / 2) * scale, 2),
+      Math.max((e.minor_px / 2) * scale, 2), angle, 0, 2 * Math.PI);
+    ctx.stroke();
+    half = Math.max((e.major_px / 2) * scale, 8);
+  } else {
+    ctx.setLineDash([4, 3]);
+    ctx.strokeRect(x - half, y - half, 2 * half, 2 * half);
+    ctx.setLineDash([]);
+  }
+  // Stripes run along the sensor's rows (or columns): the shutter's read-out lines.
+  const dir = axis === "columns" ? [0, 1] : [1, 0];
+  const [su, sv] = map([det.center_px[0] + dir[0] * 100, det.center_px[1] + dir[1] * 100]);
+  const len = Math.hypot(su - cu, sv - cv) || 1;
+  const [dx, dy] = [(su - cu) / len, (sv - cv) / len];
+  ctx.strokeStyle = OVERLAY.stripes;
+  ctx.setLineDash([5, 4]);
+  ctx.beginPath();
+  ctx.moveTo(x - dx * half * 1.3, y - dy * half * 1.3);
+  ctx.lineTo(x + dx * half * 1.3, y + dy * half * 1.3);
+  ctx.stroke();
+  ctx.setLineDash([]);
+  // The centre cross.
+  ctx.strokeStyle = color;
+  ctx.lineWidth = 2;
+  ctx.beginPath();
+  ctx.moveTo(x - 7, y); ctx.lineTo(x + 7, y);
+  ctx.moveTo(x, y - 7); ctx.lineTo(x, y + 7);
+  ctx.stroke();
+  if (det.beacon_px) {
+    const [bu, bv] = map(det.beacon_px);
+    ctx.strokeStyle = OVERLAY.beacon;
+    ctx.beginPath();
+    ctx.arc(bu * scale, bv * scale, 5, 0, 2 * Math.PI);
+    ctx.stroke();
+  }
+  ctx.font = "bold 14px system-ui, sans-serif";
+  ctx.fillStyle = color;
+  ctx.textBaseline = "bottom";
+  ctx.fillText(`${det.n}. ${det.label}`, x + half * 0.75 + 4, y - half * 0.75);
+}
+
+/** Every detection of an answer (or of a 422's problem body), numbered. */
+export function detectionsOf(body) {
+  const out = [];
+  for (const o of body?.features?.observations || []) {
+    out.push({ identified: true, label: o.lamp_id, center_px: o.center_px, ellipse: o.ellipse,
+      beacon_px: o.beacon_px, signal: o.signal, decode_score: o.decode_score });
+  }
+  for (const u of body?.unidentified || []) {
+    out.push({ identified: false, label: u.reason, center_px: u.center_px, signal: u.signal,
+      decode_score: u.decode_score, candidates: u.candidates || [], reason: u.reason });
+  }
+  out.forEach((d, i) => { d.n = i + 1; });
+  return out;
+}
+
+function detectionText(d) {
+  const parts = [`${d.n}. `];
+  if (d.identified) parts.push(`lamp ${d.label}, identified`);
+  else parts.push(`not used: ${d.reason}`);
+  parts.push(` · signal ${d.signal ? signalText(d.signal) : "unread"}`);
+  if (d.decode_score !== null && d.decode_score !== undefined) parts.push(` · decode score ${fmt(d.decode_score, 2)}`);
+  parts.push(` · centre (${fmt(d.center_px[0], 1)}, ${fmt(d.center_px[1], 1)}) px`);
+  if (d.ellipse) parts.push(` · outline ${fmt(d.ellipse.major_px, 1)} × ${fmt(d.ellipse.minor_px, 1)} px`);
+  if (d.identified) parts.push(d.beacon_px ? " · beacon found" : " · no beacon");
+  if (d.candidates?.length) {
+    parts.push(` · candidates: ${d.candidates.map((c) => `${c.lamp_id} (${fmt(c.log_likelihood_below_best, 1)} nats below the best)`).join(", ")}`);
+  }
+  return parts.join("");
+}
+
+async function drawPreview(file) {
+  state.bitmap?.close?.();
+  state.bitmap = await createImageBitmap(file);
+  const bmp = state.bitmap;
+  const canvas = $("#frame-canvas");
+  const scale = Math.min(1, PREVIEW_MAX_PX / bmp.width);
+  canvas.width = Math.round(bmp.width * scale);
+  canvas.height = Math.round(bmp.height * scale);
+  const ctx = canvas.getContext("2d");
+  ctx.drawImage(bmp, 0, 0, canvas.width, canvas.height);
+  canvas.dataset.scale = String(scale);
+  canvas.dataset.width = String(bmp.width);
+  canvas.dataset.height = String(bmp.height);
+  return { ctx, scale, width: bmp.width, height: bmp.height };
+}
+
+function overlay(preview, body, camera) {
+  const flags = body?.quality_flags || [];
+  const map = sensorToStored(flags, preview.width, preview.height);
+  const axis = stripeAxis(flags, camera);
+  const dets = detectionsOf(body);
+  for (const d of dets) drawDetection(preview.ctx, d, map, preview.scale, axis);
+  $("#frame-canvas").dataset.detections = String(dets.length);
+  $("#detections").replaceChildren(...(dets.length
+    ? dets.map((d) => h("li", { class: d.identified ? "" : "sev-warning" }, detectionText(d)))
+    : [h("li", {}, "No lamp detected.")]));
+  $("#frame-caption").textContent =
+    `${preview.width} × ${preview.height} px frame, shown at ${Math.round(preview.scale * 100)} %. ` +
+    `Green: identified lamps; orange: detections not used; yellow dashes: stripe axis (${axis}); blue: beacon.`;
+}
+
+async function lampsOf(buildingId) {
+  if (!state.lampsByBuilding.has(buildingId)) {
+    state.lampsByBuilding.set(buildingId, await listAll(`/v1/buildings/${enc(buildingId)}/lamps`));
+  }
+  return state.lampsByBuilding.get(buildingId);
+}
+
+function fixMarker(est, color, small = false) {
+  const m = est.covariance?.matrix;
+  return {
+    x: est.position.x, y: est.position.y,
+    cov: m ? [[m[0][0], m[0][1]], [m[1][0], m[1][1]]] : null,
+    r95: est.accuracy?.horizontal_m ?? NaN,
+    heading_deg: est.heading_deg ?? NaN,
+    color, small, label: small ? est.algorithm : "",
+  };
+}
+
+async function showFix(body, buildingId) {
+  const lamps = await lampsOf(buildingId);
+  const ordinal = body.level ? body.level.ordinal : 0;
+  state.plan.fitted = false;
+  state.plan.setLamps(lamps.filter((l) => l.level === ordinal).map((l) => ({ ...l, severity: "ok" })));
+  const markers = [fixMarker(body, COLORS.fix)];
+  for (const e of body.estimates || []) {
+    if (e.algorithm !== body.algorithm) markers.push(fixMarker(e, COLORS.estimate, true));
+  }
+  state.plan.setFixes(markers);
+  const p = body.position;
+  $("#fix-caption").textContent =
+    `Fix (${body.algorithm}): x ${fmt(p.x)} m, y ${fmt(p.y)} m, z ${fmt(p.z)} m; 95 % radius ` +
+    `${fmt(body.accuracy.horizontal_m)} m; heading ${body.heading_deg === null ? "unknown" : `${fmt(body.heading_deg, 1)}°`}` +
+    `${body.level ? `; level ${body.level.short_name}` : ""}. Pink: the fix, its 95 % ellipse (solid) and circle (dashed)` +
+    `${markers.length > 1 ? "; purple: the other algorithms' estimates" : ""}.`;
+  $("#estimates").replaceChildren(...[body, ...(body.estimates || [])].map((e, i) => h("li", {},
+    `${i === 0 ? "answer" : "estimate"} · ${e.algorithm}: x ${fmt(e.position.x)}, y ${fmt(e.position.y)}, ` +
+    `z ${fmt(e.position.z)} m, 95 % ${fmt(e.accuracy?.horizontal_m)} m`)),
+    ...(body.failed || []).map((f) => h("li", { class: "sev-warning" }, `failed · ${f.algorithm}: ${f.reason}`)));
+}
+
+function metaOf(form) {
+  const meta = { building_id: form.querySelector("#ff-building").value,
+    camera_id: form.querySelector("#ff-camera").value,
+    algorithm: form.querySelector("#ff-algorithm").value };
+  const angles = ["yaw", "pitch", "roll"].map((k) => form.querySelector(`#ff-${k}`).value);
+  if (angles.some((v) => v !== "")) {
+    const [yaw, pitch, roll] = angles.map((v) => (v === "" ? 0 : Number(v)));
+    meta.orientation = { euler_deg: { yaw, pitch, roll } };
+  }
+  return meta;
+}
+
+async function submit(ev) {
+  ev.preventDefault();
+  const form = ev.target;
+  const msg = $("#frame-message");
+  const file = form.querySelector("#ff-image").files[0];
+  if (!file) { setMessage(msg, "Choose a frame first.", "error"); return; }
+  const meta = metaOf(form);
+  const camera = state.cameras.find((c) => c.camera_id === meta.camera_id);
+  setMessage(msg, "Locating…");
+  const preview = await drawPreview(file).catch(() => null);
+  if (!preview) { setMessage(msg, "The browser cannot read this file as an image.", "error"); return; }
+  const data = new FormData();
+  data.append("image", file, file.name);
+  data.append("meta", JSON.stringify(meta));
+  state.plan.setFixes([]);
+  try {
+    const { data: body } = await api("POST", "/v1/locate/frame", { body: data });
+    overlay(preview, body, camera);
+    await showFix(body, meta.building_id);
+    setMessage(msg, `Located with ${body.algorithm} in ${fmt(body.timing_ms.total, 0)} ms.`, "ok");
+  } catch (err) {
+    overlay(preview, err.problem, camera);
+    $("#fix-caption").textContent = "No fix.";
+    $("#estimates").replaceChildren();
+    const what = err.status === 403
+      ? "This key may not locate: the frame inspector needs an admin key or one that also holds the locate scope."
+      : err.message;
+    setMessage(msg, `No fix: ${what}`, "error");
+  }
+}
+
+let wired = false;
+export async function showFrame(buildingId, canLocate) {
+  const msg = $("#frame-message");
+  if (!wired) {
+    wired = true;
+    state.plan = new Plan($("#frame-plan"));
+    wireZoom($("#frame-plan").parentElement, state.plan);
+    $("#frame-form").addEventListener("submit", submit);
+  }
+  if (!canLocate) {
+    setMessage(msg, "This key holds the survey scope only: the inspector can show frames once " +
+      "signed in with an admin key or one that also holds locate.", "error");
+  }
+  try {
+    const [buildings, cameras] = await Promise.all([listAll("/v1/buildings"), listAll("/v1/cameras")]);
+    state.cameras = cameras;
+    const bSel = $("#ff-building");
+    const current = buildingId || bSel.value;
+    bSel.replaceChildren(...buildings.map((b) => h("option", { value: b.building_id, selected: b.building_id === current },
+      `${b.name} (${b.building_id})`)));
+    const cSel = $("#ff-camera");
+    const cam = cSel.value;
+    cSel.replaceChildren(...cameras.map((c) => h("option", { value: c.camera_id, selected: c.camera_id === cam },
+      `${c.camera_id} (${c.width} × ${c.height})`)));
+    state.lampsByBuilding.clear();
+  } catch (err) {
+    setMessage(msg, err.message, "error");
+  }
+}

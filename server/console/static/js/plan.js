@@ -1,0 +1,418 @@
+// A level plan on a <canvas>, in building metres: x east (right), y north (up). Grid, scale
+// bar, north arrow (from the georeference), lamps coloured by their worst survey finding, and
+// fixes with their 95 % ellipse, 95 % circle and heading. Redraws are batched into one
+// animation frame, so panning and zooming stay smooth with thousands of lamps.
+
+export const COLORS = {
+  ok: "#1e7d32", info: "#1565c0", warning: "#b35c00", error: "#c62828",
+  grid: "#e3e6ea", axis: "#9aa1ab", text: "#15171a", selected: "#0b57d0", fix: "#d81b60",
+  estimate: "#6a1b9a",
+};
+
+const CHI2_2DOF_95 = 5.991; // the 95 % quantile of chi-square with two degrees of freedom
+
+function niceStep(raw) {
+  const p = 10 ** Math.floor(Math.log10(raw));
+  for (const m of [1, 2, 5, 10]) if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+/** Semi-axes (metres) and angle (radians, from +x) of the 95 % ellipse of a 2x2 covariance. */
+export function ellipse95(cov) {
+  const [[a, b], [, c]] = cov;
+  const mid = (a + c) / 2;
+  const rad = Math.sqrt(((a - c) / 2) ** 2 + b * b);
+  const k = Math.sqrt(CHI2_2DOF_95);
+  return {
+    major: k * Math.sqrt(Math.max(mid + rad, 0)),
+    minor: k * Math.sqrt(Math.max(mid - rad, 0)),
+    angle: 0.5 * Math.atan2(2 * b, a - c),
+  };
+}
+
+export class Plan {
+  constructor(canvas, { onSelect = () => {}, onHover = () => {}, onMove = null } = {}) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d");
+    this.lamps = [];
+    this.fixes = [];
+    this.selected = null;
+    this.rotationDeg = null; // compass bearing of +y; null without a georeference
+    this.scale = 50; // CSS pixels per metre
+    this.ox = 40;
+    this.oy = 300;
+    this.moveMode = false;
+    this.onSelect = onSelect;
+    this.onHover = onHover;
+    this.onMove = onMove;
+    this.pointers = new Map();
+    this.pending = 0;
+    this.fitted = false;
+    this.#listen();
+    new ResizeObserver(() => this.#resize()).observe(canvas);
+    this.#resize();
+  }
+
+  setLamps(lamps) {
+    this.lamps = lamps;
+    if (!this.fitted) this.fit();
+    this.draw();
+  }
+
+  setFixes(fixes) {
+    this.fixes = fixes;
+    this.draw();
+  }
+
+  setGeoreference(geo) {
+    this.rotationDeg = geo && Number.isFinite(geo.rotation_deg) ? geo.rotation_deg : null;
+    this.draw();
+  }
+
+  select(lampId) {
+    this.selected = lampId;
+    this.draw();
+  }
+
+  toScreen(x, y) {
+    return [this.ox + x * this.scale, this.oy - y * this.scale];
+  }
+
+  toWorld(sx, sy) {
+    return [(sx - this.ox) / this.scale, (this.oy - sy) / this.scale];
+  }
+
+  /** Fit the lamps and fixes in view, with a margin. */
+  fit() {
+    const pts = [...this.lamps.map((l) => [l.position.x, l.position.y]),
+      ...this.fixes.map((f) => [f.x, f.y])];
+    const w = this.canvas.clientWidth || 600;
+    const hgt = this.canvas.clientHeight || 400;
+    if (pts.length === 0) {
+      this.scale = 50; this.ox = 40; this.oy = hgt - 40;
+      this.draw();
+      return;
+    }
+    const xs = pts.map((p) => p[0]);
+    const ys = pts.map((p) => p[1]);
+    const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
+    const span = Math.max(x1 - x0, y1 - y0, 1);
+    this.scale = Math.min((w - 80) / Math.max(x1 - x0, span / 4), (hgt - 80) / Math.max(y1 - y0, span / 4));
+    this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
+    this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
+    this.oy = hgt / 2 + ((y0 + y1) / 2) * this.scale;
+    this.fitted = this.lamps.length > 0;
+    this.draw();
+  }
+
+  zoom(factor, sx = this.canvas.clientWidth / 2, sy = this.canvas.clientHeight / 2) {
+    const [wx, wy] = this.toWorld(sx, sy);
+    this.scale = Math.max(Math.min(this.scale * factor, 5000), 0.2);
+    this.ox = sx - wx * this.scale;
+    this.oy = sy + wy * this.scale;
+    this.draw();
+  }
+
+  pan(dx, dy) {
+    this.ox += dx;
+    this.oy += dy;
+    this.draw();
+  }
+
+  /** The lamp under a screen point (within its marker, at least 12 px), or null. */
+  hit(sx, sy) {
+    let best = null;
+    let bestD = Infinity;
+    for (const l of this.lamps) {
+      const [x, y] = this.toScreen(l.position.x, l.position.y);
+      const d = Math.hypot(x - sx, y - sy);
+      if (d < Math.max(12, this.#radius(l)) && d < bestD) { best = l; bestD = d; }
+    }
+    return best;
+  }
+
+  draw() {
+    if (this.pending) return;
+    this.pending = requestAnimationFrame(() => {
+      this.pending = 0;
+      this.#paint();
+    });
+  }
+
+  #radius(l) {
+    return Math.min(Math.max(((l.diameter_m || 0.15) * this.scale) / 2, 5), 40);
+  }
+
+  #resize() {
+    const dpr = window.devicePixelRatio || 1;
+    const w = Math.max(this.canvas.clientWidth, 1);
+    const hgt = Math.max(this.canvas.clientHeight, 1);
+    this.canvas.width = Math.round(w * dpr);
+    this.canvas.height = Math.round(hgt * dpr);
+    this.ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    if (!this.fitted) this.fit();
+    this.draw();
+  }
+
+  #paint() {
+    const { ctx } = this;
+    const w = this.canvas.clientWidth;
+    const hgt = this.canvas.clientHeight;
+    ctx.clearRect(0, 0, w, hgt);
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, w, hgt);
+    this.#grid(w, hgt);
+    this.#lampsLayer();
+    for (const f of this.fixes) this.#fix(f);
+    this.#scaleBar(hgt);
+    this.#north(w);
+    // The view, for tests and for anyone checking where something was drawn.
+    Object.assign(this.canvas.dataset, {
+      scale: this.scale.toFixed(4), ox: this.ox.toFixed(2), oy: this.oy.toFixed(2),
+      lamps: String(this.lamps.length), fixes: String(this.fixes.length),
+    });
+    this.canvas.dispatchEvent(new CustomEvent("plan-drawn", { detail: { lamps: this.lamps.length } }));
+  }
+
+  #grid(w, hgt) {
+    const { ctx } = this;
+    const step = niceStep(60 / this.scale);
+    const [wx0, wy1] = this.toWorld(0, 0);
+    const [wx1, wy0] = this.toWorld(w, hgt);
+    ctx.lineWidth = 1;
+    ctx.strokeStyle = COLORS.grid;
+    ctx.beginPath();
+    for (let x = Math.ceil(wx0 / step) * step; x <= wx1; x += step) {
+      const [sx] = this.toScreen(x, 0);
+      ctx.moveTo(Math.round(sx) + 0.5, 0);
+      ctx.lineTo(Math.round(sx) + 0.5, hgt);
+    }
+    for (let y = Math.ceil(wy0 / step) * step; y <= wy1; y += step) {
+      const [, sy] = this.toScreen(0, y);
+      ctx.moveTo(0, Math.round(sy) + 0.5);
+      ctx.lineTo(w, Math.round(sy) + 0.5);
+    }
+    ctx.stroke();
+    // The building's axes through its origin.
+    const [sx0, sy0] = this.toScreen(0, 0);
+    ctx.strokeStyle = COLORS.axis;
+    ctx.beginPath();
+    ctx.moveTo(sx0, 0); ctx.lineTo(sx0, hgt);
+    ctx.moveTo(0, sy0); ctx.lineTo(w, sy0);
+    ctx.stroke();
+  }
+
+  #lampsLayer() {
+    const { ctx } = this;
+    const labels = this.lamps.length <= 150 || this.scale >= 40;
+    ctx.font = "12px system-ui, sans-serif";
+    ctx.textBaseline = "middle";
+    // One path per colour: thousands of lamps cost a handful of fills.
+    const bySeverity = new Map();
+    for (const l of this.lamps) {
+      const key = l.severity || "ok";
+      if (!bySeverity.has(key)) bySeverity.set(key, []);
+      bySeverity.get(key).push(l);
+    }
+    ctx.lineWidth = 1.5;
+    ctx.strokeStyle = "#111";
+    for (const [sev, lamps] of bySeverity) {
+      ctx.fillStyle = COLORS[sev] || COLORS.ok;
+      ctx.beginPath();
+      for (const l of lamps) {
+        const [x, y] = this.toScreen(l.position.x, l.position.y);
+        const r = this.#radius(l);
+        ctx.moveTo(x + r, y);
+        ctx.arc(x, y, r, 0, 2 * Math.PI);
+      }
+      ctx.fill();
+      ctx.stroke();
+    }
+    if (labels) {
+      ctx.fillStyle = COLORS.text;
+      for (const l of this.lamps) {
+        const [x, y] = this.toScreen(l.position.x, l.position.y);
+        ctx.fillText(l.lamp_id, x + this.#radius(l) + 3, y);
+      }
+    }
+    const sel = this.lamps.find((l) => l.lamp_id === this.selected);
+    if (sel) {
+      const [x, y] = this.toScreen(sel.position.x, sel.position.y);
+      ctx.lineWidth = 3;
+      ctx.strokeStyle = COLORS.selected;
+      ctx.beginPath();
+      ctx.arc(x, y, this.#radius(sel) + 5, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
+  }
+
+  #fix(f) {
+    const { ctx } = this;
+    const [x, y] = this.toScreen(f.x, f.y);
+    const color = f.color || COLORS.fix;
+    ctx.strokeStyle = color;
+    ctx.fillStyle = color;
+    if (f.cov) {
+      const e = ellipse95(f.cov);
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.ellipse(x, y, Math.max(e.major * this.scale, 1), Math.max(e.minor * this.scale, 1), -e.angle, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
+    if (Number.isFinite(f.r95)) {
+      ctx.setLineDash([6, 4]);
+      ctx.lineWidth = 1.5;
+      ctx.beginPath();
+      ctx.arc(x, y, Math.max(f.r95 * this.scale, 2), 0, 2 * Math.PI);
+      ctx.stroke();
+      ctx.setLineDash([]);
+    }
+    if (Number.isFinite(f.heading_deg)) {
+      // Counter-clockwise from +x, as the API states it; the screen's y runs down.
+      const a = (f.heading_deg * Math.PI) / 180;
+      const len = 36;
+      const [hx, hy] = [x + len * Math.cos(a), y - len * Math.sin(a)];
+      ctx.lineWidth = 3;
+      ctx.beginPath();
+      ctx.moveTo(x, y); ctx.lineTo(hx, hy);
+      ctx.stroke();
+      ctx.beginPath();
+      ctx.moveTo(hx, hy);
+      ctx.lineTo(hx - 10 * Math.cos(a - 0.4), hy + 10 * Math.sin(a - 0.4));
+      ctx.lineTo(hx - 10 * Math.cos(a + 0.4), hy + 10 * Math.sin(a + 0.4));
+      ctx.closePath();
+      ctx.fill();
+    }
+    ctx.beginPath();
+    ctx.arc(x, y, f.small ? 3 : 6, 0, 2 * Math.PI);
+    ctx.fill();
+    if (f.label) {
+      ctx.font = "12px system-ui, sans-serif";
+      ctx.fillText(f.label, x + 9, y + 12);
+    }
+  }
+
+  #scaleBar(hgt) {
+    const { ctx } = this;
+    const metres = niceStep(120 / this.scale);
+    const px = metres * this.scale;
+    const x0 = 16;
+    const y0 = hgt - 18;
+    ctx.fillStyle = "rgba(255,255,255,0.85)";
+    ctx.fillRect(x0 - 6, y0 - 22, px + 70, 32);
+    ctx.strokeStyle = COLORS.text;
+    ctx.fillStyle = COLORS.text;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(x0, y0 - 6); ctx.lineTo(x0, y0); ctx.lineTo(x0 + px, y0); ctx.lineTo(x0 + px, y0 - 6);
+    ctx.stroke();
+    ctx.font = "13px system-ui, sans-serif";
+    ctx.textBaseline = "bottom";
+    const label = metres >= 1 ? `${metres} m` : `${Math.round(metres * 100)} cm`;
+    ctx.fillText(label, x0 + px + 6, y0 + 2);
+  }
+
+  #north(w) {
+    const { ctx } = this;
+    const cx = w - 40;
+    const cy = 80;
+    // North in the plan: +y turned counter-clockwise by the bearing of +y (DESIGN section 3).
+    const known = this.rotationDeg !== null;
+    const a = known ? (this.rotationDeg * Math.PI) / 180 : 0;
+    const [dx, dy] = [-Math.sin(a), Math.cos(a)];
+    ctx.fillStyle = "rgba(255,255,255,0.85)";
+    ctx.fillRect(cx - 32, cy - 34, 64, 72);
+    ctx.strokeStyle = COLORS.text;
+    ctx.fillStyle = known ? COLORS.text : COLORS.axis;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(cx - dx * 18, cy + dy * 18);
+    ctx.lineTo(cx + dx * 18, cy - dy * 18);
+    ctx.stroke();
+    ctx.beginPath();
+    ctx.moveTo(cx + dx * 24, cy - dy * 24);
+    ctx.lineTo(cx + dx * 10 - dy * 7, cy - dy * 10 - dx * 7);
+    ctx.lineTo(cx + dx * 10 + dy * 7, cy - dy * 10 + dx * 7);
+    ctx.closePath();
+    ctx.fill();
+    ctx.font = "bold 13px system-ui, sans-serif";
+    ctx.textAlign = "center";
+    ctx.textBaseline = "top";
+    ctx.fillStyle = COLORS.text;
+    ctx.fillText(known ? "N" : "+y", cx, cy + 22);
+    ctx.textAlign = "start";
+  }
+
+  #listen() {
+    const c = this.canvas;
+    let drag = null;
+    c.addEventListener("pointerdown", (ev) => {
+      c.setPointerCapture(ev.pointerId);
+      this.pointers.set(ev.pointerId, [ev.offsetX, ev.offsetY]);
+      const lamp = this.hit(ev.offsetX, ev.offsetY);
+      const moving = this.moveMode && lamp && lamp.lamp_id === this.selected && this.onMove;
+      drag = { x: ev.offsetX, y: ev.offsetY, lamp: moving ? lamp : null, moved: false,
+        start: moving ? { ...lamp.position } : null, hitLamp: lamp };
+    });
+    c.addEventListener("pointermove", (ev) => {
+      const prev = this.pointers.get(ev.pointerId);
+      if (this.pointers.size === 2 && prev) {
+        this.#pinch(ev, prev);
+        return;
+      }
+      if (drag && prev) {
+        const dx = ev.offsetX - prev[0];
+        const dy = ev.offsetY - prev[1];
+        if (Math.hypot(ev.offsetX - drag.x, ev.offsetY - drag.y) > 4) drag.moved = true;
+        if (drag.lamp) {
+          const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
+          drag.lamp.position = { ...drag.lamp.position, x: wx, y: wy };
+          this.draw();
+        } else if (drag.moved) {
+          this.pan(dx, dy);
+        }
+        this.pointers.set(ev.pointerId, [ev.offsetX, ev.offsetY]);
+        return;
+      }
+      this.onHover(this.hit(ev.offsetX, ev.offsetY), ev.offsetX, ev.offsetY);
+    });
+    const end = (ev) => {
+      this.pointers.delete(ev.pointerId);
+      if (!drag) return;
+      if (drag.lamp && drag.moved) {
+        this.onMove(drag.lamp, drag.start);
+      } else if (!drag.moved) {
+        this.onSelect(drag.hitLamp);
+        this.onHover(drag.hitLamp, ev.offsetX, ev.offsetY);
+      }
+      drag = null;
+    };
+    c.addEventListener("pointerup", end);
+    c.addEventListener("pointercancel", end);
+    c.addEventListener("pointerleave", () => this.onHover(null, 0, 0));
+    c.addEventListener("wheel", (ev) => {
+      ev.preventDefault();
+      this.zoom(ev.deltaY < 0 ? 1.2 : 1 / 1.2, ev.offsetX, ev.offsetY);
+    }, { passive: false });
+    c.addEventListener("keydown", (ev) => {
+      const acts = {
+        ArrowLeft: () => this.pan(40, 0), ArrowRight: () => this.pan(-40, 0),
+        ArrowUp: () => this.pan(0, 40), ArrowDown: () => this.pan(0, -40),
+        "+": () => this.zoom(1.25), "=": () => this.zoom(1.25), "-": () => this.zoom(0.8),
+        0: () => this.fit(),
+      };
+      const act = acts[ev.key];
+      if (act) { ev.preventDefault(); act(); }
+    });
+  }
+
+  #pinch(ev, prev) {
+    const other = [...this.pointers.entries()].find(([id]) => id !== ev.pointerId);
+    if (!other) return;
+    const [ox, oy] = other[1];
+    const before = Math.hypot(prev[0] - ox, prev[1] - oy);
+    const after = Math.hypot(ev.offsetX - ox, ev.offsetY - oy);
+    this.pointers.set(ev.pointerId, [ev.offsetX, ev.offsetY]);
+    if (before > 0) this.zoom(after / before, (ev.offsetX + ox) / 2, (ev.offsetY + oy) / 2);
+  }
+}
