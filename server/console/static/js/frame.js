@@ -74,10 +74,15 @@ function drawDetection(ctx, det, map, scale, axis) {
     ctx.arc(bu * scale, bv * scale, 5, 0, 2 * Math.PI);
     ctx.stroke();
   }
+  // The label in white on black, so the outline's colour marks only the outline and centre.
   ctx.font = "bold 14px system-ui, sans-serif";
-  ctx.fillStyle = color;
   ctx.textBaseline = "bottom";
-  ctx.fillText(`${det.n}. ${det.label}`, x + half * 0.75 + 4, y - half * 0.75);
+  ctx.lineWidth = 3;
+  ctx.strokeStyle = "#000";
+  const text = `${det.n}. ${det.label}`;
+  ctx.strokeText(text, x + half * 0.75 + 4, y - half * 0.75);
+  ctx.fillStyle = "#fff";
+  ctx.fillText(text, x + half * 0.75 + 4, y - half * 0.75);
 }
 
 /** Every detection of an answer (or of a 422's problem body), numbered. */
@@ -155,7 +160,7 @@ function fixMarker(est, color, small = false) {
     cov: m ? [[m[0][0], m[0][1]], [m[1][0], m[1][1]]] : null,
     r95: est.accuracy?.horizontal_m ?? NaN,
     heading_deg: est.heading_deg ?? NaN,
-    color, small, label: small ? est.algorithm : "",
+    color, small, label: "",
   };
 }
 
@@ -164,18 +169,20 @@ async function showFix(body, buildingId) {
   const ordinal = body.level ? body.level.ordinal : 0;
   state.plan.fitted = false;
   state.plan.setLamps(lamps.filter((l) => l.level === ordinal).map((l) => ({ ...l, severity: "ok" })));
-  const markers = [fixMarker(body, COLORS.fix)];
-  for (const e of body.estimates || []) {
-    if (e.algorithm !== body.algorithm) markers.push(fixMarker(e, COLORS.estimate, true));
-  }
+  // The other algorithms' estimates first, so the answer is drawn on top of them.
+  const markers = (body.estimates || []).filter((e) => e.algorithm !== body.algorithm)
+    .map((e) => fixMarker(e, COLORS.estimate, true));
+  markers.push(fixMarker(body, COLORS.fix));
   state.plan.setFixes(markers);
+  state.plan.fit();
   const p = body.position;
   $("#fix-caption").textContent =
     `Fix (${body.algorithm}): x ${fmt(p.x)} m, y ${fmt(p.y)} m, z ${fmt(p.z)} m; 95 % radius ` +
     `${fmt(body.accuracy.horizontal_m)} m; heading ${body.heading_deg === null ? "unknown" : `${fmt(body.heading_deg, 1)}°`}` +
     `${body.level ? `; level ${body.level.short_name}` : ""}. Pink: the fix, its 95 % ellipse (solid) and circle (dashed)` +
     `${markers.length > 1 ? "; purple: the other algorithms' estimates" : ""}.`;
-  $("#estimates").replaceChildren(...[body, ...(body.estimates || [])].map((e, i) => h("li", {},
+  const others = (body.estimates || []).filter((e) => e.algorithm !== body.algorithm);
+  $("#estimates").replaceChildren(...[body, ...others].map((e, i) => h("li", {},
     `${i === 0 ? "answer" : "estimate"} · ${e.algorithm}: x ${fmt(e.position.x)}, y ${fmt(e.position.y)}, ` +
     `z ${fmt(e.position.z)} m, 95 % ${fmt(e.accuracy?.horizontal_m)} m`)),
     ...(body.failed || []).map((f) => h("li", { class: "sev-warning" }, `failed · ${f.algorithm}: ${f.reason}`)));

@@ -44,11 +44,13 @@ function describe(lamp) {
   return lines.join("\n");
 }
 
-function refreshPlan() {
+function refreshPlan({ tableLater = false } = {}) {
   const lamps = levelLamps();
   for (const l of lamps) l.severity = worst(findingsOf(l.lamp_id)) || "ok";
   state.plan.setLamps(lamps);
-  renderTable(lamps);
+  // A long table's layout would hold the plan's first paint back: build it right after.
+  if (tableLater) state.plan.canvas.addEventListener("plan-drawn", () => setTimeout(() => renderTable(lamps)), { once: true });
+  else renderTable(lamps);
 }
 
 function renderTable(lamps) {
@@ -264,7 +266,7 @@ async function runCheck() {
       ? `No errors across ${data.lamps} lamps${counts ? ` (${counts})` : ""}.`
       : `${data.issues.length} findings across ${data.lamps} lamps${counts ? `: ${counts}` : ""}.`;
     $("#check-issues").replaceChildren(...data.issues.map((i) => h("li", { class: `sev-${i.severity}` },
-      `${i.severity} · ${i.kind} · ${i.lamp_ids.join(", ")}: ${i.detail}`)));
+      `${i.severity} · ${i.kind}${i.lamp_ids.length ? ` · ${i.lamp_ids.join(", ")}` : ""}: ${i.detail}`)));
     refreshPlan();
     if (state.selected) fillForm(state.selected);
   } catch (err) {
@@ -278,7 +280,7 @@ function mediaOf(name) {
   return "application/json";
 }
 
-/** What each report row was made from, to show beside it. */
+/** What each report row was made from, to show beside it (the report counts rows from 1). */
 function inputsOf(text, media) {
   if (media === "text/csv") return text.split(/\r?\n/).slice(1).filter((l) => l.trim() !== "");
   try {
@@ -323,8 +325,8 @@ function renderImport(report, inputs, ok) {
     ? `${report.rows.length} rows, all accepted.`
     : `${bad} of ${report.rows.length} rows are invalid; nothing was imported.`;
   $("#import-table tbody").replaceChildren(...report.rows.map((r) => h("tr", { class: `status-${r.status}` },
-    h("td", { class: "num" }, r.row + 1),
-    h("td", {}, h("code", {}, inputs[r.row] ?? "")),
+    h("td", { class: "num" }, r.row),
+    h("td", {}, h("code", {}, inputs[r.row - 1] ?? "")),
     h("td", {}, r.lamp_id ?? "—"),
     h("td", {}, r.status),
     h("td", {}, r.errors.map((e) => `${(e.loc || []).join(".")}: ${e.msg}`).join("; ")))));
@@ -344,6 +346,7 @@ async function exportAs(format) {
 
 async function reloadLamps() {
   state.lamps = await listAll(`/v1/buildings/${enc(state.buildingId)}/lamps`);
+  state.plan.fitted = false; // an import may put lamps anywhere: show them all
   refreshPlan();
   runCheck();
 }
@@ -405,9 +408,9 @@ export async function showLevel(buildingId, ordinal) {
     $("#level-select").replaceChildren(...levels.map((lv) => h("option",
       { value: lv.ordinal, selected: lv.ordinal === ordinal }, `${lv.short_name} (${lv.ordinal})`)));
     state.plan.setGeoreference(b.data.georeference);
-    refreshPlan();
     performance.mark("plan-data");
     canvasPainted(state.plan.canvas, () => performance.mark("plan-painted"));
+    refreshPlan({ tableLater: true });
     setMessage(msg, `${levelLamps().length} lamps on this level.`);
     runCheck();
   } catch (err) {

@@ -5,8 +5,8 @@
 
 export const COLORS = {
   ok: "#1e7d32", info: "#1565c0", warning: "#b35c00", error: "#c62828",
-  grid: "#e3e6ea", axis: "#9aa1ab", text: "#15171a", selected: "#0b57d0", fix: "#d81b60",
-  estimate: "#6a1b9a",
+  grid: "#e3e6ea", axis: "#9aa1ab", text: "#15171a", selected: "#0b57d0", fix: "#ad1457",
+  fixDot: "#ff1f8f", estimate: "#6a1b9a",
 };
 
 const CHI2_2DOF_95 = 5.991; // the 95 % quantile of chi-square with two degrees of freedom
@@ -96,8 +96,8 @@ export class Plan {
     const xs = pts.map((p) => p[0]);
     const ys = pts.map((p) => p[1]);
     const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
-    const span = Math.max(x1 - x0, y1 - y0, 1);
-    this.scale = Math.min((w - 80) / Math.max(x1 - x0, span / 4), (hgt - 80) / Math.max(y1 - y0, span / 4));
+    // At least 2 m in view: a lone lamp and its fix stay in context.
+    this.scale = Math.min((w - 80) / Math.max(x1 - x0, 2), (hgt - 80) / Math.max(y1 - y0, 2));
     this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
     this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
     this.oy = hgt / 2 + ((y0 + y1) / 2) * this.scale;
@@ -283,9 +283,14 @@ export class Plan {
       ctx.closePath();
       ctx.fill();
     }
+    // The position itself: a dot of its own colour, ringed, so it stands out of its ellipse.
     ctx.beginPath();
     ctx.arc(x, y, f.small ? 3 : 6, 0, 2 * Math.PI);
+    ctx.fillStyle = f.small ? color : COLORS.fixDot;
     ctx.fill();
+    ctx.lineWidth = 1.5;
+    ctx.stroke();
+    ctx.fillStyle = color;
     if (f.label) {
       ctx.font = "12px system-ui, sans-serif";
       ctx.fillText(f.label, x + 9, y + 12);

@@ -1,0 +1,415 @@
+"""The console end to end in Debian's Chromium against a real uvicorn: its static files and
+headers, sign-in, surveying a building (add, move, delete, import, export, survey:check
+colours), a concurrent edit, the frame inspector on a rendered frame, and the first paint of a
+500-lamp level. Every tab is watched for console errors and requests to other hosts
+(``conftest.Tab``); screenshots go to ``runs/console-screenshots/``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from client.sim.dataset import simulate
+from tests.conftest import ADMIN_KEY
+from tests.console.conftest import PHONE, Tab
+from tests.reliability.live import Live
+
+pytestmark = pytest.mark.e2e
+
+LEVEL_COLORS = {"ok": (30, 125, 50), "warning": (179, 92, 0), "error": (198, 40, 40)}
+FIX_DOT = (255, 31, 143)
+IDENTIFIED = (0, 230, 118)
+
+
+def _admin(live: Live) -> httpx.Client:
+    return httpx.Client(base_url=live.url, headers={"X-API-Key": ADMIN_KEY}, timeout=30)
+
+
+def _view(tab: Tab, canvas: str) -> tuple[float, float, float]:
+    """The plan's world -> screen transform (CSS pixels), as the console last drew it."""
+    d = tab.page.eval_on_selector(canvas, "c => ({...c.dataset})")
+    return float(d["scale"]), float(d["ox"]), float(d["oy"])
+
+
+def _on_screen(tab: Tab, canvas: str, x: float, y: float) -> tuple[float, float]:
+    scale, ox, oy = _view(tab, canvas)
+    return ox + x * scale, oy - y * scale
+
+
+_CENTROID_JS = """([sel, rgb, tol]) => {
+  const c = document.querySelector(sel);
+  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  let n = 0, su = 0, sv = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    if (Math.abs(d[i] - rgb[0]) <= tol && Math.abs(d[i + 1] - rgb[1]) <= tol
+        && Math.abs(d[i + 2] - rgb[2]) <= tol) {
+      const p = i / 4; n++; su += p % c.width; sv += Math.floor(p / c.width);
+    }
+  }
+  const r = c.getBoundingClientRect();
+  return {n, u: su / n, v: sv / n, kx: c.width / r.width, ky: c.height / r.height};
+}"""
+
+
+def _centroid(tab: Tab, canvas: str, rgb: tuple[int, int, int], tol: int = 24) -> dict:
+    """Where on a canvas (its own pixels) the pixels of one colour are, and how many."""
+    return tab.page.evaluate(_CENTROID_JS, [canvas, list(rgb), tol])
+
+
+def _pixel(tab: Tab, canvas: str, sx: float, sy: float) -> tuple[int, int, int]:
+    js = """([sel, x, y]) => {
+      const c = document.querySelector(sel);
+      const k = c.width / c.getBoundingClientRect().width;
+      return Array.from(c.getContext('2d').getImageData(Math.round(x * k), Math.round(y * k), 1, 1).data.slice(0, 3));
+    }"""
+    r, g, b = tab.page.evaluate(js, [canvas, sx, sy])
+    return r, g, b
+
+
+# --------------------------------------------------------------------------- static files
+
+
+def test_console_files_carry_a_strict_policy_and_nothing_else_is_served(live: Live) -> None:
+    with httpx.Client(base_url=live.url, timeout=10) as c:
+        r = c.get("/console")
+        assert r.status_code == 308 and r.headers["location"] == "/console/"
+        page = c.get("/console/")
+        assert page.status_code == 200
+        assert page.headers["content-type"].startswith("text/html")
+        csp = page.headers["content-security-policy"]
+        assert "default-src 'self'" in csp and "script-src 'self'" in csp
+        assert "'unsafe-inline'" not in csp and "frame-ancestors 'none'" in csp
+        assert page.headers["x-frame-options"] == "DENY"
+        assert page.headers["x-content-type-options"] == "nosniff"
+        # No inline script or style in the page, nothing from another origin.
+        assert "<script>" not in page.text and "style=" not in page.text
+        assert "http://" not in page.text and "https://" not in page.text
+        js = c.get("/console/js/app.js")
+        assert js.headers["content-type"].startswith("text/javascript")
+        again = c.get("/console/js/app.js", headers={"If-None-Match": js.headers["etag"]})
+        assert again.status_code == 304
+        for bad in ("/console/nope.js", "/console/../server/app.py", "/console/js/../../app.py"):
+            r = c.get(bad)
+            assert r.status_code == 404, bad
+            assert r.headers["content-type"].startswith("application/problem+json")
+        # The files are no API: the schema leaves them out.
+        assert not [p for p in c.get("/openapi.json").json()["paths"] if "console" in p]
+
+
+# --------------------------------------------------------------------------- sign-in
+
+
+def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_of_urls(
+    tabs: Any, live: Live
+) -> None:
+    tab = tabs()
+    tab.open()
+    tab.page.fill("#signin-key", live.locate_key)
+    tab.page.click("#signin-form button[type=submit]")
+    msg = tab.page.locator("#signin-message")
+    msg.get_by_text("only the locate scope").wait_for()
+    assert tab.page.is_visible("#view-signin")
+    assert tab.page.evaluate("sessionStorage.getItem('onelamp.apiKey')") is None
+
+    tab.page.fill("#signin-key", "olk.key_000000000000.not-a-real-secret-at-all")
+    tab.page.click("#signin-form button[type=submit]")
+    msg.get_by_text("does not know this key").wait_for()
+
+    tab.sign_in(ADMIN_KEY)
+    tab.page.get_by_role("link", name="Level G (0)").wait_for()
+    assert tab.page.evaluate("sessionStorage.getItem('onelamp.apiKey')") == ADMIN_KEY
+    assert not [u for u in tab.urls if ADMIN_KEY in u or live.locate_key in u]
+    tab.shot("signin-after-desktop")
+    tab.assert_clean(allowed_statuses=(401,))
+
+
+# --------------------------------------------------------------------------- surveying
+
+
+def _add_lamp(tab: Tab, lamp_id: str, x: float, y: float, freq: float) -> None:
+    p = tab.page
+    p.click("#lamp-add")
+    p.fill("#lf-id", lamp_id)
+    p.fill("#lf-x", str(x))
+    p.fill("#lf-y", str(y))
+    p.fill("#lf-z", "2.8")
+    p.select_option("#lf-scheme", "pwm")
+    p.fill("#lf-f", str(freq))
+    p.fill("#lf-duty", "0.5")
+    p.click("#lamp-save")
+    p.locator("#lamp-message").get_by_text(f"Lamp {lamp_id} saved.").wait_for()
+
+
+def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path) -> None:
+    tab = tabs()
+    p = tab.page
+    tab.sign_in(ADMIN_KEY)
+    tab.shot("buildings-desktop")
+    p.click("summary")
+    p.fill("#nb-id", "site")
+    p.fill("#nb-name", "Site")
+    p.click("#building-form button[type=submit]")
+    p.wait_for_selector("#view-level:not([hidden])")
+
+    # Two lamps sending the same PWM signal: survey:check must flag them, on the plan too.
+    _add_lamp(tab, "A-1", 1.0, 1.0, 2000)
+    _add_lamp(tab, "A-2", 3.0, 1.0, 2000)
+    p.click("#check-run")
+    p.locator("#lamp-table").get_by_text("(error)").first.wait_for()
+    with _admin(live) as admin:
+        check = admin.get("/v1/buildings/site/survey:check").json()
+    flagged = {i for issue in check["issues"] for i in issue["lamp_ids"]}
+    assert {"A-1", "A-2"} <= flagged
+    p.click("[data-zoom=fit]")
+    p.wait_for_timeout(100)
+    sx, sy = _on_screen(tab, "#level-plan", 1.0, 1.0)
+    assert _pixel(tab, "#level-plan", sx, sy) == LEVEL_COLORS["error"]
+    p.mouse.move(*_plan_to_page(tab, "#level-plan", sx, sy))
+    tip = p.locator("#level-tip")
+    tip.wait_for()
+    detail = next(i["detail"] for i in check["issues"] if "A-1" in i["lamp_ids"])
+    assert "A-1" in tip.inner_text() and detail[:40] in tip.inner_text()
+
+    # An import with a bad row is refused whole, with the per-row report beside the rows.
+    bad = tmp_path / "bad.csv"
+    bad.write_text(
+        "lamp_id,level,x,y,z,diameter_m,scheme,frequency_hz,duty\n"
+        "B-1,0,1.0,3.0,2.8,0.15,pwm,2500,0.5\n"
+        "B-2,0,2.0,3.0,2.8,0.15,pwm,3000,1.5\n"
+    )
+    p.set_input_files("#import-file", str(bad))
+    p.locator("#import-summary").get_by_text("1 of 2 rows are invalid").wait_for()
+    rows = p.locator("#import-table tbody tr")
+    assert rows.count() == 2
+    assert "error" in rows.nth(1).inner_text() and "duty" in rows.nth(1).inner_text()
+    assert "B-2,0,2.0" in rows.nth(1).inner_text()
+    tab.shot("level-import-report-desktop")
+    good = tmp_path / "good.csv"
+    good.write_text(
+        "lamp_id,level,x,y,z,diameter_m,scheme,frequency_hz,duty\n"
+        "B-1,0,1.0,3.0,2.8,0.15,pwm,2500,0.5\n"
+        "B-2,0,2.0,3.0,2.8,0.15,pwm,3000,0.5\n"
+    )
+    p.set_input_files("#import-file", str(good))
+    p.locator("#level-message").get_by_text("2 created").wait_for()
+    p.wait_for_function("() => document.querySelector('#level-plan').dataset.lamps === '4'")
+    assert p.locator("#lamp-table tbody tr").count() == 4
+
+    # Export gives the lamps back as a file.
+    with p.expect_download() as dl:
+        p.click("#export-csv")
+    text = Path(dl.value.path()).read_text()
+    assert text.splitlines()[0].startswith("lamp_id") and "A-1" in text and "B-2" in text
+
+    # Move A-1 by dragging it on the plan; the service has it where it was dropped.
+    p.get_by_role("button", name="A-1", exact=True).click()
+    p.locator("#lamp-panel-title").get_by_text("Lamp A-1").wait_for()
+    p.click("#lamp-move")
+    start = _plan_to_page(tab, "#level-plan", *_on_screen(tab, "#level-plan", 1.0, 1.0))
+    end = _plan_to_page(tab, "#level-plan", *_on_screen(tab, "#level-plan", 2.0, 2.0))
+    p.mouse.move(*start)
+    p.mouse.down()
+    p.mouse.move((start[0] + end[0]) / 2, (start[1] + end[1]) / 2, steps=4)
+    p.mouse.move(*end, steps=4)
+    p.mouse.up()
+    p.locator("#lamp-message").get_by_text("Lamp A-1 moved").wait_for()
+    scale = _view(tab, "#level-plan")[0]
+    with _admin(live) as admin:
+        pos = admin.get("/v1/buildings/site/lamps/A-1").json()["position"]
+    assert abs(pos["x"] - 2.0) < 2 / scale and abs(pos["y"] - 2.0) < 2 / scale, pos
+    p.click("#lamp-move")
+
+    # Delete takes two presses.
+    p.get_by_role("button", name="B-2", exact=True).click()
+    p.locator("#lamp-panel-title").get_by_text("Lamp B-2").wait_for()
+    p.click("#lamp-delete")
+    p.click("#lamp-delete")
+    p.locator("#lamp-message").get_by_text("Lamp B-2 deleted.").wait_for()
+    with _admin(live) as admin:
+        assert admin.get("/v1/buildings/site/lamps/B-2").status_code == 404
+    tab.shot("level-desktop")
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.shot("buildings-phone")
+    phone.open("#/b/site/level/0")
+    phone.page.wait_for_function(
+        "() => document.querySelector('#level-plan').dataset.lamps === '3'"
+    )
+    phone.shot("level-phone")
+    tab.assert_clean(allowed_statuses=(422,))
+    phone.assert_clean()
+
+
+def _plan_to_page(tab: Tab, canvas: str, sx: float, sy: float) -> tuple[float, float]:
+    box = tab.page.locator(canvas).bounding_box()
+    assert box is not None
+    return box["x"] + sx, box["y"] + sy
+
+
+def test_a_concurrent_edit_shows_the_conflict_message(tabs: Any, live: Live) -> None:
+    a, b = tabs(), tabs()
+    for tab in (a, b):
+        tab.sign_in(ADMIN_KEY)
+        tab.open("#/b/lab/level/0")
+        tab.page.get_by_role("button", name="L-020", exact=True).click()
+        tab.page.locator("#lamp-panel-title").get_by_text("Lamp L-020").wait_for()
+    a.page.fill("#lf-z", "2.0")
+    a.page.click("#lamp-save")
+    a.page.locator("#lamp-message").get_by_text("Lamp L-020 saved.").wait_for()
+
+    b.page.fill("#lf-z", "2.2")
+    b.page.click("#lamp-save")
+    b.page.locator("#lamp-message").get_by_text("Someone else changed lamp L-020").wait_for()
+    with _admin(live) as admin:
+        assert admin.get("/v1/buildings/lab/lamps/L-020").json()["position"]["z"] == 2.0
+    b.shot("level-conflict-desktop")
+    # Reload shows the other writer's version; the change can then be made again.
+    b.page.click("#lamp-reload")
+    b.page.wait_for_function("() => document.querySelector('#lf-z').value === '2'")
+    b.page.fill("#lf-z", "2.2")
+    b.page.click("#lamp-save")
+    b.page.locator("#lamp-message").get_by_text("Lamp L-020 saved.").wait_for()
+    a.assert_clean()
+    b.assert_clean(allowed_statuses=(412,))
+
+
+# --------------------------------------------------------------------------- frames
+
+
+@pytest.fixture(scope="module")
+def chen(live: Live, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    """One rendered chen2024 frame, its building set up through the admin API."""
+    root = tmp_path_factory.mktemp("chen")
+    simulate("chen2024", root, seed=11, frames=True, limit=1)
+    sc = json.loads((root / "scenario.json").read_text())
+    bid = sc["building"]["building_id"]
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json=sc["building"]).status_code == 201
+        for level in sc["levels"]:
+            assert admin.post(f"/v1/buildings/{bid}/levels", json=level).status_code == 201
+        for lamp in sc["lamps"]:
+            assert admin.post(f"/v1/buildings/{bid}/lamps", json=lamp).status_code == 201
+        # The lab's camera has the scenario's id: take the scenario's profile.
+        cam = sc["camera"]
+        r = admin.put(f"/v1/cameras/{cam['camera_id']}", json=cam, headers={"If-Match": "*"})
+        assert r.status_code == 200, r.text
+        cal = sc["calibration"]
+        body = {"building_id": bid, "camera_id": sc["camera"]["camera_id"], **cal}
+        assert admin.post("/v1/calibrations", json=body).status_code == 201
+    line = json.loads((root / "truth.jsonl").read_text().splitlines()[0])
+    return root, line
+
+
+def _inspect(tab: Tab, root: Path, line: dict) -> dict:
+    p = tab.page
+    tab.open("#/frame")
+    p.wait_for_selector("#ff-camera option[value=vivo-y3]", state="attached")
+    p.select_option("#ff-building", line["meta"]["building_id"])
+    p.select_option("#ff-camera", line["meta"]["camera_id"])
+    p.select_option("#ff-algorithm", "all")
+    euler = line["meta"]["orientation"]["euler_deg"]
+    for k in ("yaw", "pitch", "roll"):
+        p.fill(f"#ff-{k}", str(euler[k]))
+    p.set_input_files("#ff-image", str(root / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    body = answer.value.json()
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    p.wait_for_function("() => document.querySelector('#frame-plan').dataset.fixes !== '0'")
+    p.wait_for_timeout(100)
+    return body
+
+
+def test_the_frame_inspector_overlays_the_detection_and_places_the_fix(
+    tabs: Any, chen: tuple[Path, dict]
+) -> None:
+    root, line = chen
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    body = _inspect(tab, root, line)
+    truth = line["truth"]
+    seen = truth["features"][0]
+
+    items = tab.page.locator("#detections li")
+    assert items.count() == 1 + len(body["unidentified"])
+    first = items.nth(0).inner_text()
+    assert "lamp L-017, identified" in first and "ITF 47" in first and "decode score" in first
+
+    # The overlay's outline and centre sit on the lamp where the renderer put it.
+    scale = float(tab.page.eval_on_selector("#frame-canvas", "c => c.dataset.scale"))
+    c = _centroid(tab, "#frame-canvas", IDENTIFIED, tol=30)
+    assert c["n"] > 100, c
+    u, v = c["u"] / scale, c["v"] / scale
+    cu, cv = seen["projected_center_px"]
+    assert math.hypot(u - cu, v - cv) < 4 / scale, ((u, v), (cu, cv))
+
+    # The fix marker sits at the true position (within the fix's own error) on the plan.
+    dot = _centroid(tab, "#frame-plan", FIX_DOT, tol=20)
+    assert dot["n"] > 20, dot
+    pscale, ox, oy = _view(tab, "#frame-plan")
+    wx = (dot["u"] / dot["kx"] - ox) / pscale
+    wy = (oy - dot["v"] / dot["ky"]) / pscale
+    fix = body["position"]
+    assert math.hypot(wx - fix["x"], wy - fix["y"]) < 2 / pscale
+    t = truth["position"]
+    assert math.hypot(wx - t["x"], wy - t["y"]) < 0.05 + 2 / pscale
+    caption = tab.page.inner_text("#fix-caption")
+    assert f"x {fix['x']:.3f} m" in caption and "95 % radius" in caption
+    assert tab.page.locator("#estimates li").count() >= 2
+    tab.shot("frame-desktop")
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    _inspect(phone, root, line)
+    phone.shot("frame-phone")
+    tab.assert_clean()
+    phone.assert_clean()
+
+
+# --------------------------------------------------------------------------- scale
+
+
+def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
+    rows = [
+        {
+            "lamp_id": f"G-{i:03d}",
+            "level": 0,
+            "position": {"x": 2.0 * (i % 25), "y": 2.5 * (i // 25), "z": 3.0},
+            "diameter_m": 0.15,
+            "modulation": {"scheme": "pwm", "frequency_hz": 1000 + 37 * i, "duty": 0.5},
+        }
+        for i in range(500)
+    ]
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "big", "name": "Big"}).is_success
+        assert admin.post("/v1/buildings/big/levels", json={"ordinal": 0, "short_name": "G"})
+        r = admin.post("/v1/buildings/big/lamps:import", json=rows)
+        assert r.status_code == 200, r.text
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    timings = []
+    tab.open("#/b/big/level/0")
+    for _ in range(3):
+        # A fresh document each time (the key stays in the tab's sessionStorage).
+        tab.page.reload()
+        tab.page.wait_for_function(
+            "() => performance.getEntriesByName('plan-painted').length > 0", timeout=30_000
+        )
+        assert tab.page.eval_on_selector("#level-plan", "c => c.dataset.lamps") == "500"
+        timings.append(
+            tab.page.evaluate("performance.getEntriesByName('plan-painted')[0].startTime")
+        )
+    # A benchmark print, not a timed assertion (the machine is shared).
+    print(
+        f"\nfirst meaningful paint, level with 500 lamps (navigation start -> plan on screen): "
+        f"{', '.join(f'{t:.0f}' for t in timings)} ms; median {sorted(timings)[1]:.0f} ms "
+        f"(target <= 1000 ms)"
+    )
+    tab.shot("level-500-desktop")
+    tab.assert_clean()
