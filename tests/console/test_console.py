@@ -413,3 +413,51 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
     )
     tab.shot("level-500-desktop")
     tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- accessibility
+
+AXE = Path(__file__).parent / "vendor" / "axe.min.js"
+AXE_SHA256 = "29348999450cdf2849a8e70b7912fc2da85a849da39c0d0d5394f51d4a9ed95c"
+
+
+def _serious_violations(tab: Tab) -> list[str]:
+    # Injected through the DevTools protocol: the page's own CSP (rightly) allows no inline
+    # script, and the service never serves this file.
+    if not tab.page.evaluate("() => typeof window.axe === 'object'"):
+        tab.page.evaluate(AXE.read_text() + "\n;0")
+    found = tab.page.evaluate(
+        """async () => (await axe.run(document, {resultTypes: ['violations']})).violations
+             .filter(v => v.impact === 'serious' || v.impact === 'critical')
+             .map(v => `${v.impact} ${v.id}: ${v.help} (${v.nodes.map(n => n.target.join(' ')).slice(0, 5).join(', ')})`)"""
+    )
+    return list(found)
+
+
+def test_no_serious_accessibility_violations_in_any_view(
+    tabs: Any, chen: tuple[Path, dict]
+) -> None:
+    import hashlib
+
+    assert hashlib.sha256(AXE.read_bytes()).hexdigest() == AXE_SHA256
+    root, line = chen
+    for viewport, scale in (({"width": 1366, "height": 900}, 1.0), (PHONE, 2.0)):
+        tab = tabs(viewport, scale)
+        tab.open()
+        report = {"sign-in": _serious_violations(tab)}
+        tab.sign_in(ADMIN_KEY)
+        tab.page.get_by_role("link", name="Level G (0)").first.wait_for()
+        report["buildings"] = _serious_violations(tab)
+        tab.open("#/b/lab/level/0")
+        tab.page.get_by_role("button", name="L-017", exact=True).click()
+        tab.page.locator("#lamp-panel-title").get_by_text("Lamp L-017").wait_for()
+        report["level"] = _serious_violations(tab)
+        _inspect(tab, root, line)
+        report["frame"] = _serious_violations(tab)
+        assert not any(report.values()), report
+        # The checker is live: an input without a label is caught.
+        tab.page.evaluate(
+            "() => document.querySelector('main').append(document.createElement('input'))"
+        )
+        assert any(" label:" in v for v in _serious_violations(tab))
+        tab.assert_clean()
