@@ -461,3 +461,113 @@ def test_no_serious_accessibility_violations_in_any_view(
         )
         assert any(" label:" in v for v in _serious_violations(tab))
         tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- more views
+
+
+def test_a_frame_of_a_lamp_the_building_lacks_shows_the_detection_as_unidentified(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    root, line = chen
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "dark", "name": "Dark"})
+        assert admin.post("/v1/buildings/dark/levels", json={"ordinal": 0, "short_name": "G"})
+        lamp = {
+            "lamp_id": "P-1",
+            "level": 0,
+            "position": {"x": 0.5, "y": 0.5, "z": 2.0},
+            "diameter_m": 0.14,
+            "modulation": {"scheme": "itf", "code": "12"},
+        }
+        assert admin.post("/v1/buildings/dark/lamps", json=lamp).status_code == 201
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/frame")
+    p.wait_for_selector("#ff-building option[value=dark]", state="attached")
+    p.select_option("#ff-building", "dark")
+    p.select_option("#ff-camera", "vivo-y3")
+    p.set_input_files("#ff-image", str(root / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    problem = answer.value.json()
+    # The frame's lamp sends ITF 47; the building's only lamp sends 12.
+    assert answer.value.status in (404, 422) and problem["unidentified"], problem
+    p.locator("#frame-message").get_by_text("No fix:").wait_for()
+    assert problem["detail"] in p.inner_text("#frame-message")
+    item = p.locator("#detections li").nth(0).inner_text()
+    assert f"not used: {problem['unidentified'][0]['reason']}" in item
+    assert p.inner_text("#fix-caption") == "No fix."
+    # Drawn in the colour of detections the fix does not use, where the lamp is.
+    scale = float(p.eval_on_selector("#frame-canvas", "c => c.dataset.scale"))
+    c = _centroid(tab, "#frame-canvas", (255, 145, 0), tol=30)
+    assert c["n"] > 30, c
+    cu, cv = line["truth"]["features"][0]["projected_center_px"]
+    assert math.hypot(c["u"] / scale - cu, c["v"] / scale - cv) < 6 / scale
+    assert _centroid(tab, "#frame-canvas", IDENTIFIED, tol=30)["n"] == 0
+    tab.shot("frame-unidentified-desktop")
+    tab.assert_clean(allowed_statuses=(answer.value.status,))
+
+
+def test_the_fixes_view_puts_logged_fixes_on_the_plan(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    root, line = chen
+    bid = line["meta"]["building_id"]
+    with _admin(live) as admin:
+        r = admin.put(f"/v1/buildings/{bid}/privacy", json={"fix_log_enabled": True})
+        assert r.status_code == 200, r.text
+        r = admin.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", (root / line["file"]).read_bytes(), "image/jpeg")},
+            data={"meta": json.dumps(line["meta"])},
+            headers={"X-Device-ID": "tablet-1"},
+        )
+        assert r.status_code == 200, r.text
+        fix = r.json()["position"]
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open(f"#/b/{bid}/fixes")
+    p.locator("#fixes-message").get_by_text("with a position").wait_for()
+    assert int(p.eval_on_selector("#fixes-plan", "c => c.dataset.fixes")) >= 1
+    assert p.locator("#fixes-table tbody tr").count() >= 1
+    # The device filter is the API's: another device has none.
+    p.fill("#fx-device", "tablet-1")
+    p.click("#fixes-form button[type=submit]")
+    p.locator("#fixes-message").get_by_text("1 fixes").wait_for()
+    sx, sy = _on_screen(tab, "#fixes-plan", fix["x"], fix["y"])
+    assert _pixel(tab, "#fixes-plan", sx, sy) == (173, 20, 87)  # the fix colour, #ad1457
+    tab.shot("fixes-desktop")
+    p.fill("#fx-device", "someone-else")
+    p.click("#fixes-form button[type=submit]")
+    p.locator("#fixes-message").get_by_text("0 fixes").wait_for()
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.open(f"#/b/{bid}/fixes")
+    phone.page.locator("#fixes-message").get_by_text("with a position").wait_for()
+    phone.shot("fixes-phone")
+    tab.assert_clean()
+    phone.assert_clean()
+
+
+def test_the_north_arrow_follows_the_georeference(tabs: Any, live: Live) -> None:
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "geo", "name": "Geo"})
+        assert admin.post("/v1/buildings/geo/levels", json={"ordinal": 0, "short_name": "G"})
+        geo = {"origin_lat": 47.0, "origin_lon": 8.0, "rotation_deg": 90.0}
+        r = admin.put("/v1/buildings/geo/georeference", json=geo, headers={"If-Match": "*"})
+        assert r.status_code == 200, r.text
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    tab.open("#/b/geo/level/0")
+    p = tab.page
+    p.wait_for_function("() => document.querySelector('#level-plan').dataset.north === '90'")
+    d = p.eval_on_selector("#level-plan", "c => ({...c.dataset})")
+    cx, cy = float(d["northX"]), float(d["northY"])
+    # +y points east, so north is the plan's -x: the arrow's head is on the left.
+    dark = _pixel(tab, "#level-plan", cx - 13, cy - 4)
+    light = _pixel(tab, "#level-plan", cx + 13, cy - 4)
+    assert max(dark) < 80 and min(light) > 200, (dark, light)
+    tab.assert_clean()

@@ -31,8 +31,9 @@ async function load() {
     state.plan.setLamps(lamps.map((l) => ({ ...l, severity: "ok" })));
     state.plan.setFixes(located.map((f) => ({
       x: f.result.position.x, y: f.result.position.y, r95: f.result.accuracy?.horizontal_m ?? NaN,
-      heading_deg: NaN, color: COLORS.fix, small: true, label: age(f.created_at),
+      heading_deg: f.result.heading_deg ?? NaN, color: COLORS.fix, small: true, label: age(f.created_at),
     })));
+    state.plan.fit();
     $("#fixes-table tbody").replaceChildren(...fixes.map((f) => h("tr", {},
       h("td", {}, `${new Date(f.created_at).toLocaleString()} (${age(f.created_at)})`),
       h("td", {}, f.outcome), h("td", {}, f.algorithm || "—"),

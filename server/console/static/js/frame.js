@@ -25,10 +25,12 @@ function stripeAxis(flags, camera) {
   return camera?.rolling_axis || "rows";
 }
 
-function drawDetection(ctx, det, map, scale, axis) {
+/** Draw one detection; `view` maps stored-frame pixels to the canvas: (u - ox) · scale. */
+function drawDetection(ctx, det, map, view, axis) {
+  const { scale, ox = 0, oy = 0 } = view;
   const color = det.identified ? OVERLAY.identified : OVERLAY.unidentified;
   const [cu, cv] = map(det.center_px);
-  const [x, y] = [cu * scale, cv * scale];
+  const [x, y] = [(cu - ox) * scale, (cv - oy) * scale];
   ctx.lineWidth = 2;
   ctx.strokeStyle = color;
   let half = 12;
@@ -39,7 +41,7 @@ function drawDetection(ctx, det, map, scale, axis) {
     const [mu, mv] = map(e.center_px);
     const angle = Math.atan2(ev - mv, eu - mu);
     ctx.beginPath();
-    ctx.ellipse(mu * scale, mv * scale, Math.max((e.major_px / 2) * scale, 2),
+    ctx.ellipse((mu - ox) * scale, (mv - oy) * scale, Math.max((e.major_px / 2) * scale, 2),
       Math.max((e.minor_px / 2) * scale, 2), angle, 0, 2 * Math.PI);
     ctx.stroke();
     half = Math.max((e.major_px / 2) * scale, 8);
@@ -71,7 +73,7 @@ function drawDetection(ctx, det, map, scale, axis) {
     const [bu, bv] = map(det.beacon_px);
     ctx.strokeStyle = OVERLAY.beacon;
     ctx.beginPath();
-    ctx.arc(bu * scale, bv * scale, 5, 0, 2 * Math.PI);
+    ctx.arc((bu - ox) * scale, (bv - oy) * scale, 5, 0, 2 * Math.PI);
     ctx.stroke();
   }
   // The label in white on black, so the outline's colour marks only the outline and centre.
@@ -115,6 +117,24 @@ function detectionText(d) {
   return parts.join("");
 }
 
+const CROP_PX = 168;
+
+/** The detection at full resolution: a crop of the frame around it, overlay included. */
+function crop(det, map, axis) {
+  const canvas = h("canvas", { class: "crop", width: CROP_PX, height: CROP_PX, role: "img",
+    "aria-label": `Close-up of detection ${det.n}` });
+  const [cu, cv] = map(det.center_px);
+  const size = Math.max((det.ellipse ? det.ellipse.major_px : 40) * 1.8, 48);
+  const scale = CROP_PX / size;
+  const [ox, oy] = [cu - size / 2, cv - size / 2];
+  const ctx = canvas.getContext("2d");
+  ctx.fillStyle = "#000";
+  ctx.fillRect(0, 0, CROP_PX, CROP_PX);
+  ctx.drawImage(state.bitmap, ox, oy, size, size, 0, 0, CROP_PX, CROP_PX);
+  drawDetection(ctx, det, map, { scale, ox, oy }, axis);
+  return canvas;
+}
+
 async function drawPreview(file) {
   state.bitmap?.close?.();
   state.bitmap = await createImageBitmap(file);
@@ -136,10 +156,11 @@ function overlay(preview, body, camera) {
   const map = sensorToStored(flags, preview.width, preview.height);
   const axis = stripeAxis(flags, camera);
   const dets = detectionsOf(body);
-  for (const d of dets) drawDetection(preview.ctx, d, map, preview.scale, axis);
+  for (const d of dets) drawDetection(preview.ctx, d, map, { scale: preview.scale }, axis);
   $("#frame-canvas").dataset.detections = String(dets.length);
   $("#detections").replaceChildren(...(dets.length
-    ? dets.map((d) => h("li", { class: d.identified ? "" : "sev-warning" }, detectionText(d)))
+    ? dets.map((d) => h("li", { class: d.identified ? "detection" : "detection sev-warning" },
+      crop(d, map, axis), h("span", {}, detectionText(d))))
     : [h("li", {}, "No lamp detected.")]));
   $("#frame-caption").textContent =
     `${preview.width} × ${preview.height} px frame, shown at ${Math.round(preview.scale * 100)} %. ` +
@@ -164,11 +185,14 @@ function fixMarker(est, color, small = false) {
   };
 }
 
-async function showFix(body, buildingId) {
+async function showLamps(buildingId, ordinal) {
   const lamps = await lampsOf(buildingId);
-  const ordinal = body.level ? body.level.ordinal : 0;
   state.plan.fitted = false;
   state.plan.setLamps(lamps.filter((l) => l.level === ordinal).map((l) => ({ ...l, severity: "ok" })));
+}
+
+async function showFix(body, buildingId) {
+  await showLamps(buildingId, body.level ? body.level.ordinal : 0);
   // The other algorithms' estimates first, so the answer is drawn on top of them.
   const markers = (body.estimates || []).filter((e) => e.algorithm !== body.algorithm)
     .map((e) => fixMarker(e, COLORS.estimate, true));
@@ -222,6 +246,7 @@ async function submit(ev) {
     setMessage(msg, `Located with ${body.algorithm} in ${fmt(body.timing_ms.total, 0)} ms.`, "ok");
   } catch (err) {
     overlay(preview, err.problem, camera);
+    await showLamps(meta.building_id, 0).catch(() => {});
     $("#fix-caption").textContent = "No fix.";
     $("#estimates").replaceChildren();
     const what = err.status === 403

@@ -320,7 +320,7 @@ export class Plan {
   #north(w) {
     const { ctx } = this;
     const cx = w - 40;
-    const cy = 80;
+    const cy = 100; // below the zoom buttons
     // North in the plan: +y turned counter-clockwise by the bearing of +y (DESIGN section 3).
     const known = this.rotationDeg !== null;
     const a = known ? (this.rotationDeg * Math.PI) / 180 : 0;
@@ -346,6 +346,8 @@ export class Plan {
     ctx.fillStyle = COLORS.text;
     ctx.fillText(known ? "N" : "+y", cx, cy + 22);
     ctx.textAlign = "start";
+    Object.assign(this.canvas.dataset, { north: known ? String(this.rotationDeg) : "unknown",
+      northX: String(cx), northY: String(cy) });
   }
 
   #listen() {
