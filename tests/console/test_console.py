@@ -412,6 +412,80 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
         f"(target <= 1000 ms)"
     )
     tab.shot("level-500-desktop")
+
+    # 2,000 lamps: the cost of one redraw while panning and zooming (a frame is 16.7 ms).
+    more = [
+        {
+            **row,
+            "lamp_id": f"H-{i:04d}",
+            "position": {"x": 0.5 + 2.0 * (i % 50), "y": 60 + 2.5 * (i // 50), "z": 3.0},
+        }
+        for i, row in enumerate(rows * 3)
+    ]
+    with _admin(live) as admin:
+        r = admin.post("/v1/buildings/big/lamps:import", json=more)
+        assert r.status_code == 200, r.text
+    tab.page.reload()
+    tab.page.wait_for_function(
+        "() => document.querySelector('#level-plan').dataset.lamps === '2000'"
+    )
+    paints = tab.page.evaluate(_PAN_ZOOM_JS)
+    paints.sort()
+    print(
+        f"redraw of a level with 2000 lamps while panning/zooming (40 steps): median "
+        f"{paints[len(paints) // 2]:.1f} ms, max {paints[-1]:.1f} ms (a frame: 16.7 ms)"
+    )
+    tab.shot("level-2000-desktop")
+    tab.assert_clean()
+
+
+_PAN_ZOOM_JS = """async () => {
+  const c = document.querySelector('#level-plan');
+  const keys = ['+', 'ArrowLeft', '+', 'ArrowUp', '-', 'ArrowRight', '-', 'ArrowDown'];
+  const out = [];
+  for (let i = 0; i < 40; i++) {
+    await new Promise((done) => {
+      c.addEventListener('plan-drawn', done, { once: true });
+      c.dispatchEvent(new KeyboardEvent('keydown', { key: keys[i % keys.length], bubbles: true }));
+    });
+    out.push(Number(c.dataset.paintMs));
+  }
+  return out;
+}"""
+
+
+def test_the_console_works_from_the_keyboard(tabs: Any) -> None:
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/lab/level/0")
+    p.get_by_role("button", name="L-017", exact=True).wait_for()
+    # A route change takes the focus to the view's heading (a screen reader announces it).
+    assert p.evaluate("() => document.activeElement.id") == "level-title"
+    # The skip link shows when focused and takes focus to the content.
+    p.focus(".skip")
+    assert p.eval_on_selector(".skip", "e => e.getBoundingClientRect().left") >= 0
+    p.keyboard.press("Enter")
+    assert p.evaluate("() => document.activeElement.id") == "main"
+    # A lamp opens with Enter on its button; the focus is visible.
+    button = p.get_by_role("button", name="L-017", exact=True)
+    button.focus()
+    p.keyboard.press("Enter")
+    p.locator("#lamp-panel-title").get_by_text("Lamp L-017").wait_for()
+    p.focus("#lf-z")
+    p.keyboard.press("Shift+Tab")
+    p.keyboard.press("Tab")
+    outline = p.evaluate("() => getComputedStyle(document.activeElement).outlineStyle")
+    assert outline == "solid"
+    # The plan pans and zooms from the keyboard.
+    p.focus("#level-plan")
+    before = _view(tab, "#level-plan")
+    p.keyboard.press("+")
+    p.wait_for_timeout(100)
+    p.keyboard.press("ArrowLeft")
+    p.wait_for_timeout(100)
+    after = _view(tab, "#level-plan")
+    assert after[0] > before[0] * 1.2
     tab.assert_clean()
 
 

@@ -91,7 +91,10 @@ async function createBuilding(ev) {
   }
 }
 
+let routeSeq = 0;
+
 async function route() {
+  const seq = ++routeSeq;
   if (!getKey()) {
     showView("view-signin");
     $("#signin-key").focus();
@@ -112,7 +115,8 @@ async function route() {
   } else {
     await showBuildings();
   }
-  focusMain();
+  // Only the latest navigation moves the focus (an earlier one may finish after it).
+  if (seq === routeSeq) focusMain();
 }
 
 function start() {
@@ -139,6 +143,11 @@ function start() {
     route();
   });
   $("#building-form").addEventListener("submit", createBuilding);
+  // The skip link moves the focus only: its #main must not become a route.
+  $(".skip").addEventListener("click", (ev) => {
+    ev.preventDefault();
+    $("#main").focus();
+  });
   window.addEventListener("hashchange", route);
   route();
 }

@@ -155,6 +155,7 @@ export class Plan {
   }
 
   #paint() {
+    const t0 = performance.now();
     const { ctx } = this;
     const w = this.canvas.clientWidth;
     const hgt = this.canvas.clientHeight;
@@ -162,7 +163,7 @@ export class Plan {
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, hgt);
     this.#grid(w, hgt);
-    this.#lampsLayer();
+    this.#lampsLayer(w, hgt);
     for (const f of this.fixes) this.#fix(f);
     this.#scaleBar(hgt);
     this.#north(w);
@@ -170,6 +171,7 @@ export class Plan {
     Object.assign(this.canvas.dataset, {
       scale: this.scale.toFixed(4), ox: this.ox.toFixed(2), oy: this.oy.toFixed(2),
       lamps: String(this.lamps.length), fixes: String(this.fixes.length),
+      paintMs: (performance.now() - t0).toFixed(2),
     });
     this.canvas.dispatchEvent(new CustomEvent("plan-drawn", { detail: { lamps: this.lamps.length } }));
   }
@@ -202,14 +204,19 @@ export class Plan {
     ctx.stroke();
   }
 
-  #lampsLayer() {
+  #lampsLayer(w, hgt) {
     const { ctx } = this;
-    const labels = this.lamps.length <= 150 || this.scale >= 40;
+    // Only what is on screen: zoomed in on a large level, most lamps are not.
+    const visible = this.lamps.filter((l) => {
+      const [x, y] = this.toScreen(l.position.x, l.position.y);
+      return x > -60 && y > -60 && x < w + 200 && y < hgt + 60;
+    });
+    const labels = visible.length <= 150 || this.scale >= 40;
     ctx.font = "12px system-ui, sans-serif";
     ctx.textBaseline = "middle";
     // One path per colour: thousands of lamps cost a handful of fills.
     const bySeverity = new Map();
-    for (const l of this.lamps) {
+    for (const l of visible) {
       const key = l.severity || "ok";
       if (!bySeverity.has(key)) bySeverity.set(key, []);
       bySeverity.get(key).push(l);
@@ -230,7 +237,7 @@ export class Plan {
     }
     if (labels) {
       ctx.fillStyle = COLORS.text;
-      for (const l of this.lamps) {
+      for (const l of visible) {
         const [x, y] = this.toScreen(l.position.x, l.position.y);
         ctx.fillText(l.lamp_id, x + this.#radius(l) + 3, y);
       }
