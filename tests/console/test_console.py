@@ -614,6 +614,15 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     sx, sy = _on_screen(tab, "#fixes-plan", fix["x"], fix["y"])
     assert _pixel(tab, "#fixes-plan", sx, sy) == (173, 20, 87)  # the fix colour, #ad1457
     tab.shot("fixes-desktop")
+    # A logged frame fix keeps its features: the inspector re-runs them through /v1/locate.
+    p.get_by_role("button", name="Inspect").first.click()
+    p.locator("#frame-message").get_by_text("located again with").wait_for()
+    assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
+    assert f"x {fix['x']:.3f} m, y {fix['y']:.3f} m" in p.inner_text("#fix-caption")
+    assert _centroid(tab, "#frame-canvas", IDENTIFIED, tol=30)["n"] > 50
+    tab.shot("frame-from-fix-log-desktop")
+    tab.open(f"#/b/{bid}/fixes")
+    p.locator("#fixes-message").get_by_text("with a position").wait_for()
     p.fill("#fx-device", "someone-else")
     p.click("#fixes-form button[type=submit]")
     p.locator("#fixes-message").get_by_text("0 fixes").wait_for()

@@ -28,8 +28,8 @@ export class ApiError extends Error {
  * Call the API. `body` is JSON unless it is FormData, a Blob or a string (sent as given with
  * `type`). Returns {data, etag, response}; throws ApiError for any non-2xx answer.
  */
-export async function api(method, path, { body, type, ifMatch, accept } = {}) {
-  const headers = { "X-API-Key": getKey() || "" };
+export async function api(method, path, { body, type, ifMatch, accept, headers: extra } = {}) {
+  const headers = { "X-API-Key": getKey() || "", ...extra };
   let payload = body;
   if (body !== undefined && !(body instanceof FormData) && !(body instanceof Blob)
       && typeof body !== "string") {
@@ -85,6 +85,10 @@ export async function whoAmI() {
     throw err;
   }
 }
+
+/** The console's locate calls say so, as an app would with its own id: a building's fix log
+ * then tells them from the phones' (and `device_id=onelamp-console` filters them). */
+export const CONSOLE_DEVICE = { "X-Device-ID": "onelamp-console" };
 
 export function enc(part) {
   return encodeURIComponent(part);

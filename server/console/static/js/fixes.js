@@ -5,6 +5,7 @@ import { api, ApiError, enc, listAll } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
 import { COLORS, Plan } from "./plan.js";
 import { wireZoom } from "./level.js";
+import { inspectFeatures } from "./frame.js";
 
 const state = { plan: null, buildingId: null };
 
@@ -38,7 +39,10 @@ async function load() {
       h("td", {}, `${new Date(f.created_at).toLocaleString()} (${age(f.created_at)})`),
       h("td", {}, f.outcome), h("td", {}, f.algorithm || "—"),
       h("td", { class: "num" }, fmt(f.result?.position?.x)), h("td", { class: "num" }, fmt(f.result?.position?.y)),
-      h("td", { class: "num" }, fmt(f.result?.accuracy?.horizontal_m)))));
+      h("td", { class: "num" }, fmt(f.result?.accuracy?.horizontal_m)),
+      h("td", {}, f.result?.features
+        ? h("button", { type: "button", onclick: () => inspectFeatures(f.result.features, age(f.created_at)) }, "Inspect")
+        : "—"))));
     setMessage(msg, `${fixes.length} fixes in the last ${hours} h (${located.length} with a position).`);
   } catch (err) {
     const text = err instanceof ApiError && err.status === 404 ? `${err.message}` : err.message;

@@ -3,14 +3,20 @@
 // it was identified as or why not) and the fix on the level plan with its 95 % ellipse and
 // heading (and every algorithm's estimate when "all" was asked).
 
-import { api, enc, listAll } from "./api.js";
+import { api, CONSOLE_DEVICE, enc, listAll } from "./api.js";
 import { $, fmt, h, setMessage, signalText } from "./dom.js";
 import { COLORS, Plan } from "./plan.js";
 import { wireZoom } from "./level.js";
 
 const PREVIEW_MAX_PX = 1280;
 const OVERLAY = { identified: "#00e676", unidentified: "#ff9100", beacon: "#40c4ff", stripes: "#ffea00" };
-const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null };
+const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null };
+
+/** Open the inspector on a logged fix's features (the fix log keeps them, never the frame). */
+export function inspectFeatures(features, when) {
+  state.pending = { features, when };
+  location.hash = "#/frame";
+}
 
 /** Sensor-grid pixel -> stored-frame pixel for a frame stored turned by 90° (server/vision/turn.py). */
 export function sensorToStored(flags, width, height) {
@@ -27,7 +33,7 @@ function stripeAxis(flags, camera) {
 
 /** Draw one detection; `view` maps stored-frame pixels to the canvas: (u - ox) · scale. */
 function drawDetection(ctx, det, map, view, axis) {
-  const { scale, ox = 0, oy = 0 } = view;
+  const { scale, ox = 0, oy = 0, label = true } = view;
   const color = det.identified ? OVERLAY.identified : OVERLAY.unidentified;
   const [cu, cv] = map(det.center_px);
   const [x, y] = [(cu - ox) * scale, (cv - oy) * scale];
@@ -76,6 +82,7 @@ function drawDetection(ctx, det, map, view, axis) {
     ctx.arc((bu - ox) * scale, (bv - oy) * scale, 5, 0, 2 * Math.PI);
     ctx.stroke();
   }
+  if (!label) return;
   // The label in white on black, so the outline's colour marks only the outline and centre.
   ctx.font = "bold 14px system-ui, sans-serif";
   ctx.textBaseline = "bottom";
@@ -130,8 +137,8 @@ function crop(det, map, axis) {
   const ctx = canvas.getContext("2d");
   ctx.fillStyle = "#000";
   ctx.fillRect(0, 0, CROP_PX, CROP_PX);
-  ctx.drawImage(state.bitmap, ox, oy, size, size, 0, 0, CROP_PX, CROP_PX);
-  drawDetection(ctx, det, map, { scale, ox, oy }, axis);
+  if (state.bitmap) ctx.drawImage(state.bitmap, ox, oy, size, size, 0, 0, CROP_PX, CROP_PX);
+  drawDetection(ctx, det, map, { scale, ox, oy, label: false }, axis);
   return canvas;
 }
 
@@ -149,6 +156,41 @@ async function drawPreview(file) {
   canvas.dataset.width = String(bmp.width);
   canvas.dataset.height = String(bmp.height);
   return { ctx, scale, width: bmp.width, height: bmp.height };
+}
+
+/** A blank frame of the camera's size, for features whose frame was not kept. */
+function blankPreview(camera) {
+  state.bitmap?.close?.();
+  state.bitmap = null;
+  const canvas = $("#frame-canvas");
+  const scale = Math.min(1, PREVIEW_MAX_PX / camera.width);
+  canvas.width = Math.round(camera.width * scale);
+  canvas.height = Math.round(camera.height * scale);
+  const ctx = canvas.getContext("2d");
+  ctx.fillStyle = "#222";
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  canvas.dataset.scale = String(scale);
+  return { ctx, scale, width: camera.width, height: camera.height };
+}
+
+/** Re-run a logged fix's features through POST /v1/locate and show them. */
+async function runPending() {
+  const { features, when } = state.pending;
+  state.pending = null;
+  const msg = $("#frame-message");
+  const camera = features.camera || state.cameras.find((c) => c.camera_id === features.camera_id);
+  if (!camera) { setMessage(msg, `Camera ${features.camera_id} is not registered any more.`, "error"); return; }
+  const preview = blankPreview(camera);
+  try {
+    const { data: body } = await api("POST", "/v1/locate", { body: features, headers: CONSOLE_DEVICE });
+    overlay(preview, { ...body, features, unidentified: [] }, camera);
+    await showFix(body, features.building_id);
+    setMessage(msg, `The features of the fix of ${when}, located again with ${body.algorithm} (the frame itself was not kept).`, "ok");
+  } catch (err) {
+    overlay(preview, { features, quality_flags: [] }, camera);
+    setMessage(msg, `No fix from the logged features: ${err.message}`, "error");
+  }
+  $("#frame-caption").textContent = `What the frame pipeline measured in a ${camera.width} × ${camera.height} px frame (not kept).`;
 }
 
 function overlay(preview, body, camera) {
@@ -240,7 +282,7 @@ async function submit(ev) {
   data.append("meta", JSON.stringify(meta));
   state.plan.setFixes([]);
   try {
-    const { data: body } = await api("POST", "/v1/locate/frame", { body: data });
+    const { data: body } = await api("POST", "/v1/locate/frame", { body: data, headers: CONSOLE_DEVICE });
     overlay(preview, body, camera);
     await showFix(body, meta.building_id);
     setMessage(msg, `Located with ${body.algorithm} in ${fmt(body.timing_ms.total, 0)} ms.`, "ok");
@@ -281,6 +323,7 @@ export async function showFrame(buildingId, canLocate) {
     cSel.replaceChildren(...cameras.map((c) => h("option", { value: c.camera_id, selected: c.camera_id === cam },
       `${c.camera_id} (${c.width} × ${c.height})`)));
     state.lampsByBuilding.clear();
+    if (state.pending) await runPending();
   } catch (err) {
     setMessage(msg, err.message, "error");
   }
