@@ -101,6 +101,23 @@ def test_console_files_carry_a_strict_policy_and_nothing_else_is_served(live: Li
         assert not [p for p in c.get("/openapi.json").json()["paths"] if "console" in p]
 
 
+def test_the_page_itself_cannot_reach_another_host(tabs: Any) -> None:
+    # The browser enforces the policy: a script's call to another origin never leaves.
+    tab = tabs()
+    tab.open()
+    outcome = tab.page.evaluate(
+        """async () => {
+          try { await fetch('http://192.0.2.1/x'); return 'sent'; }
+          catch (e) { return 'refused'; }
+        }"""
+    )
+    assert outcome == "refused"
+    assert any("Content Security Policy" in e for e in tab.errors), tab.errors
+    assert not tab.foreign
+    tab.errors.clear()
+    tab.assert_clean()
+
+
 # --------------------------------------------------------------------------- sign-in
 
 
@@ -224,6 +241,21 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
     assert abs(pos["x"] - 2.0) < 2 / scale and abs(pos["y"] - 2.0) < 2 / scale, pos
     p.click("#lamp-move")
 
+    # A new lamp can be placed by tapping the plan.
+    p.click("#lamp-add")
+    p.mouse.click(*_plan_to_page(tab, "#level-plan", *_on_screen(tab, "#level-plan", 3.5, 2.5)))
+    p.locator("#lamp-message").get_by_text("Placed at").wait_for()
+    assert abs(float(p.input_value("#lf-x")) - 3.5) < 2 / scale
+    assert abs(float(p.input_value("#lf-y")) - 2.5) < 2 / scale
+    p.fill("#lf-id", "C-1")
+    p.select_option("#lf-scheme", "itf")
+    p.fill("#lf-code", "36")
+    p.click("#lamp-save")
+    p.locator("#lamp-message").get_by_text("Lamp C-1 saved.").wait_for()
+    with _admin(live) as admin:
+        c1 = admin.get("/v1/buildings/site/lamps/C-1").json()
+    assert c1["modulation"]["code"] == "36" and abs(c1["position"]["x"] - 3.5) < 2 / scale
+
     # Delete takes two presses.
     p.get_by_role("button", name="B-2", exact=True).click()
     p.locator("#lamp-panel-title").get_by_text("Lamp B-2").wait_for()
@@ -239,7 +271,7 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
     phone.shot("buildings-phone")
     phone.open("#/b/site/level/0")
     phone.page.wait_for_function(
-        "() => document.querySelector('#level-plan').dataset.lamps === '3'"
+        "() => document.querySelector('#level-plan').dataset.lamps === '4'"
     )
     phone.shot("level-phone")
     tab.assert_clean(allowed_statuses=(422,))

@@ -246,8 +246,17 @@ function startCreate() {
   state.plan.select(null);
   const [x, y] = state.plan.toWorld(state.plan.canvas.clientWidth / 2, state.plan.canvas.clientHeight / 2);
   fillForm({ lamp_id: "", position: { x: +x.toFixed(2), y: +y.toFixed(2), z: 2.5 }, diameter_m: 0.15 });
-  setMessage($("#lamp-message"), "");
+  setMessage($("#lamp-message"), "Tap the plan where the lamp is, or type its position.");
   $("#lf-id").focus();
+}
+
+/** A tap on an empty spot of the plan places the lamp being added there. */
+function placeNew(x, y) {
+  if (!state.creating) return;
+  const f = $("#lamp-form");
+  f.x.value = x.toFixed(3);
+  f.y.value = y.toFixed(3);
+  setMessage($("#lamp-message"), `Placed at x ${x.toFixed(3)}, y ${y.toFixed(3)}: fill in the rest and create it.`);
 }
 
 async function runCheck() {
@@ -357,7 +366,7 @@ function wire() {
   wired = true;
   const canvas = $("#level-plan");
   state.plan = new Plan(canvas, {
-    onSelect: (lamp) => lamp && selectLamp(lamp.lamp_id),
+    onSelect: (lamp, x, y) => (lamp ? selectLamp(lamp.lamp_id) : placeNew(x, y)),
     onHover: showTip,
     onMove: moveLamp,
   });

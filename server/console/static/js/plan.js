@@ -396,7 +396,7 @@ export class Plan {
       if (drag.lamp && drag.moved) {
         this.onMove(drag.lamp, drag.start);
       } else if (!drag.moved) {
-        this.onSelect(drag.hitLamp);
+        this.onSelect(drag.hitLamp, ...this.toWorld(ev.offsetX, ev.offsetY));
         this.onHover(drag.hitLamp, ev.offsetX, ev.offsetY);
       }
       drag = null;
