@@ -645,6 +645,13 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     p.locator("#fixes-message").get_by_text("1 fixes").wait_for()
     sx, sy = _on_screen(tab, "#fixes-plan", fix["x"], fix["y"])
     assert _pixel(tab, "#fixes-plan", sx, sy) == (173, 20, 87)  # the fix colour, #ad1457
+    # The heat map tints the fix's 0.5 m square by its stated radius (< 5 cm: green).
+    assert p.eval_on_selector("#fixes-plan", "c => c.dataset.cells") == "1"
+    corner = _on_screen(tab, "#fixes-plan", 0.48, 0.48)
+    r, g, b = _pixel(tab, "#fixes-plan", *corner)
+    assert g > r + 40 and g > b + 40, (r, g, b)
+    outside = _on_screen(tab, "#fixes-plan", 0.73, 0.21)
+    assert _pixel(tab, "#fixes-plan", *outside) == (255, 255, 255)
     tab.shot("fixes-desktop")
     # A logged frame fix keeps its features: the inspector re-runs them through /v1/locate.
     p.get_by_role("button", name="Inspect").first.click()

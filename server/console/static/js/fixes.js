@@ -9,6 +9,30 @@ import { inspectFeatures } from "./frame.js";
 
 const state = { plan: null, buildingId: null };
 
+const CELL_M = 0.5;
+// The stated 95 % radius of a cell's fixes (their median), from good to poor.
+const BANDS = [[0.05, "rgba(30,125,50,0.45)", "< 5 cm"], [0.15, "rgba(124,179,66,0.45)", "5–15 cm"],
+  [0.5, "rgba(251,192,45,0.5)", "15–50 cm"], [Infinity, "rgba(198,40,40,0.45)", "> 50 cm"]];
+
+/** The fixes binned into squares of CELL_M, each tinted by its median stated 95 % radius. */
+export function accuracyCells(located) {
+  const bins = new Map();
+  for (const f of located) {
+    const r = f.result.accuracy?.horizontal_m;
+    if (!Number.isFinite(r)) continue;
+    const [i, j] = [Math.floor(f.result.position.x / CELL_M), Math.floor(f.result.position.y / CELL_M)];
+    const key = `${i},${j}`;
+    if (!bins.has(key)) bins.set(key, { i, j, radii: [] });
+    bins.get(key).radii.push(r);
+  }
+  return [...bins.values()].map(({ i, j, radii }) => {
+    radii.sort((a, b) => a - b);
+    const median = radii[Math.floor(radii.length / 2)];
+    const band = BANDS.find(([limit]) => median < limit);
+    return { x0: i * CELL_M, y0: j * CELL_M, size: CELL_M, color: band[1], median, n: radii.length };
+  });
+}
+
 function age(iso) {
   const s = Math.max(0, (Date.now() - Date.parse(iso)) / 1000);
   if (s < 90) return `${Math.round(s)} s ago`;
@@ -34,6 +58,9 @@ async function load() {
       x: f.result.position.x, y: f.result.position.y, r95: f.result.accuracy?.horizontal_m ?? NaN,
       heading_deg: f.result.heading_deg ?? NaN, color: COLORS.fix, small: true, label: age(f.created_at),
     })));
+    const cells = $("#fx-heat").checked ? accuracyCells(located) : [];
+    state.plan.setCells(cells);
+    state.plan.canvas.dataset.cells = String(cells.length);
     state.plan.fit();
     $("#fixes-table tbody").replaceChildren(...fixes.map((f) => h("tr", {},
       h("td", {}, `${new Date(f.created_at).toLocaleString()} (${age(f.created_at)})`),
@@ -55,6 +82,9 @@ export async function showFixes(buildingId) {
     state.plan = new Plan($("#fixes-plan"));
     wireZoom($("#fixes-plan").parentElement, state.plan);
     $("#fixes-form").addEventListener("submit", (ev) => { ev.preventDefault(); load(); });
+    $("#fx-heat").addEventListener("change", load);
+    $("#fx-legend").replaceChildren(`Heat map: median stated 95 % radius per ${CELL_M} m square: `,
+      ...BANDS.map(([, color, text]) => h("span", { class: `band band-${BANDS.findIndex((b) => b[1] === color)}` }, text)));
   }
   state.buildingId = buildingId;
   $("#fixes-title").textContent = `Fixes · ${buildingId}`;

@@ -36,6 +36,7 @@ export class Plan {
     this.ctx = canvas.getContext("2d");
     this.lamps = [];
     this.fixes = [];
+    this.cells = [];
     this.selected = null;
     this.rotationDeg = null; // compass bearing of +y; null without a georeference
     this.scale = 50; // CSS pixels per metre
@@ -61,6 +62,12 @@ export class Plan {
 
   setFixes(fixes) {
     this.fixes = fixes;
+    this.draw();
+  }
+
+  /** Squares of the plan to tint (a heat map): [{x0, y0, size, color}] in metres. */
+  setCells(cells) {
+    this.cells = cells;
     this.draw();
   }
 
@@ -163,6 +170,11 @@ export class Plan {
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, hgt);
     this.#grid(w, hgt);
+    for (const c of this.cells) {
+      const [x, y] = this.toScreen(c.x0, c.y0 + c.size);
+      ctx.fillStyle = c.color;
+      ctx.fillRect(x, y, c.size * this.scale, c.size * this.scale);
+    }
     this.#lampsLayer(w, hgt);
     for (const f of this.fixes) this.#fix(f);
     this.#scaleBar(hgt);
