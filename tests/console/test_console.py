@@ -560,6 +560,9 @@ def test_no_serious_accessibility_violations_in_any_view(
         report["level"] = _serious_violations(tab)
         _inspect(tab, root, line)
         report["frame"] = _serious_violations(tab)
+        tab.open("#/b/lab/fixes")
+        tab.page.locator("#fixes-message").get_by_text("fixes in the last").wait_for()
+        report["fixes"] = _serious_violations(tab)
         assert not any(report.values()), report
         # The checker is live: an input without a label is caught.
         tab.page.evaluate(
