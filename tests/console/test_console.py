@@ -284,6 +284,48 @@ def _plan_to_page(tab: Tab, canvas: str, sx: float, sy: float) -> tuple[float, f
     return box["x"] + sx, box["y"] + sy
 
 
+def test_an_edit_changes_only_what_was_edited(tabs: Any, live: Live) -> None:
+    lamp = {
+        "lamp_id": "L-030",
+        "level": 0,
+        "position": {"x": 1.5, "y": 1.5, "z": 2.0},
+        "diameter_m": 0.14,
+        "modulation": {"scheme": "itf", "code": "58", "unit_hz": 10000, "quiet_units": 12},
+    }
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings/lab/lamps", json=lamp).status_code == 201
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    tab.open("#/b/lab/level/0")
+    p = tab.page
+    p.get_by_role("button", name="L-030", exact=True).click()
+    p.locator("#lamp-panel-title").get_by_text("Lamp L-030").wait_for()
+    p.click("#lamp-save")
+    p.locator("#lamp-message").get_by_text("Nothing changed.").wait_for()
+    p.fill("#lf-z", "2.4")
+    with p.expect_request("**/lamps/L-030") as sent:
+        p.click("#lamp-save")
+    assert sent.value.method == "PATCH" and json.loads(sent.value.post_data or "{}") == {
+        "position": {"x": 1.5, "y": 1.5, "z": 2.4}
+    }
+    p.locator("#lamp-message").get_by_text("Lamp L-030 saved.").wait_for()
+    p.fill("#lf-code", "60")
+    with p.expect_response("**/lamps/L-030") as answer:
+        p.click("#lamp-save")
+    assert answer.value.status == 200
+    with _admin(live) as admin:
+        got = admin.get("/v1/buildings/lab/lamps/L-030").json()
+    assert got["position"]["z"] == 2.4
+    assert got["modulation"] == {
+        "scheme": "itf",
+        "code": "60",
+        "unit_hz": 10000,
+        "wide_ratio": 3,
+        "quiet_units": 12,
+    }
+    tab.assert_clean()
+
+
 def test_a_concurrent_edit_shows_the_conflict_message(tabs: Any, live: Live) -> None:
     a, b = tabs(), tabs()
     for tab in (a, b):

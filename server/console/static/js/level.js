@@ -133,18 +133,29 @@ function replaceLamp(data) {
   else state.lamps.push(data);
 }
 
-function formBody(f) {
+const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+
+/**
+ * The form as a lamp body. Editing an existing lamp (`original`), only what changed is sent
+ * (a PATCH), and a modulation keeps the fields the form does not show (an ITF lamp's
+ * unit_hz, wide_ratio and quiet_units).
+ */
+function formBody(f, original = null) {
   const num = (v) => (v === "" ? undefined : Number(v));
-  const modulation = f.scheme.value === "pwm"
+  let modulation = f.scheme.value === "pwm"
     ? { scheme: "pwm", frequency_hz: num(f.frequency_hz.value), duty: num(f.duty.value) }
     : { scheme: "itf", code: f.code.value.trim() };
+  if (original && original.modulation.scheme === modulation.scheme) {
+    modulation = { ...original.modulation, ...modulation };
+  }
   const body = {
     level: state.ordinal,
     position: { x: num(f.x.value), y: num(f.y.value), z: num(f.z.value) },
     modulation,
   };
   if (f.diameter_m.value !== "") body.diameter_m = num(f.diameter_m.value);
-  return body;
+  if (!original) return body;
+  return Object.fromEntries(Object.entries(body).filter(([k, v]) => !same(v, original[k])));
 }
 
 /** The message for a failed write: a 412 means another writer came first. */
@@ -164,9 +175,13 @@ async function saveLamp(ev) {
   ev.preventDefault();
   const f = ev.target;
   const msg = $("#lamp-message");
-  const body = formBody(f);
+  const body = formBody(f, state.creating ? null : state.selected);
   const base = `/v1/buildings/${enc(state.buildingId)}/lamps`;
   const lampId = f.lamp_id.value.trim();
+  if (!state.creating && Object.keys(body).length === 0) {
+    setMessage(msg, "Nothing changed.");
+    return;
+  }
   try {
     let res;
     if (state.creating) {
