@@ -167,7 +167,7 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
     p = tab.page
     tab.sign_in(ADMIN_KEY)
     tab.shot("buildings-desktop")
-    p.click("summary")
+    p.get_by_text("New building").click()
     p.fill("#nb-id", "site")
     p.fill("#nb-name", "Site")
     p.click("#building-form button[type=submit]")
@@ -265,6 +265,17 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
     with _admin(live) as admin:
         assert admin.get("/v1/buildings/site/lamps/B-2").status_code == 404
     tab.shot("level-desktop")
+
+    # A second level, from the buildings list.
+    tab.open("#/buildings")
+    card = p.locator(".cards > li", has_text="id site")
+    card.locator("summary", has_text="Add level").click()
+    card.get_by_label("Short name").fill("1")
+    card.get_by_role("button", name="Add level").click()
+    p.get_by_role("link", name="Level 1 (1)").wait_for()
+    with _admin(live) as admin:
+        levels = admin.get("/v1/buildings/site/levels").json()["items"]
+    assert [lv["ordinal"] for lv in levels] == [0, 1]
 
     phone = tabs(PHONE, 2.0)
     phone.sign_in(ADMIN_KEY)

@@ -64,7 +64,9 @@ async function showBuildings() {
             ? levels.map((lv) => h("li", {}, h("a", { href: `#/b/${enc(b.building_id)}/level/${lv.ordinal}` },
               `Level ${lv.short_name} (${lv.ordinal})`)))
             : h("li", {}, "No levels yet")),
-        h("p", {}, h("a", { href: `#/b/${enc(b.building_id)}/fixes` }, "Fixes")));
+        h("p", {}, h("a", { href: `#/b/${enc(b.building_id)}/fixes` }, "Fixes"), " · ",
+          h("a", { href: `#/frame/${enc(b.building_id)}` }, "Inspect a frame")),
+        levelForm(b.building_id, levels));
     }));
     list.replaceChildren(...(cards.length ? cards : [h("li", {}, "No buildings yet: create one below.")]));
     setMessage(msg, "");
@@ -72,6 +74,32 @@ async function showBuildings() {
     list.replaceChildren();
     setMessage(msg, err.message, "error");
   }
+}
+
+/** "Add level" for one building: ordinal, short name, elevation. */
+function levelForm(buildingId, levels) {
+  const id = (k) => `nl-${buildingId}-${k}`;
+  const next = levels.length ? Math.max(...levels.map((lv) => lv.ordinal)) + 1 : 0;
+  const form = h("form", { class: "grid-form" },
+    h("label", { for: id("ordinal") }, "Ordinal"),
+    h("input", { id: id("ordinal"), name: "ordinal", type: "number", step: 1, value: next, required: true }),
+    h("label", { for: id("short") }, "Short name"),
+    h("input", { id: id("short"), name: "short_name", required: true, maxlength: 32 }),
+    h("label", { for: id("elev") }, "Elevation (m)"),
+    h("input", { id: id("elev"), name: "elevation_m", type: "number", step: "any", value: 0 }),
+    h("button", { type: "submit" }, "Add level"));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    try {
+      await api("POST", `/v1/buildings/${enc(buildingId)}/levels`, { body: {
+        ordinal: Number(form.ordinal.value), short_name: form.short_name.value.trim(),
+        elevation_m: Number(form.elevation_m.value || 0) } });
+      await showBuildings();
+    } catch (err) {
+      setMessage($("#buildings-message"), err.message, "error");
+    }
+  });
+  return h("details", {}, h("summary", {}, "Add level"), form);
 }
 
 async function createBuilding(ev) {
