@@ -145,6 +145,22 @@ def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_o
     tab.assert_clean(allowed_statuses=(401,))
 
 
+def test_a_survey_key_surveys_but_is_told_the_inspector_needs_locate(tabs: Any, live: Live) -> None:
+    with _admin(live) as admin:
+        r = admin.post("/v1/keys", json={"name": "installer", "scopes": ["survey"]})
+        assert r.status_code == 201, r.text
+        secret = r.json()["secret"]
+    tab = tabs()
+    tab.sign_in(secret)
+    assert "scopes: survey" in tab.page.inner_text("#who")
+    tab.page.get_by_role("link", name="Level G (0)").first.click()
+    tab.page.get_by_role("button", name="L-017", exact=True).wait_for()
+    tab.open("#/frame")
+    tab.page.locator("#frame-message").get_by_text("survey scope only").wait_for()
+    # /v1/ping refuses a key without locate: that 403 is how the console learns its scopes.
+    tab.assert_clean(allowed_statuses=(403,))
+
+
 # --------------------------------------------------------------------------- surveying
 
 
