@@ -238,6 +238,16 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
         p.click("#export-csv")
     text = Path(dl.value.path()).read_text()
     assert text.splitlines()[0].startswith("lamp_id") and "A-1" in text and "B-2" in text
+    # GeoJSON out, and back in with upsert: every lamp updated, none created.
+    with p.expect_download() as dl:
+        p.click("#export-geojson")
+    geojson = tmp_path / "site-lamps.geojson"
+    geojson.write_text(Path(dl.value.path()).read_text())
+    assert len(json.loads(geojson.read_text())["features"]) == 4
+    p.select_option("#import-mode", "upsert")
+    p.set_input_files("#import-file", str(geojson))
+    p.locator("#level-message").get_by_text("0 created, 4 updated").wait_for()
+    p.select_option("#import-mode", "create")
 
     # Move A-1 by dragging it on the plan; the service has it where it was dropped.
     p.get_by_role("button", name="A-1", exact=True).click()
