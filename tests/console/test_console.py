@@ -427,10 +427,16 @@ def _inspect(tab: Tab, root: Path, line: dict) -> dict:
     euler = line["meta"]["orientation"]["euler_deg"]
     for k in ("yaw", "pitch", "roll"):
         p.fill(f"#ff-{k}", str(euler[k]))
+    p.fill("#ff-height", str(line["meta"]["receiver_height_m"]))
     p.set_input_files("#ff-image", str(root / line["file"]))
     with p.expect_response("**/v1/locate/frame") as answer:
         p.click("#frame-form button[type=submit]")
     body = answer.value.json()
+    sent = json.loads(
+        answer.value.request.post_data_buffer.split(b'name="meta"\r\n\r\n')[1].split(b"\r\n")[0]
+    )
+    assert sent["receiver_height_m"] == line["meta"]["receiver_height_m"]
+    assert sent["orientation"]["euler_deg"]["yaw"] == pytest.approx(euler["yaw"])
     p.locator("#frame-message").get_by_text("Located with").wait_for()
     p.wait_for_function("() => document.querySelector('#frame-plan').dataset.fixes !== '0'")
     p.wait_for_timeout(100)

@@ -258,6 +258,10 @@ function metaOf(form) {
   const meta = { building_id: form.querySelector("#ff-building").value,
     camera_id: form.querySelector("#ff-camera").value,
     algorithm: form.querySelector("#ff-algorithm").value };
+  const height = form.querySelector("#ff-height").value;
+  if (height !== "") meta.receiver_height_m = Number(height);
+  const hint = form.querySelector("#ff-hint").value.trim();
+  if (hint) meta.lamp_hint = hint;
   const angles = ["yaw", "pitch", "roll"].map((k) => form.querySelector(`#ff-${k}`).value);
   if (angles.some((v) => v !== "")) {
     const [yaw, pitch, roll] = angles.map((v) => (v === "" ? 0 : Number(v)));
