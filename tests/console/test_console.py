@@ -347,6 +347,11 @@ def test_an_edit_changes_only_what_was_edited(tabs: Any, live: Live) -> None:
     }
     p.locator("#lamp-message").get_by_text("Lamp L-030 saved.").wait_for()
     p.fill("#lf-code", "60")
+    # A survey check finishing meanwhile must not undo the edit in progress.
+    with p.expect_response("**/survey:check"):
+        p.click("#check-run")
+    p.wait_for_timeout(200)
+    assert p.input_value("#lf-code") == "60"
     with p.expect_response("**/lamps/L-030") as answer:
         p.click("#lamp-save")
     assert answer.value.status == 200

@@ -96,10 +96,14 @@ function fillForm(lamp) {
   $("#lamp-reload").hidden = state.creating;
   $("#lamp-save").textContent = state.creating ? "Create lamp" : "Save";
   disarmDelete();
+  renderFindings(state.creating ? null : lamp);
+  $("#lamp-panel-title").textContent = state.creating ? "New lamp" : `Lamp ${lamp.lamp_id}`;
+}
+
+function renderFindings(lamp) {
   const findings = lamp ? findingsOf(lamp.lamp_id) : [];
   $("#lamp-findings").replaceChildren(...findings.map((i) =>
     h("li", { class: `sev-${i.severity}` }, `${i.severity} (${i.kind}): ${i.detail}`)));
-  $("#lamp-panel-title").textContent = state.creating ? "New lamp" : `Lamp ${lamp.lamp_id}`;
 }
 
 function toggleScheme() {
@@ -292,7 +296,8 @@ async function runCheck() {
     $("#check-issues").replaceChildren(...data.issues.map((i) => h("li", { class: `sev-${i.severity}` },
       `${i.severity} · ${i.kind}${i.lamp_ids.length ? ` · ${i.lamp_ids.join(", ")}` : ""}: ${i.detail}`)));
     refreshPlan();
-    if (state.selected) fillForm(state.selected);
+    // Only the findings: the form may hold edits in progress.
+    if (state.selected && !state.creating) renderFindings(state.selected);
   } catch (err) {
     summary.textContent = `The check failed: ${err.message}`;
   }
