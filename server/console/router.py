@@ -67,6 +67,7 @@ class Asset:
 
 
 def _walk(folder: Traversable, prefix: str) -> dict[str, Asset]:
+    """The servable files under ``folder``, recursively, keyed by ``prefix`` + their path."""
     found: dict[str, Asset] = {}
     for entry in folder.iterdir():
         name = f"{prefix}{entry.name}"
@@ -83,7 +84,14 @@ def _walk(folder: Traversable, prefix: str) -> dict[str, Asset]:
 
 
 def load_assets() -> dict[str, Asset]:
-    """Every servable file under the package's ``static/`` folder, by its relative path."""
+    """Read the console's files.
+
+    Returns
+    -------
+    dict of str to Asset
+        Every file of a served kind (``_MEDIA_TYPES``) under the package's ``static/``
+        folder, by its path relative to it (``"js/app.js"``).
+    """
     return _walk(resources.files("server.console") / "static", "")
 
 
@@ -94,12 +102,31 @@ router = APIRouter(tags=["console"], dependencies=[Depends(limit_public)])
 
 @router.api_route("/console", methods=["GET", "HEAD"], include_in_schema=False)
 def console_root() -> Response:
-    # The page's relative module URLs resolve against /console/.
+    """Redirect to ``/console/``, against which the page's relative module URLs resolve."""
     return RedirectResponse("/console/", status_code=308, headers=SECURITY_HEADERS)
 
 
 @router.api_route("/console/{asset:path}", methods=["GET", "HEAD"], include_in_schema=False)
 def console_asset(asset: str, request: Request) -> Response:
+    """Serve one of the console's files.
+
+    Parameters
+    ----------
+    asset : str
+        The path under ``/console/``; empty for the page itself.
+    request : Request
+        Its ``If-None-Match`` is answered 304 when it names the file's ETag.
+
+    Returns
+    -------
+    Response
+        The file with the security headers, or 304.
+
+    Raises
+    ------
+    NotFound
+        For any path that is not one of the files (a problem response, 404).
+    """
     found = ASSETS.get(asset or "index.html")
     if found is None:
         raise NotFound("No such console file.")
