@@ -54,16 +54,24 @@ function refreshPlan({ tableLater = false } = {}) {
 }
 
 function renderTable(lamps) {
+  // A re-render (a survey check arriving, an edit saved) must not take the keyboard focus
+  // away from the lamp the user is on: give it back to that lamp's new button.
+  const focused = document.activeElement?.closest?.("#lamp-table")
+    ? document.activeElement.dataset.lampId : undefined;
   const rows = lamps.map((l) => {
     const n = findingsOf(l.lamp_id).length;
     return h("tr", { class: l.lamp_id === state.selected?.lamp_id ? "selected" : "" },
-      h("td", {}, h("button", { type: "button", onclick: () => selectLamp(l.lamp_id) }, l.lamp_id)),
+      h("td", {}, h("button", { type: "button", "data-lamp-id": l.lamp_id, onclick: () => selectLamp(l.lamp_id) }, l.lamp_id)),
       h("td", {}, signalText(l.modulation)),
       h("td", { class: "num" }, fmt(l.position.x)), h("td", { class: "num" }, fmt(l.position.y)),
       h("td", { class: "num" }, fmt(l.position.z)),
       h("td", { class: n ? `sev-${l.severity}` : "" }, n ? `${n} (${l.severity})` : "none"));
   });
   $("#lamp-table tbody").replaceChildren(...rows);
+  if (focused !== undefined) {
+    [...document.querySelectorAll("#lamp-table button[data-lamp-id]")]
+      .find((b) => b.dataset.lampId === focused)?.focus();
+  }
 }
 
 function showTip(lamp, x, y) {
