@@ -162,14 +162,20 @@ def _reading_disagrees(
     disagree, and the margin (of a model that blur or LED-chip texture can mislead) is no
     proof. The lamp stays unidentified with its hypotheses; geometry decides.
     """
-    if reading is None or reading.n_periods < MODEL_FIT_BELOW_PERIODS or len(hypotheses) < 2:
+    if reading is None or reading.n_periods < MODEL_FIT_BELOW_PERIODS or not hypotheses:
         return False
 
     def distance(h: SignalHypothesis) -> float:
         return abs(math.log(reading.frequency_hz / float(h.signal["frequency_hz"])))
 
     best = distance(hypotheses[0])
-    return best > 3.0 * row_time_sigma and any(distance(h) < best for h in hypotheses[1:])
+    spread = 3.0 * row_time_sigma
+    # Far beyond what the reading's own error allows, the best is not this lamp's signal
+    # even as the only one scored (an ITF packet or an unregistered lamp that the model's
+    # free pulse amplitudes bend onto a registered frequency).
+    if best > spread + READING_SPREAD / reading.n_periods:
+        return True
+    return best > spread and any(distance(h) < best for h in hypotheses[1:])
 
 
 @dataclass(frozen=True)
@@ -448,6 +454,10 @@ HYPOTHESES_SCORED = 3
 #: scored, up to ``SHORT_WINDOW_HYPOTHESES`` of them: the nearest three would leave the
 #: true signal out, and geometry could then only pick a wrong lamp.
 SHORT_WINDOW_SPREAD = 0.5
+#: From ``MODEL_FIT_BELOW_PERIODS`` periods on, the free reading is off by less than this
+#: log-ratio over the periods in view (bench_pwm_periods.py: p95 8-12 % at 2.5 periods,
+#: 3 % at four), beyond the row-time spread.
+READING_SPREAD = 0.3
 SHORT_WINDOW_HYPOTHESES = 12
 #: Candidate regions measured per frame, the strongest first: a ceiling full of lamps shows
 #: a dozen, and positioning needs three; beyond this a frame of glints and reflections would

@@ -72,3 +72,13 @@ def test_a_short_reading_does_not_overrule_the_model() -> None:
 def test_a_reading_within_the_row_time_spread_agrees() -> None:
     reading = _reading(4000.0 * math.exp(0.025), 4.0)  # 2.5 % off: within 3 sigma of 1 %
     assert not _reading_disagrees(_hypotheses(4000.0, 4250.0), reading, 0.01)
+
+
+@pytest.mark.parametrize("periods", [MODEL_FIT_BELOW_PERIODS, 4.0, 8.0])
+def test_the_only_registered_signal_is_refused_far_from_a_trustworthy_reading(periods) -> None:
+    # An ITF packet read as 2470 Hz PWM in a building whose only lamp sends 2000 Hz: the
+    # model bent its free pulse amplitudes onto 2000 Hz (seen on a rendered chen2024 frame).
+    assert _reading_disagrees(_hypotheses(2000.0), _reading(2470.0, periods), 0.01)
+    # A reading as far off as its own error allows still agrees.
+    near = 2000.0 * math.exp(0.03 + 0.25 / periods)
+    assert not _reading_disagrees(_hypotheses(2000.0), _reading(near, periods), 0.01)
