@@ -40,7 +40,9 @@ def _missing(what: str) -> None:
     pytest.skip(f"{what} is not available: apt-get install -y chromium; pip install playwright")
 
 
-@pytest.fixture(scope="session")
+# Package scope, not session: Playwright's sync API keeps an event loop running in the main
+# thread while it is open, and later tests that call asyncio.run() (the CLI's) would fail.
+@pytest.fixture(scope="package")
 def browser() -> Iterator[Any]:
     if not CHROMIUM.exists():
         _missing(f"Chromium at {CHROMIUM}")
