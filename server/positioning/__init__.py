@@ -47,15 +47,12 @@ from .projection import (
 )
 from .registry import (
     ALGORITHMS,
-    AUTO_PREFERENCE,
     MULTI_LAMP_ALGORITHMS,
-    PREFERENCE,
     PROJECT_OWN,
     SINGLE_LAMP_ALGORITHMS,
     Requirements,
     available_inputs,
     available_inputs_multi,
-    choose_algorithm,
     missing_inputs,
     requirements,
     solve,
@@ -89,9 +86,7 @@ from .uncertainty import horizontal_radius, numerical_jacobian, propagate
 
 __all__ = [
     "ALGORITHMS",
-    "AUTO_PREFERENCE",
     "MULTI_LAMP_ALGORITHMS",
-    "PREFERENCE",
     "PROJECT_OWN",
     "SINGLE_LAMP_ALGORITHMS",
     "CameraIntrinsics",
@@ -111,7 +106,6 @@ __all__ = [
     "available_inputs_multi",
     "beacon_linear",
     "calibrate_chen",
-    "choose_algorithm",
     "conic_from_ellipse",
     "conic_pose",
     "disc_conic",

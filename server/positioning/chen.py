@@ -410,9 +410,9 @@ def beacon_linear(
     -------
     PoseEstimate
         Position of the camera, heading from the beacon (``phi_b - theta``). ``mode`` is
-        ``"paper"`` or ``"improved"``.
+        ``"paper"`` or ``"best"``.
     """
-    mode = "improved" if (scale_with_height or imu_derotation) else "paper"
+    mode = "best" if (scale_with_height or imu_derotation) else "paper"
     try:
         (est, fun, x0, sig), lamp_cov = _beacon_linear(
             obs,

@@ -114,7 +114,7 @@ def _model_error(
     R_wc: ArrayLike | None,
     est: PoseEstimate,
 ) -> FloatArray | None:
-    from .conic import conic_pose  # local: conic is the improved method, not a dependency
+    from .conic import conic_pose  # local: conic is the project's own method, not a dependency
 
     exact = conic_pose(obs, lamp, camera, R_wc, beacon_yaw=False)
     if not exact.ok or exact.position is None or est.position is None:

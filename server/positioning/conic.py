@@ -357,13 +357,13 @@ def conic_pose(
     Returns
     -------
     PoseEstimate
-        ``mode="improved"``; ``R_wc`` is the orientation used (yaw corrected by the beacon, or the
+        ``mode="best"``; ``R_wc`` is the orientation used (yaw corrected by the beacon, or the
         full 6-DoF estimate).
     """
     try:
         est, fun, x0, sig = _conic_pose(obs, lamp, camera, R_wc, beacon_yaw, sigmas)
     except SolveError as e:
-        return PoseEstimate.failure(ALGORITHM, str(e), "improved")
+        return PoseEstimate.failure(ALGORITHM, str(e), "best")
     if fun is None or x0 is None or sig is None:
         return est
     return with_covariance(est, fun, x0, sig)
@@ -434,7 +434,7 @@ def _conic_pose(
         heading_rad=heading,
         R_wc=Rout,
         inputs_used=tuple(used),
-        mode="improved",
+        mode="best",
         quality_flags=tuple(flags),
         diagnostics=diag,
     )

@@ -9,7 +9,7 @@ distance twice, with independent noise sources:
   axes (relative range error ~ ``axis_px / (sqrt 2 d_px)`` for an imaged diameter ``d_px``) and
   grows linearly with distance;
 * **RSS** -- Hou et al.'s model inverted along the same bearing (:func:`.hou._solve`,
-  ``improved`` mode: exact photodiode offset), ``s_rss``; relative error ``rss_rel / 4`` for the
+  ``best`` mode: exact photodiode offset), ``s_rss``; relative error ``rss_rel / 4`` for the
   electrical form ``P ~ 1 / d^4`` (Hou eq. 6), ``rss_rel / 2`` for the optical form, independent
   of distance.
 
@@ -92,14 +92,14 @@ def fused_range(
     Returns
     -------
     PoseEstimate
-        ``mode="improved"``. Diagnostics: ``range_size_m``, ``range_rss_m``, their own sigmas
+        ``mode="best"``. Diagnostics: ``range_size_m``, ``range_rss_m``, their own sigmas
         ``range_size_sigma_m`` and ``range_rss_sigma_m``, ``weight_size``, ``range_m`` (fused),
         ``range_disagreement_sigma`` (``z``) and, with ``sigmas``, ``range_correlation``.
     """
     try:
         return _fused_range(obs, lamp, camera, R_wc, beacon_yaw, sigmas, float(reject_sigma))
     except SolveError as e:
-        return PoseEstimate.failure(ALGORITHM, str(e), "improved")
+        return PoseEstimate.failure(ALGORITHM, str(e), "best")
 
 
 def _fused_range(
@@ -211,7 +211,7 @@ def _fused_range(
         heading_rad=heading_from_R(Rout),
         R_wc=Rout,
         inputs_used=tuple(used),
-        mode="improved",
+        mode="best",
         quality_flags=tuple(flags),
         diagnostics={
             "range_size_m": s_size,

@@ -20,7 +20,7 @@ distance ``d`` from the *photodiode*, which sits at ``C + R_wc o``.
   minus ``n_t . R_wc o``, and the camera sits on its bearing at that plane distance (eq. 14/17
   with ``tan theta_p = rho / (z_t - z_r1)``). Exact with no offset, biased by about
   ``|o| sin(theta)`` with one.
-* ``mode="improved"``: exact. ``s`` solves ``|s v - R_wc o| = d`` (a quadratic, larger root)
+* ``mode="best"``: exact. ``s`` solves ``|s v - R_wc o| = d`` (a quadratic, larger root)
   with ``phi, psi`` re-evaluated along the photodiode's own line of sight, iterated to
   convergence (two or three passes for a 5 cm offset).
 
@@ -204,7 +204,7 @@ def _solve(
     o: tuple[float, float, float],
     nrc: tuple[float, float, float],
     cam: tuple[float, float, float, float],
-    improved: bool,
+    best_mode: bool,
 ) -> tuple[float, float, float, float]:
     """``(x, y, z, s)``; ``s`` is the camera-lamp distance."""
     fx, fy, cx, cy = cam
@@ -224,7 +224,7 @@ def _solve(
     cphi = -(nt[0] * vx + nt[1] * vy + nt[2] * vz)  # bearing is camera -> lamp
     cpsi = nx * vx + ny * vy + nz * vz
     d = distance_from_rss(model, rss, cphi, cpsi)
-    if not improved:
+    if not best_mode:
         s = d - (nt[0] * wx + nt[1] * wy + nt[2] * wz) / cphi
     else:
         vw = vx * wx + vy * wy + vz * wz
@@ -272,12 +272,12 @@ def rss_aoa(
         Intrinsics (Hou: ``fx = fy = z1 = 1230`` px), photodiode offset and normal.
     R_wc : array_like, shape (3, 3)
         Gyroscope orientation; its yaw is the reported heading.
-    mode : {"paper", "improved"}
+    mode : {"paper", "best"}
         Photodiode-offset handling (module docstring); identical without an offset.
     sigmas : InputSigmas, optional
         Propagate pixel, IMU tilt / yaw, relative RSS and lamp survey noise.
     """
-    if mode not in ("paper", "improved"):
+    if mode not in ("paper", "best"):
         return PoseEstimate.failure(ALGORITHM, f"unknown mode {mode!r}")
     try:
         est, fun, x0, sig = _rss_aoa(obs, lamp, camera, R_wc, mode, sigmas)
@@ -309,8 +309,8 @@ def _rss_aoa(
     o = vec3(camera.pd_offset_c, "pd_offset_c")
     nrc = (0.0, 0.0, 1.0) if camera.pd_normal_c is None else unit3(camera.pd_normal_c, "pd normal")
     cam = (float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy))
-    improved = mode == "improved"
-    x, y, z, s = _solve(u, v, R, L, rss, model, nt, o, nrc, cam, improved)
+    best_mode = mode == "best"
+    x, y, z, s = _solve(u, v, R, L, rss, model, nt, o, nrc, cam, best_mode)
     if not all(map(math.isfinite, (x, y, z))):
         raise SolveError("non-finite result")
     flags = []
@@ -346,7 +346,17 @@ def _rss_aoa(
     def fun(p: np.ndarray) -> np.ndarray:
         Rp = tuple(perturb_world(Rm, p[2], p[3], p[4]).ravel().tolist())
         res = _solve(
-            p[0], p[1], Rp, (p[6], p[7], p[8]), rss * (1.0 + p[5]), model, nt, o, nrc, cam, improved
+            p[0],
+            p[1],
+            Rp,
+            (p[6], p[7], p[8]),
+            rss * (1.0 + p[5]),
+            model,
+            nt,
+            o,
+            nrc,
+            cam,
+            best_mode,
         )
         return np.array(res[:3])
 

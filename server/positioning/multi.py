@@ -804,7 +804,7 @@ def multi_lamp(
     Returns
     -------
     PoseEstimate
-        ``mode="improved"``; full ``R_wc`` and heading; ``covariance`` (position) and
+        ``mode="best"``; full ``R_wc`` and heading; ``covariance`` (position) and
         ``orientation_covariance`` when ``sigmas`` is given. Diagnostics: ``chi2``, ``dof``,
         ``chi2_p``, ``iterations``, ``lamps_used`` and per input lamp ``i``:
         ``lamp{i}.residual_px`` (centre residual), ``lamp{i}.chi2``, ``lamp{i}.dof``,
@@ -813,7 +813,7 @@ def multi_lamp(
     try:
         return _multi_lamp(pairs, camera, R_wc, sigmas, reject_outliers, use_rss, alpha)
     except SolveError as e:
-        return PoseEstimate.failure(ALGORITHM, str(e), "improved")
+        return PoseEstimate.failure(ALGORITHM, str(e), "best")
 
 
 def _multi_lamp(
@@ -965,7 +965,7 @@ def _multi_lamp(
         heading_rad=heading_from_R(R),
         R_wc=R,
         inputs_used=inputs,
-        mode="improved",
+        mode="best",
         quality_flags=tuple(flags),
         diagnostics=diag,
         orientation_covariance=ocov,

@@ -17,7 +17,8 @@ Input vocabulary (what :func:`available_inputs` reports):
 
 Single-lamp algorithms run through :func:`solve` (one observation, one lamp). ``multi-lamp``
 takes every identified lamp of a frame at once and runs through :func:`solve_multi`; it is only
-a candidate when :func:`available_inputs_multi` reports ``several_lamps``.
+a candidate when :func:`available_inputs_multi` reports ``several_lamps``. The order in which
+a request tries them is :mod:`.policy`'s.
 """
 
 from __future__ import annotations
@@ -136,17 +137,6 @@ _REQ = {
     ),
 }
 
-# Single-lamp order the service tries per observed lamp (its ``auto``/``all`` loop runs these
-# through :func:`solve`). Conic pose without an IMU is tried last by :func:`choose_algorithm`:
-# its tilt from a small, nearly circular outline is poorly conditioned.
-AUTO_PREFERENCE: tuple[str, ...] = ("conic-pose", "beacon-linear", "ellipse-pinhole", "rss-aoa")
-# Full order of :func:`choose_algorithm`: the whole frame (several lamps) first, then the fused
-# single-lamp range (a superset of conic-pose's inputs), then the per-lamp order above. The two
-# new names are kept out of AUTO_PREFERENCE so that a caller iterating it per lamp (the
-# service's ``auto``) is unchanged until it opts in: multi-lamp needs solve_multi, and
-# fused-range would change "all"'s list of estimates.
-PREFERENCE: tuple[str, ...] = ("multi-lamp", "fused-range", *AUTO_PREFERENCE)
-
 
 def requirements(name: str) -> Requirements:
     """The :class:`Requirements` of an algorithm; ``KeyError`` for an unknown name."""
@@ -235,23 +225,6 @@ def available_inputs_multi(
     return frozenset(have)
 
 
-def choose_algorithm(available: frozenset[str] | set[str]) -> str | None:
-    """First algorithm of :data:`PREFERENCE` that can run, with conic pose from the beacon
-    alone (no IMU) as the last resort; ``None`` when nothing can.
-
-    ``multi-lamp`` is only chosen from a frame's inputs (:func:`available_inputs_multi` with two
-    or more lamps); for one lamp's inputs the choice is a single-lamp algorithm.
-    """
-    for name in PREFERENCE:
-        if name == "conic-pose" and "orientation" not in available:
-            continue
-        if not missing_inputs(name, available):
-            return name
-    if not missing_inputs("conic-pose", available):
-        return "conic-pose"
-    return None
-
-
 def solve(
     name: str,
     obs: Observation,
@@ -262,16 +235,16 @@ def solve(
     calibration: ChenCalibration | None = None,
     receiver_height: float | None = None,
     sigmas: InputSigmas | None = None,
-    mode: str = "improved",
+    mode: str = "best",
     scale_with_height: bool | None = None,
     imu_derotation: bool | None = None,
 ) -> PoseEstimate:
     """Run algorithm ``name`` with whatever applies of the given inputs.
 
-    ``mode="paper"`` runs the paper-faithful variant; ``"improved"`` (default) switches on the
+    ``mode="paper"`` runs the paper-faithful variant; ``"best"`` (default) switches on the
     project's improvements where the method has them (beacon-linear: height scaling, and IMU
     de-rotation when ``R_wc`` is given; rss-aoa: exact photodiode offset). ellipse-pinhole is
-    paper-only, conic-pose and fused-range improved-only; ``multi-lamp`` needs
+    paper-only, conic-pose and fused-range best-only; ``multi-lamp`` needs
     :func:`solve_multi` (this returns an ``insufficient inputs`` failure for it).
     ``scale_with_height`` and ``imu_derotation`` override the mode's choice for beacon-linear,
     one improvement at a time. Missing inputs give a failed estimate whose reason starts with
@@ -280,7 +253,7 @@ def solve(
     """
     if name not in ALGORITHMS:
         return PoseEstimate.failure(name, f"unknown algorithm {name!r}", mode)
-    if mode not in ("paper", "improved"):
+    if mode not in ("paper", "best"):
         return PoseEstimate.failure(name, f"unknown mode {mode!r}", mode)
     if name in MULTI_LAMP_ALGORITHMS:
         return PoseEstimate.failure(
@@ -337,17 +310,17 @@ def _run(
     scale_with_height: bool | None,
     imu_derotation: bool | None,
 ) -> PoseEstimate:
-    improved = mode == "improved"
+    best = mode == "best"
     if name == "beacon-linear":
         assert calibration is not None
-        scale = improved if scale_with_height is None else scale_with_height
+        scale = best if scale_with_height is None else scale_with_height
         if imu_derotation is None:
             # De-rotating by a tilt not much above the IMU's own noise adds more error than it
             # removes (a phone held level within 0.2 deg, an IMU good to 0.5 deg; measured on
-            # chen2024: always de-rotating doubles the mean error). In improved mode, only
+            # chen2024: always de-rotating doubles the mean error). In best mode, only
             # de-rotate a tilt the IMU clearly measures: above 3 sigma.
             tilt_sigma = (sigmas or InputSigmas()).tilt_rad
-            derotate = improved and R_wc is not None and tilt_angle(R_wc) > 3.0 * tilt_sigma
+            derotate = best and R_wc is not None and tilt_angle(R_wc) > 3.0 * tilt_sigma
         else:
             derotate = imu_derotation
         return beacon_linear(
@@ -376,7 +349,7 @@ def solve_multi(
     *,
     R_wc: ArrayLike | None = None,
     sigmas: InputSigmas | None = None,
-    mode: str = "improved",
+    mode: str = "best",
     reject_outliers: bool = True,
     use_rss: bool = True,
 ) -> PoseEstimate:
@@ -389,12 +362,12 @@ def solve_multi(
     ``insufficient inputs``. See :func:`.multi.multi_lamp` for the rest.
     """
     name = "multi-lamp"
-    if mode not in ("paper", "improved"):
+    if mode not in ("paper", "best"):
         return PoseEstimate.failure(name, f"unknown mode {mode!r}", mode)
     pairs = list(pairs)
     miss = missing_inputs(name, available_inputs_multi(pairs, R_wc=R_wc))
     if miss:
-        return PoseEstimate.failure(name, f"insufficient inputs: {', '.join(miss)}", "improved")
+        return PoseEstimate.failure(name, f"insufficient inputs: {', '.join(miss)}", "best")
     try:
         return multi_lamp(
             pairs,
@@ -405,4 +378,4 @@ def solve_multi(
             use_rss=use_rss,
         )
     except DEGENERATE as exc:
-        return degenerate(name, exc, "improved")
+        return degenerate(name, exc, "best")

@@ -1,9 +1,9 @@
 """``POST /v1/locate``: identify the lamps, pick the algorithms the inputs allow, solve.
 
 ``auto`` tries the algorithms whose inputs are present in a fixed order and answers with the
-first that succeeds (see ``_algorithms_to_try``); ``all`` runs every one and lists them in
-``estimates``, answering with the same choice as ``auto``. With several lamps, the lamp whose
-estimate states the smallest 95 % horizontal radius leads.
+first that succeeds (the order is :mod:`server.positioning.policy`'s); ``all`` runs every one
+and lists them in ``estimates``, answering with the same choice as ``auto``. With several
+lamps, the lamp whose estimate states the smallest 95 % horizontal radius leads.
 A named algorithm that lacks an input is refused with 422 insufficient-inputs naming it.
 """
 
@@ -19,9 +19,8 @@ from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.errors import InsufficientInputs, OneLampError, ValidationFailed
-from server.positioning import rotations
+from server.positioning import policy, rotations
 from server.positioning.projection import UndistortionError, undistort_observation
-from server.positioning.registry import PROJECT_OWN
 from server.positioning.types import (
     CameraIntrinsics,
     ChenCalibration,
@@ -248,7 +247,8 @@ def locate(
         "accuracy": best["accuracy"],
         "covariance": best["covariance"],
         "algorithm": best["algorithm"],
-        "mode": best["mode"],
+        # The mode asked for; each estimate says which variant of its method ran.
+        "mode": body.mode,
         "estimates": views if body.algorithm == "all" else [],
         "failed": failed,
         "lamps": [
@@ -305,32 +305,6 @@ def _calibration(
     return cal, lamp_id
 
 
-def _algorithms_to_try(
-    algorithm: str, ctx: LocateContext, calibration: ChenCalibration | None
-) -> tuple[str, ...]:
-    """The algorithms a request runs, in the order ``auto`` tries them.
-
-    ``auto`` stops at the first that succeeds, so it pays for one covariance: a calibrated
-    camera's beacon-linear first (its calibration measured this camera's optical centre), then
-    the conic pose with its range fused with the photodiode's (when there is an RSS reading),
-    the exact conic pose with the IMU, the papers' methods, and the conic pose from the outline
-    alone (no IMU) last, as it is poorly conditioned. Paper mode leaves out the project's own.
-    Several lamps in one request are first solved together (``_solve_multi``).
-    """
-    if algorithm not in ("auto", "all"):
-        return (algorithm,)
-    order = ["fused-range", "conic-pose", "beacon-linear", "ellipse-pinhole", "rss-aoa"]
-    if calibration is not None:
-        order.remove("beacon-linear")
-        order.insert(0, "beacon-linear")
-    if ctx.R_wc is None:
-        order.remove("conic-pose")
-        order.append("conic-pose")
-    if ctx.mode == "paper":
-        order = [n for n in order if n not in PROJECT_OWN]
-    return tuple(order)
-
-
 def _calibrated_context(ctx: LocateContext, calibration: ChenCalibration | None) -> LocateContext:
     """In best mode, a Chen calibration's optical centre and focal length replace the profile's
     for every algorithm: it is a measurement of this camera, the profile only its nominal."""
@@ -366,13 +340,14 @@ def _undistorted(obs_in: schemas.ObservationIn, lamp: CachedLamp, ctx: LocateCon
 
 
 def _solve_multi(
+    algorithm: str,
     identified: list[tuple[schemas.ObservationIn, CachedLamp]],
     snap: BuildingSnapshot,
     ctx: LocateContext,
     failed: list[dict[str, str]],
 ) -> dict[str, Any] | None:
-    """One pose from every identified lamp, when there are several and the mode allows it."""
-    if len(identified) < 2 or ctx.mode == "paper":
+    """One pose from every identified lamp, when the policy says so for this request."""
+    if not policy.frame_candidates(algorithm, ctx.mode, len(identified)):
         return None
     pairs = [(_undistorted(obs_in, lamp, ctx), lamp.model) for obs_in, lamp in identified]
     calibrations = [_calibration(snap, lamp, ctx)[0] for _, lamp in identified]
@@ -399,7 +374,7 @@ def _solve_all(
     failed: list[dict[str, str]] = []
     missing_by_algorithm: dict[str, list[str]] = {}
     if algorithm in ("auto", "all", "multi-lamp"):
-        multi = _solve_multi(identified, snap, ctx, failed)
+        multi = _solve_multi(algorithm, identified, snap, ctx, failed)
         if multi is not None:
             views.append(multi)
             if algorithm != "all":
@@ -417,7 +392,13 @@ def _solve_all(
         obs = _undistorted(obs_in, lamp, ctx)
         calibration, borrowed = _calibration(snap, lamp, ctx, obs)
         lamp_ctx = _with_rss_model_error(_calibrated_context(ctx, calibration), lamp)
-        for name in _algorithms_to_try(algorithm, ctx, calibration):
+        candidates = policy.lamp_candidates(
+            algorithm,
+            ctx.mode,
+            orientation=ctx.R_wc is not None,
+            calibration=calibration is not None,
+        )
+        for name in candidates:
             missing = solvers.missing_inputs(name, obs, lamp.model, lamp_ctx, calibration)
             if missing:
                 missing_by_algorithm.setdefault(name, []).extend(

@@ -1,6 +1,6 @@
 """The service's view of the positioning registry: what a request lacks, and one way to solve.
 
-``PRIORITY`` orders the algorithms when their stated accuracies tie (the exact methods first).
+Which algorithms a request tries, in which order, is :mod:`server.positioning.policy`'s.
 """
 
 from __future__ import annotations
@@ -14,9 +14,7 @@ from server.positioning.uncertainty import horizontal_radius
 if TYPE_CHECKING:
     from server.services.locate import LocateContext
 
-__all__ = ["PRIORITY", "horizontal_radius", "missing_inputs", "solve", "solve_multi"]
-
-PRIORITY = registry.AUTO_PREFERENCE
+__all__ = ["horizontal_radius", "missing_inputs", "solve", "solve_multi"]
 
 # The registry's input names, as a request author would recognise them.
 _WORDING = {
@@ -83,7 +81,7 @@ def solve(
         calibration=calibration,
         receiver_height=ctx.receiver_height_m,
         sigmas=ctx.sigmas,
-        mode="paper" if ctx.mode == "paper" else "improved",
+        mode=ctx.mode,
         scale_with_height=ctx.options.get("scale_with_height"),
         imu_derotation=ctx.options.get("imu_derotation"),
     )

@@ -18,9 +18,9 @@ fixes will fail or be wrong, ``warning`` that they may, ``info`` what is merely 
 * ``pwm-period-too-short`` (period under two rows: aliased) and ``pwm-too-few-periods`` (the
   lamp shows fewer than two periods) per camera.
 * ``missing-parameters`` -- algorithms a lamp's record does not allow (the positioning
-  registry's requirements, assuming the phone sends every feature): no diameter means no
-  ``ellipse-pinhole``/``conic-pose``, no beacon or Chen calibration no ``beacon-linear``, no
-  RSS model no ``rss-aoa``.
+  policy's candidates and the registry's requirements, assuming the phone sends every
+  feature): no diameter means no ``ellipse-pinhole``/``conic-pose``/``fused-range``, no beacon
+  or Chen calibration no ``beacon-linear``, no RSS model no ``rss-aoa``/``fused-range``.
 * ``camera-uncalibrated`` -- a registered camera whose intrinsics never came from a
   checkerboard calibration (``POST /v1/cameras/{id}/intrinsics:calibrate``).
 * ``outside-footprint`` -- a lamp beyond the bounding box of its level's other lamps by more
@@ -41,7 +41,7 @@ from sqlalchemy.orm import Session
 
 from server.db.models import Building, CameraProfile, Lamp
 from server.db.repositories import CalibrationRepository, LampRepository, SurveyRepository
-from server.positioning import registry
+from server.positioning import policy, registry
 from server.settings import Settings
 
 # Inputs a phone can send with every observation (features, IMU, photodiode); a beacon
@@ -286,7 +286,9 @@ def _algorithms(lamp: Lamp, calibrated: set[str]) -> tuple[dict[str, Any], dict[
         have.add("calibration")
     missing: dict[str, list[str]] = {}
     available = []
-    for name in registry.AUTO_PREFERENCE:
+    # Every single-lamp algorithm auto can try (the lamp's own calibration state decides the
+    # order); a survey has no frame, so multi-lamp is not among them.
+    for name in policy.candidates("all", "best", have):
         lacks = registry.missing_inputs(name, have)
         if lacks:
             missing[name] = [

@@ -114,6 +114,10 @@ def test_all_lists_every_estimate_and_auto_takes_the_first_that_applies(client) 
     names = {e["algorithm"] for e in out["estimates"]}
     assert names == {"beacon-linear", "ellipse-pinhole", "rss-aoa", "conic-pose", "fused-range"}
     assert out["algorithm"] == "beacon-linear"  # the same choice as auto
+    # The mode asked for (best by default), by the API's name; each estimate its variant's.
+    assert out["mode"] == "best"
+    modes = {e["algorithm"]: e["mode"] for e in out["estimates"]}
+    assert modes["ellipse-pinhole"] == "paper" and modes["conic-pose"] == "best"
     assert out["lamps"][0]["lamp_id"] == "L-017"
     assert out["lamp_db_version"] == client.get("/v1/buildings/lab").json()["lamp_db_version"]
     assert set(out["timing_ms"]) >= {"solve", "total"}
@@ -327,7 +331,7 @@ def test_paper_mode_excludes_the_projects_own_method(client) -> None:
         "ellipse-pinhole",
         "rss-aoa",
     }
-    assert all(e["mode"] == "paper" for e in out["estimates"])
+    assert all(e["mode"] == "paper" for e in out["estimates"]) and out["mode"] == "paper"
 
 
 def test_design_section_6_example_request(client) -> None:

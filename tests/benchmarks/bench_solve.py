@@ -95,14 +95,14 @@ def _cases():
     )
     return {
         "beacon-linear (paper)": lambda s: beacon_linear(o_level, lamp, cal, sigmas=s),
-        "beacon-linear (improved, tilted)": lambda s: beacon_linear(
+        "beacon-linear (best, tilted)": lambda s: beacon_linear(
             o_tilt, lamp, cal, R_wc=R_tilt, imu_derotation=True, scale_with_height=True, sigmas=s
         ),
         "ellipse-pinhole (paper)": lambda s: ellipse_pinhole(o_tilt, lamp, cam, R_tilt, sigmas=s),
         "conic-pose (IMU + beacon yaw)": lambda s: conic_pose(o_tilt, lamp, cam, R_tilt, sigmas=s),
         "conic-pose (6-DoF, no IMU)": lambda s: conic_pose(o_tilt, lamp, cam, None, sigmas=s),
         "rss-aoa (paper)": lambda s: rss_aoa(oh, hlamp, hcam, Rh, sigmas=s),
-        "rss-aoa (improved)": lambda s: rss_aoa(oh, hlamp, hcam, Rh, mode="improved", sigmas=s),
+        "rss-aoa (best)": lambda s: rss_aoa(oh, hlamp, hcam, Rh, mode="best", sigmas=s),
         "fused-range (IMU + beacon + RSS)": lambda s: fused_range(
             o_fused, flamp, fcam, R_tilt, sigmas=s
         ),

@@ -123,16 +123,16 @@ def test_beacon_azimuth(azimuth_deg):
     lamp = replace(CHEN_LAMP, beacon_offset=0.085 * np.array([math.cos(a), math.sin(a)]))
     cal = calibrated(CHEN_CAMERA, lamp=lamp)
     assert cal.beacon_azimuth_rad == pytest.approx(math.remainder(a, 2 * math.pi))
-    paper, improved = [], []
+    paper, best = [], []
     for x, y in grid(4, 0.0, 1.0):
         for yaw in YAWS[:3]:
             C = np.array([x, y, 0.0])
             obs = ideal_observation(lamp, CHEN_CAMERA, C, pose(yaw))
             paper.append(horizontal_error(beacon_linear(obs, lamp, cal).position, C))
             est = beacon_linear(obs, lamp, cal, scale_with_height=True)
-            improved.append(horizontal_error(est.position, C))
+            best.append(horizontal_error(est.position, C))
             assert heading_error(est.heading_rad, yaw * DEG) < 1e-9
-    assert max(improved) < 1e-3
+    assert max(best) < 1e-3
     if azimuth_deg in (0.0, 180.0):
         assert max(paper) < 1e-3
     else:

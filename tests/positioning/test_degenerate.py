@@ -43,7 +43,7 @@ def _obs(major: float, minor: float, centre=(2079.5, 1559.5), angle: float = 0.0
 def test_degenerate_outlines_give_a_failed_estimate(name, major, minor, euler) -> None:
     obs = _obs(major, minor)
     est = registry.solve(
-        name, obs, LAMP, CAM, R_wc=R_from_euler_deg(*euler), sigmas=InputSigmas(), mode="improved"
+        name, obs, LAMP, CAM, R_wc=R_from_euler_deg(*euler), sigmas=InputSigmas(), mode="best"
     )
     if est.ok:
         assert est.position is not None
@@ -58,9 +58,7 @@ def test_a_solver_exception_becomes_a_degenerate_geometry_failure(monkeypatch) -
         return 1.0 / 0.0
 
     monkeypatch.setattr(registry, "conic_pose", boom)
-    est = registry.solve(
-        "conic-pose", _obs(300.0, 200.0), LAMP, CAM, R_wc=np.eye(3), mode="improved"
-    )
+    est = registry.solve("conic-pose", _obs(300.0, 200.0), LAMP, CAM, R_wc=np.eye(3), mode="best")
     assert not est.ok and est.reason.startswith("degenerate geometry (ZeroDivisionError")
     monkeypatch.setattr(registry, "multi_lamp", boom)
     est = registry.solve_multi(

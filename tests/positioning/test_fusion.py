@@ -9,6 +9,7 @@ from vlp_sim import (
     CHENG_CAMERA,
     CHENG_LAMP,
     DEG,
+    auto_choice,
     grid,
     horizontal_error,
     ideal_observation,
@@ -23,7 +24,6 @@ from server.positioning import (
     InputSigmas,
     RssModel,
     available_inputs,
-    choose_algorithm,
     conic_pose,
     fused_range,
     heading_from_R,
@@ -59,7 +59,7 @@ def test_noise_free_fusion_is_exact(tilt, beacon):
                 obs = replace(obs, beacon_px=None)
             est = fused_range(obs, LAMP, CAM, R, sigmas=replace(SIG, rss_rel=0.01))
             assert est.ok, est.reason
-            assert est.algorithm == "fused-range" and est.mode == "improved"
+            assert est.algorithm == "fused-range" and est.mode == "best"
             assert np.linalg.norm(est.position - C) < 1e-3
             d = est.diagnostics
             assert d["range_size_m"] == pytest.approx(d["range_rss_m"], abs=1e-6)
@@ -88,7 +88,7 @@ SETUPS = [
 
 def test_seeded_fused_range_beats_both_when_comparable_and_never_much_worse():
     """Mean absolute range error (|C - L| against the truth) of the size range (conic-pose),
-    the RSS range (rss-aoa, improved) and the fusion, on the same noisy inputs (seed 4242)."""
+    the RSS range (rss-aoa, best) and the fusion, on the same noisy inputs (seed 4242)."""
     rng = np.random.default_rng(4242)
     table = {}
     for label, h, rss_rel, diameter in SETUPS:
@@ -104,7 +104,7 @@ def test_seeded_fused_range_beats_both_when_comparable_and_never_much_worse():
             surveyed = noisy_lamp(lamp, rng, s.lamp_position_m)
             ests = {
                 "size": conic_pose(obs, surveyed, CAM, R_imu),
-                "rss": rss_aoa(obs, surveyed, CAM, R_imu, mode="improved"),
+                "rss": rss_aoa(obs, surveyed, CAM, R_imu, mode="best"),
                 "fused": fused_range(obs, surveyed, CAM, R_imu, sigmas=s),
             }
             for k, e in ests.items():
@@ -177,8 +177,8 @@ def test_failures_and_registry():
     r = fused_range(replace(obs, ellipse=None), LAMP, CAM, R)
     assert not r.ok and "ellipse" in r.reason
     have = available_inputs(obs, LAMP, R_wc=R)
-    assert choose_algorithm(have) == "fused-range"
-    assert choose_algorithm(have - {"rss"}) == "conic-pose"
+    assert auto_choice(have) == "fused-range"
+    assert auto_choice(have - {"rss"}) == "conic-pose"
     est = solve("fused-range", obs, LAMP, CAM, R_wc=R, sigmas=SIG)
     assert est.ok and est.algorithm == "fused-range" and np.linalg.norm(est.position - C) < 1e-3
     r = solve("fused-range", replace(obs, rss=None), LAMP, CAM, R_wc=R)

@@ -65,7 +65,7 @@ def test_forward_models_and_their_inverse():
 
 
 @pytest.mark.parametrize("form", ["electrical", "optical"])
-@pytest.mark.parametrize("mode", ["paper", "improved"])
+@pytest.mark.parametrize("mode", ["paper", "best"])
 def test_noise_free_without_offset_is_exact(form, mode):
     model = HOU_MODEL if form == "electrical" else RssModel("optical", HOU_M, a=2e-3)
     lamp = replace(HOU_LAMP, rss_model=model)
@@ -82,19 +82,17 @@ def test_noise_free_without_offset_is_exact(form, mode):
 
 
 def test_photodiode_offset_exact_in_improved_mode_biased_in_paper_mode():
-    paper, improved = [], []
+    paper, best = [], []
     for x, y in POINTS:
         for tilt in (0.0, 15.0):
             C = np.array([x, y, 1.0])
             R = tilt_toward(C, L, tilt, HOU_YAW)
             obs = ideal_observation(HOU_LAMP, HOU_CAMERA_PD, C, R, rss=True)
-            improved.append(
-                np.linalg.norm(
-                    rss_aoa(obs, HOU_LAMP, HOU_CAMERA_PD, R, mode="improved").position - C
-                )
+            best.append(
+                np.linalg.norm(rss_aoa(obs, HOU_LAMP, HOU_CAMERA_PD, R, mode="best").position - C)
             )
             paper.append(np.linalg.norm(rss_aoa(obs, HOU_LAMP, HOU_CAMERA_PD, R).position - C))
-    assert max(improved) < 1e-3
+    assert max(best) < 1e-3
     # the paper's single-bearing angles misplace the camera by up to about the 10 cm offset
     assert 0.005 < np.mean(paper) < 0.10
     assert max(paper) < 0.12
@@ -138,7 +136,7 @@ def _errors(rng, rss_rel, points=POINTS, reps=5, cam=HOU_CAMERA_PD):
         obs = ideal_observation(HOU_LAMP, cam, C, R, rss=True)
         for _ in range(reps):
             o, Rn = noisy_observation(obs, rng, s), noisy_R(R, rng, s)
-            est = rss_aoa(o, HOU_LAMP, cam, Rn, mode="improved")
+            est = rss_aoa(o, HOU_LAMP, cam, Rn, mode="best")
             out.append(np.linalg.norm(est.position - C))
     return np.array(out)
 
@@ -210,9 +208,7 @@ def test_reflections_make_the_ceiling_edge_worse_than_the_centre():
             obs = replace(
                 noisy_observation(obs, rng, InputSigmas()), rss=_rss_with_walls(pd, R[:, 2], walls)
             )
-            est = rss_aoa(
-                obs, HOU_LAMP, HOU_CAMERA_PD, noisy_R(R, rng, InputSigmas()), mode="improved"
-            )
+            est = rss_aoa(obs, HOU_LAMP, HOU_CAMERA_PD, noisy_R(R, rng, InputSigmas()), mode="best")
             errs.append(np.linalg.norm(est.position - C))
         res[name] = np.mean(errs)
     # paper: 7.3 cm (centre) and 19.1 cm (edge) mean

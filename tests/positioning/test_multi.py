@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from vlp_sim import (
+    auto_choice,
     horizontal_error,
     ideal_observation,
     in_image,
@@ -25,7 +26,6 @@ from server.positioning import (
     Observation,
     RssModel,
     available_inputs_multi,
-    choose_algorithm,
     conic_pose,
     heading_from_R,
     horizontal_radius,
@@ -371,14 +371,14 @@ def test_registry_offers_multi_lamp_only_for_several_lamps():
     pairs = list(zip(obs, LAMPS, strict=True))
     have = available_inputs_multi(pairs, R_wc=R)
     assert {"several_lamps", "lamp_triangle", "center", "ellipse", "orientation"} <= have
-    assert choose_algorithm(have) == "multi-lamp"
+    assert auto_choice(have) == "multi-lamp"
     one = available_inputs_multi(pairs[:1], R_wc=R)
-    assert "several_lamps" not in one and choose_algorithm(one) == "conic-pose"
+    assert "several_lamps" not in one and auto_choice(one) == "conic-pose"
     two = [pairs[0], pairs[4]]
-    assert choose_algorithm(available_inputs_multi(two)) == "multi-lamp"  # + beacons: 4 points
-    assert choose_algorithm(available_inputs_multi(pairs[:2])) != "multi-lamp"  # all on y = -0.4
+    assert auto_choice(available_inputs_multi(two)) == "multi-lamp"  # + beacons: 4 points
+    assert auto_choice(available_inputs_multi(pairs[:2])) != "multi-lamp"  # all on y = -0.4
     bare = [(Observation(o.center_px), lp) for o, lp in two]
-    assert choose_algorithm(available_inputs_multi(bare)) is None
+    assert auto_choice(available_inputs_multi(bare)) is None
     est = solve_multi(pairs, CAM, R_wc=R, sigmas=SIG)
     assert est.ok and est.algorithm == "multi-lamp" and np.linalg.norm(est.position - C) < 1e-3
     r = solve("multi-lamp", obs[0], LAMPS[0], CAM, R_wc=R)

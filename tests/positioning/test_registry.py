@@ -19,15 +19,12 @@ from vlp_sim import (
 
 from server.positioning import (
     ALGORITHMS,
-    AUTO_PREFERENCE,
     MULTI_LAMP_ALGORITHMS,
-    PREFERENCE,
     PROJECT_OWN,
     SINGLE_LAMP_ALGORITHMS,
     InputSigmas,
     available_inputs,
     calibrate_chen,
-    choose_algorithm,
     missing_inputs,
     requirements,
     solve,
@@ -40,10 +37,6 @@ def test_algorithm_names():
     assert ALGORITHMS == SINGLE_LAMP_ALGORITHMS | MULTI_LAMP_ALGORITHMS
     assert {"multi-lamp"} == MULTI_LAMP_ALGORITHMS
     assert ALGORITHMS - papers == PROJECT_OWN
-    # the per-lamp order the service iterates is unchanged; the full order adds the new ones
-    assert set(AUTO_PREFERENCE) == papers | {"conic-pose"}
-    assert ("multi-lamp", "fused-range", *AUTO_PREFERENCE) == PREFERENCE
-    assert set(PREFERENCE) == ALGORITHMS
     for name in ALGORITHMS:
         req = requirements(name)
         assert req.algorithm == name and req.required
@@ -60,18 +53,6 @@ def test_requirements_describe_each_method():
     miss = missing_inputs("conic-pose", {"ellipse"})
     assert "diameter" in miss and any("orientation" in m for m in miss)
     assert missing_inputs("rss-aoa", {"center", "orientation"}) == ("rss", "rss_model")
-
-
-def test_choose_algorithm():
-    feats = {"center", "ellipse", "diameter", "orientation"}
-    assert choose_algorithm(feats) == "conic-pose"
-    assert choose_algorithm({"center", "beacon", "calibration"}) == "beacon-linear"
-    assert choose_algorithm({"center", "orientation", "rss", "rss_model"}) == "rss-aoa"
-    # without an IMU, the calibrated beacon map beats the 6-DoF conic
-    both = {"center", "beacon", "beacon_offset", "calibration", "ellipse", "diameter"}
-    assert choose_algorithm(both) == "beacon-linear"
-    assert choose_algorithm(both - {"calibration"}) == "conic-pose"
-    assert choose_algorithm({"center"}) is None
 
 
 def test_solve_dispatches_every_algorithm_exactly():

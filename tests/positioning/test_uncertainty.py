@@ -128,7 +128,7 @@ def _setups():
             tilt_truth=True,
             solve=lambda o, lp, R: beacon_linear(o, lp, cal, sigmas=level),
         ),
-        "beacon-linear/improved": dict(
+        "beacon-linear/best": dict(
             lamp=CHEN_LAMP,
             cam=CHEN_CAMERA,
             C=c_chen,
@@ -172,14 +172,14 @@ def _setups():
                 replace(o, beacon_px=None), lp, CHENG_CAMERA, R, sigmas=s
             ),
         ),
-        "rss-aoa/improved": dict(
+        "rss-aoa/best": dict(
             lamp=HOU_LAMP,
             cam=HOU_CAMERA_PD,
             C=c_hou,
             R=pose(-91.0),
             s=s,
             rss=True,
-            solve=lambda o, lp, R: rss_aoa(o, lp, HOU_CAMERA_PD, R, mode="improved", sigmas=s),
+            solve=lambda o, lp, R: rss_aoa(o, lp, HOU_CAMERA_PD, R, mode="best", sigmas=s),
         ),
         "rss-aoa/paper": dict(
             lamp=HOU_LAMP,

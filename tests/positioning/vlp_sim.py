@@ -25,9 +25,19 @@ from server.positioning import (
     project_point,
     rss_forward,
 )
+from server.positioning.policy import candidates
+from server.positioning.registry import missing_inputs
 from server.positioning.rotations import rot_z, rotvec_to_R
 
 DEG = math.pi / 180.0
+
+
+def auto_choice(inputs: frozenset[str] | set[str]) -> str | None:
+    """What ``auto`` in best mode answers with when every candidate with its inputs succeeds:
+    the policy's first candidate that lacks nothing (``None`` when none can run)."""
+    runnable = (n for n in candidates("auto", "best", inputs) if not missing_inputs(n, inputs))
+    return next(runnable, None)
+
 
 # chen2024: 4160x3120, f 4 mm -> fx ~ 3571 px; lamp 14 cm at (0.5, 0.5, 2.0), beacon at the rim.
 CHEN_CAMERA = CameraIntrinsics(4160, 3120, 3571.0, 3571.0, 2079.5, 1559.5)
