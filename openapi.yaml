@@ -4794,6 +4794,11 @@ components:
         algorithm:
           type: string
           title: Algorithm
+        lamp_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Lamp Id
         reason:
           type: string
           title: Reason

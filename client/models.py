@@ -40,8 +40,19 @@ from pydantic_core import PydanticCustomError
 #: Validation context under which resource models drop unknown fields (server answers).
 LENIENT: dict[str, bool] = {"onelamp_lenient": True}
 
-#: Algorithm names the contract defines; the server may offer more (``algorithm`` is a plain str).
-ALGORITHMS: tuple[str, ...] = ("auto", "all", "beacon-linear", "ellipse-pinhole", "rss-aoa")
+#: Every algorithm a locate answer can name (``algorithm``, ``estimates[]``, ``failed[]``); a
+#: request may name any of them or one of :data:`ALGORITHM_CHOICES`.
+ALGORITHMS: tuple[str, ...] = (
+    "beacon-linear",
+    "ellipse-pinhole",
+    "rss-aoa",
+    "conic-pose",
+    "fused-range",
+    "multi-lamp",
+)
+
+#: Request values that let the server choose: ``auto`` (the first that succeeds) or ``all``.
+ALGORITHM_CHOICES: tuple[str, ...] = ("auto", "all")
 
 
 class Scope(StrEnum):
@@ -407,7 +418,7 @@ class ImportRow(ResponseModel):
     """The outcome of one row of a bulk import (1-based ``row``)."""
 
     row: int
-    lamp_id: str | None = None
+    lamp_id: str | None
     status: str
     errors: list[ProblemError] = Field(default_factory=list)
 
@@ -415,9 +426,10 @@ class ImportRow(ResponseModel):
 class ImportReport(ResponseModel):
     """Result of ``POST …/lamps:import``."""
 
-    created: int = 0
-    updated: int = 0
-    rows: list[ImportRow] = Field(default_factory=list)
+    created: int
+    updated: int
+    rows: list[ImportRow]
+    lamp_db_version: str
 
 
 ItemT = TypeVar("ItemT")
@@ -572,7 +584,7 @@ class FixPosition(ResponseModel):
     x: float
     y: float
     z: float
-    frame: str | None = None
+    frame: str
     unit: str = "m"
 
 
@@ -580,15 +592,15 @@ class LevelRef(ResponseModel):
     """The level a fix is on."""
 
     ordinal: int
-    short_name: str | None = None
+    short_name: str
 
 
 class Accuracy(ResponseModel):
     """Stated accuracy: ``horizontal_m`` is the radius holding the truth with ``confidence``."""
 
-    horizontal_m: float | None = None
+    horizontal_m: float | None
     vertical_m: float | None = None
-    confidence: float | None = None
+    confidence: float = 0.95
 
 
 class Covariance(ResponseModel):
@@ -602,12 +614,17 @@ class Estimate(ResponseModel):
     """One algorithm's answer (``"algorithm": "all"``)."""
 
     algorithm: str
-    mode: str | None = None
+    #: Which variant of the method ran: ``paper`` or ``best``.
+    mode: str
+    #: The lamp a single-lamp estimate used (null for multi-lamp), and every lamp it used.
     lamp_id: str | None = None
-    position: FixPosition | None = None
-    accuracy: Accuracy | None = None
+    lamp_ids: list[str] = Field(default_factory=list)
+    position: FixPosition
+    accuracy: Accuracy
     covariance: Covariance | None = None
     heading_deg: float | None = None
+    #: ``{"quaternion": [w, x, y, z]}`` when the method determines the whole orientation.
+    orientation: dict[str, list[float]] | None = None
     inputs_used: list[str] = Field(default_factory=list)
     quality_flags: list[str] = Field(default_factory=list)
 
@@ -617,15 +634,32 @@ class FailedEstimate(ResponseModel):
 
     algorithm: str
     lamp_id: str | None = None
-    reason: str = ""
+    reason: str
 
 
 class LampMatch(ResponseModel):
     """A lamp the server identified and used."""
 
     lamp_id: str
-    center_px: Pixel | None = None
+    center_px: Pixel
     decode_score: float | None = None
+
+
+class LampCandidate(ResponseModel):
+    """A lamp an unidentified detection may be, and how much less likely than the best (nats)."""
+
+    lamp_id: str
+    log_likelihood_below_best: float
+
+
+class UnidentifiedLamp(ResponseModel):
+    """A detection of the frame that the fix does not use, and why (``reason``)."""
+
+    center_px: Pixel
+    reason: str
+    signal: dict[str, Any] | None = None
+    decode_score: float | None = None
+    candidates: list[LampCandidate] = Field(default_factory=list)
 
 
 class GeoPoint(ResponseModel):
@@ -643,20 +677,25 @@ class LocateResponse(ResponseModel):
     #: The position in WGS84, when the building has a georeference.
     geo: GeoPoint | None = None
     algorithm: str
-    mode: str | None = None
-    level: LevelRef | None = None
-    heading_deg: float | None = None
-    accuracy: Accuracy | None = None
-    covariance: Covariance | None = None
+    #: The mode asked for: ``paper`` or ``best``.
+    mode: str
+    level: LevelRef | None
+    heading_deg: float | None
+    #: ``{"quaternion": [w, x, y, z]}`` when the chosen method determines the orientation.
+    orientation: dict[str, list[float]] | None = None
+    accuracy: Accuracy
+    covariance: Covariance | None
     estimates: list[Estimate] = Field(default_factory=list)
     failed: list[FailedEstimate] = Field(default_factory=list)
-    lamps: list[LampMatch] = Field(default_factory=list)
+    lamps: list[LampMatch]
     #: What the frame pipeline extracted (frame path), ready to re-submit to ``/v1/locate``.
     features: dict[str, Any] | None = None
+    #: Frame path: the detections the fix does not use, each with its reason.
+    unidentified: list[UnidentifiedLamp] = Field(default_factory=list)
     quality_flags: list[str] = Field(default_factory=list)
-    timing_ms: dict[str, float] = Field(default_factory=dict)
-    lamp_db_version: str | None = None
-    request_id: str | None = None
+    timing_ms: dict[str, float]
+    lamp_db_version: str
+    request_id: str
 
 
 # --- survey workflows -------------------------------------------------------------------------

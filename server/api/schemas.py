@@ -648,6 +648,8 @@ class EstimateOut(BaseModel):
 
 class FailedEstimate(BaseModel):
     algorithm: str
+    # The lamp it was tried on ("A+B" for a multi-lamp attempt on lamps A and B).
+    lamp_id: str | None = None
     reason: str
 
 

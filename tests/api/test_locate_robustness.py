@@ -80,6 +80,11 @@ def test_edge_numbers_of_issue_13_are_no_500(client) -> None:
         body = _edge_body(observations=[thin], orientation=orientation(euler))
         r = client.post("/v1/locate", json=body)
         assert r.status_code in (200, 422), r.text
+    # Pitched 90 deg, the outline contradicts the IMU: the failures name the lamp they were on.
+    body = _edge_body(observations=[thin], orientation=orientation((0.0, 90.0, 0.0)))
+    failed = client.post("/v1/locate", json={**body, "algorithm": "all"}).json()["failed"]
+    assert {f["algorithm"] for f in failed} >= {"conic-pose", "ellipse-pinhole"}
+    assert {f["lamp_id"] for f in failed} == {"L-017"}
     camera = {k: v for k, v in CAMERA.items() if k != "camera_id"}
     for k in (1000.0, -1000.0):
         cam = {**camera, "distortion": [k, k, 0.0, 0.0, k]}

@@ -9,6 +9,7 @@ import json
 import pytest
 
 from client import AsyncOneLampClient, Lamp, OneLampClient, RateLimitedError, UnknownLampError
+from tests.support.answers import locate_answer
 
 
 def test_async_client_has_every_sync_method() -> None:
@@ -32,7 +33,7 @@ def test_async_get_list_iterate_and_close(
             ids = [item.lamp_id async for item in onelamp.iter_lamps("lab", page_size=1)]
             assert ids == ["L-1", "L-1"]
 
-            fake.reply(200, {"position": {"x": 1, "y": 2, "z": 0}, "algorithm": "rss-aoa"})
+            fake.reply(200, locate_answer({"x": 1, "y": 2, "z": 0}, "rss-aoa"))
             fix = await onelamp.locate_frame(b"\x89PNG\r\n\x1a\n", {"building_id": "lab"})
             assert fix.position.y == 2.0
 

@@ -13,15 +13,16 @@ from typer.testing import CliRunner
 
 import client.cli as cli
 from client import OneLampClient
+from tests.support.answers import import_report, locate_answer
 
-FIX = {"position": {"x": 0.5, "y": 0.25, "z": 0.0, "frame": "building:lab"}, "algorithm": "rss-aoa"}
+FIX = locate_answer({"x": 0.5, "y": 0.25, "z": 0.0}, "rss-aoa")
 KEY = {
     "key_id": "key-1",
     "name": "app",
     "scopes": ["locate", "survey"],
     "created_at": "2026-01-01T00:00:00Z",
 }
-REPORT = {"created": 1, "updated": 0, "rows": [{"row": 1, "lamp_id": "L-1", "status": "created"}]}
+REPORT = import_report([{"row": 1, "lamp_id": "L-1", "status": "created"}], created=1)
 
 
 class Harness:

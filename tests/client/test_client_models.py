@@ -19,6 +19,7 @@ from client.models import (
     Problem,
     PwmModulation,
 )
+from tests.support.answers import locate_answer
 
 
 def test_resources_built_by_hand_reject_unknown_fields_at_any_depth(pwm_lamp) -> None:
@@ -54,9 +55,8 @@ def test_server_answers_drop_unknown_fields_at_any_depth(pwm_lamp) -> None:
 
 
 def test_response_only_models_ignore_unknown_fields_even_without_context() -> None:
-    fix = LocateResponse.model_validate(
-        {"position": {"x": 1, "y": 2, "z": 0, "datum": "x"}, "algorithm": "a", "new": {}}
-    )
+    answer = locate_answer({"x": 1, "y": 2, "z": 0, "datum": "x"}, "a", new={})
+    fix = LocateResponse.model_validate(answer)
     assert fix.position.unit == "m" and fix.estimates == [] and fix.quality_flags == []
 
 

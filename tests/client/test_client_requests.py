@@ -39,6 +39,7 @@ from client.models import (
     SurveyCheck,
     TaggedResponse,
 )
+from tests.support.answers import estimate, import_report
 
 ETAG = '"7"'
 
@@ -106,7 +107,7 @@ CALIBRATION = {
 }
 KEY = {"key_id": "key-1", "name": "app", "scopes": ["locate"], "created_at": "2026-01-01T00:00:00Z"}
 CREATED_KEY = {**KEY, "secret": "sk-live-123"}
-REPORT = {"created": 1, "updated": 0, "rows": [{"row": 1, "lamp_id": "L-017", "status": "created"}]}
+REPORT = import_report([{"row": 1, "lamp_id": "L-017", "status": "created"}], created=1)
 LOCATE_BODY = {
     "building_id": "lab",
     "camera_id": "vivo-y3",
@@ -122,7 +123,8 @@ FIX = {
     "accuracy": {"horizontal_m": 0.012, "confidence": 0.95},
     "covariance": {"order": ["x", "y", "z"], "matrix": [[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 1e-4]]},
     "algorithm": "beacon-linear",
-    "estimates": [{"algorithm": "ellipse-pinhole", "position": {"x": 0.5, "y": 0.49, "z": 0.0}}],
+    "mode": "best",
+    "estimates": [estimate({"x": 0.5, "y": 0.49, "z": 0.0}, "ellipse-pinhole")],
     "lamps": [{"lamp_id": "L-017", "center_px": [2101.3, 1533.2], "decode_score": 0.98}],
     "features": {"observations": []},
     "quality_flags": [],

@@ -17,9 +17,10 @@ from client import (
     ValidationError,
 )
 from client._core import Call, parse_nothing
+from tests.support.answers import locate_answer
 
 BUILDING = {"building_id": "lab", "name": "Lab"}
-FIX = {"position": {"x": 0.5, "y": 0.5, "z": 0.0}, "algorithm": "ellipse-pinhole"}
+FIX = locate_answer({"x": 0.5, "y": 0.5, "z": 0.0}, "ellipse-pinhole")
 LOCATE = {
     "building_id": "lab",
     "camera_id": "c",

@@ -33,6 +33,7 @@ from client.evaluate.runner import (
     shards,
     validate_executor,
 )
+from tests.support.answers import locate_answer
 
 BASE = "http://onelamp.test"
 
@@ -197,9 +198,7 @@ def test_frame_path_sends_the_image_and_meta(tmp_path: Path) -> None:
 
     def handler(request: httpx.Request) -> httpx.Response:
         seen.append(request)
-        return httpx.Response(
-            200, json={"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "algorithm": "conic-pose"}
-        )
+        return httpx.Response(200, json=locate_answer({"x": 0.0, "y": 0.0, "z": 0.0}, "conic-pose"))
 
     task = FrameTask(
         "000000", "best", "all", "frame", {"building_id": "b"}, (0.0, 0.0, 0.0), {}, str(image)

@@ -70,7 +70,12 @@ def test_a_clean_survey_has_no_errors(client) -> None:
     assert report["lamps"] == 4 and report["cameras"] == ["vivo-y3"]
     by_lamp = {a["lamp_id"]: a for a in report["algorithms"]}
     # The policy's order; an RSS model and a diameter allow the fused range.
-    assert by_lamp["P-1"]["available"] == ["fused-range", "conic-pose", "ellipse-pinhole", "rss-aoa"]
+    assert by_lamp["P-1"]["available"] == [
+        "fused-range",
+        "conic-pose",
+        "ellipse-pinhole",
+        "rss-aoa",
+    ]
     # A beacon but no Chen calibration yet.
     assert by_lamp["I-1"]["missing"]["beacon-linear"] == [
         "a Chen calibration (POST /v1/calibrations)"
