@@ -568,11 +568,6 @@ class FrameRecord:
             return {k: copy.deepcopy(v) for k, v in self.request.items() if k != "observations"}
         raise ValueError(f"frame {self.frame_id} has no meta")
 
-    def image_bytes(self) -> bytes | None:
-        """The image file's bytes, if there is one."""
-        p = self.path
-        return None if p is None else p.read_bytes()
-
     def read_image(self) -> np.ndarray | None:
         """The image decoded to grey ``uint8``, if there is one."""
         import cv2

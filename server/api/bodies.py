@@ -1,4 +1,4 @@
-"""Reading raw request bodies within their byte limits (imports and, later, frames)."""
+"""Reading raw request bodies within their byte limits (imports, frames and other uploads)."""
 
 from __future__ import annotations
 

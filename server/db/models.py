@@ -148,7 +148,8 @@ class CameraProfile(TimestampMixin, Base):
 
 
 class ReferenceObservation(Base):
-    """One of Chen's reference observations: features (or, later, a frame) at a known pose."""
+    """One of Chen's reference observations: features (given, or measured in an uploaded frame) at a
+    known pose."""
 
     __tablename__ = "reference_observations"
 

@@ -108,12 +108,6 @@ class PrivacyRepository:
         self.session.flush()
         return row
 
-    def retention_by_building(self) -> list[tuple[int, int]]:
-        rows = self.session.execute(
-            select(BuildingPrivacy.building_pk, BuildingPrivacy.fix_log_retention_days)
-        ).all()
-        return [(int(r[0]), int(r[1])) for r in rows]
-
 
 class FixLogRepository:
     def __init__(self, session: Session) -> None:

@@ -94,10 +94,6 @@ class BuildingRepository:
     def get(self, building_id: str) -> Building | None:
         return self.session.scalar(select(Building).where(Building.building_id == building_id))
 
-    def get_for_update(self, building_id: str) -> Building | None:
-        stmt = select(Building).where(Building.building_id == building_id).with_for_update()
-        return self.session.scalar(stmt)
-
     def version_and_camera(
         self, building_id: str, camera_id: str | None
     ) -> tuple[int, str, dict[str, Any] | None] | None:

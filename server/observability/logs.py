@@ -87,10 +87,6 @@ class TextFormatter(logging.Formatter):
         return redact(super().format(record))
 
 
-def formatter_for(fmt: str) -> logging.Formatter:
-    return JsonFormatter() if fmt == "json" else TextFormatter()
-
-
 def uvicorn_log_config(fmt: str, level: str) -> dict[str, Any]:
     """A ``logging.config`` dict for uvicorn: every logger through one redacting formatter.
 

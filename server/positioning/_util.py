@@ -103,11 +103,6 @@ def beacon_offset3(lamp: Lamp) -> tuple[float, float, float]:
     return out
 
 
-def finite_all(*vals: float) -> bool:
-    """True when every value is a finite float."""
-    return all(math.isfinite(v) for v in vals)
-
-
 def wrap_angle(a: float) -> float:
     """Angle wrapped to (-pi, pi]."""
     w = math.remainder(a, 2.0 * math.pi)

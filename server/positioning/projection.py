@@ -168,12 +168,6 @@ def ellipse_from_conic(M: ArrayLike) -> Ellipse:
     return Ellipse(np.array([u0, v0]), major, minor, angle % math.pi)
 
 
-def transform_conic(M: ArrayLike, Hmat: ArrayLike) -> FloatArray:
-    """The conic ``M`` after the pixel homography ``p' ~ H p``: ``H^-T M H^-1``."""
-    Hinv = np.linalg.inv(np.asarray(Hmat, dtype=float))
-    return Hinv.T @ np.asarray(M, dtype=float) @ Hinv
-
-
 def disc_ellipse(
     center_w: ArrayLike,
     normal_w: ArrayLike,

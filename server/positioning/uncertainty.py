@@ -13,7 +13,7 @@ skipped. Calibration uncertainty (Chen) is not propagated: a calibration is a fi
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -261,8 +261,3 @@ def with_covariance(
     if not np.isfinite(cov).all():
         return replace(estimate, quality_flags=(*estimate.quality_flags, "covariance-unavailable"))
     return replace(estimate, covariance=cov)
-
-
-def input_vector(values: Sequence[float]) -> FloatArray:
-    """Small convenience: a float vector from a sequence."""
-    return np.asarray(values, dtype=float)

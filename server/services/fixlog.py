@@ -20,7 +20,6 @@ route asks :func:`frames_allowed`); the setting exists before any frame is.
 from __future__ import annotations
 
 import hashlib
-import re
 import threading
 import time
 from dataclasses import dataclass
@@ -35,16 +34,11 @@ from server.db.ops_models import BuildingPrivacy, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
 
 DEVICE_ID_PATTERN = r"^[A-Za-z0-9._:-]{1,64}$"
-_DEVICE_ID = re.compile(DEVICE_ID_PATTERN)
 PURGE_EVERY_S = 60.0
 
 
 def device_hash(device_id: str) -> str:
     return hashlib.sha256(device_id.encode("utf-8")).hexdigest()
-
-
-def valid_device_id(device_id: str) -> bool:
-    return bool(_DEVICE_ID.match(device_id))
 
 
 @dataclass(frozen=True)

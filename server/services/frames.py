@@ -6,7 +6,8 @@ The frame's features are turned into the same observations a phone would send to
 Orientation, intrinsics and the echoed features always refer to the camera profile's sensor
 frame. A frame whose stored size is the profile's size transposed was stored turned by 90°
 (DESIGN section 3): it is turned back to the sensor grid before the lamps are measured, and the
-response says so with the ``frame-turned-90`` flag.
+response says so with the ``frame-turned-90`` flag and which way it was stored with
+``frame-turned-90-cw`` or ``frame-turned-90-ccw``.
 """
 
 from __future__ import annotations
@@ -313,7 +314,12 @@ def locate_frame(
 
     flags = [f for f in found.flags if f != "no-lamp"]
     if turned:
-        flags.append("frame-turned-90" if turn == "ccw" else "frame-turned-90-ccw")
+        # Which way it was stored (it is turned back the other way); the bare flag, once only
+        # the clockwise case's, now marks every turned frame, so its readers see both.
+        flags += [
+            "frame-turned-90",
+            "frame-turned-90-cw" if turn == "ccw" else "frame-turned-90-ccw",
+        ]
     expected_axis = meta.rolling_axis or camera.rolling_axis
     if found.rolling_axis is not None and found.rolling_axis != expected_axis:
         flags.append(f"rolling-axis-detected:{found.rolling_axis}")

@@ -84,18 +84,25 @@ def test_rendered_frames_locate_and_features_resubmit_to_the_same_fix(
         assert out["features"]["observations"][0]["signal"] == {"scheme": "itf", "code": "47"}
 
 
-def test_a_frame_stored_turned_by_90_degrees(client, chen_dataset: Path) -> None:
+@pytest.mark.parametrize(
+    ("rotation", "way"),
+    [(cv2.ROTATE_90_CLOCKWISE, "cw"), (cv2.ROTATE_90_COUNTERCLOCKWISE, "ccw")],
+)
+def test_a_frame_stored_turned_by_90_degrees(
+    client, chen_dataset: Path, rotation: int, way: str
+) -> None:
     _setup(client, chen_dataset)
     line = _lines(chen_dataset)[0]
     grey = cv2.imread(str(chen_dataset / line["file"]), cv2.IMREAD_GRAYSCALE)
-    turned = cv2.rotate(grey, cv2.ROTATE_90_CLOCKWISE)
+    turned = cv2.rotate(grey, rotation)
     ok, buf = cv2.imencode(".png", turned)
     assert ok
     straight = _post_frame(client, (chen_dataset / line["file"]).read_bytes(), line["meta"]).json()
     r = _post_frame(client, buf.tobytes(), line["meta"], "turned.png", "image/png")
     assert r.status_code == 200, r.text
     out = r.json()
-    assert "frame-turned-90" in out["quality_flags"]
+    turns = {f for f in out["quality_flags"] if f.startswith("frame-turned-90")}
+    assert turns == {"frame-turned-90", f"frame-turned-90-{way}"}
     assert (
         math.dist([out["position"][k] for k in "xyz"], [straight["position"][k] for k in "xyz"])
         < 0.01
