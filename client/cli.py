@@ -32,6 +32,7 @@ from rich.console import Console
 from rich.table import Table
 
 from client._client import OneLampClient
+from client._extras import require_extra
 from client.errors import ApiError, ImportRejectedError, OneLampError
 from client.models import Scope
 
@@ -174,6 +175,7 @@ def serve(
     workers: Annotated[int | None, typer.Option(help="Worker processes.")] = None,
 ) -> None:
     """Run the OneLamp server (python -m server serve); extra options are passed through."""
+    require_extra("server", "onelamp serve")
     # A separate program, not an import: the client never imports the server package.
     argv = [sys.executable, "-m", "server", "serve", "--host", host, "--port", str(port)]
     if not demo:
@@ -626,22 +628,15 @@ def build_app() -> typer.Typer:
 #     def register(app: typer.Typer) -> None: ...
 #
 # and may use `open_client(ctx)` (honours --server / --key) and `report_error(error)`.
-# A module that does not exist yet is skipped; any other import failure is a real error.
+# Registering imports nothing heavy; each command checks its extra (client._extras) first.
 # ==============================================================================================
 EXTENSION_MODULES: tuple[str, ...] = ("client.sim.cli", "client.evaluate.cli")
 
 
 def register_extensions(app: typer.Typer, modules: Sequence[str] = EXTENSION_MODULES) -> None:
-    """Import each extension module that exists and call its ``register(app)``."""
+    """Import each extension module and call its ``register(app)``."""
     for module_name in modules:
-        package_name = module_name.rpartition(".")[0]
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name in (module_name, package_name):
-                continue  # that extension is not written yet
-            raise
-        module.register(app)
+        importlib.import_module(module_name).register(app)
 
 
 app = build_app()

@@ -16,7 +16,7 @@ COPY server ./server
 COPY client ./client
 COPY migrations ./migrations
 # constraints.txt is the lock (scripts/refresh-lock.sh): the image runs what CI tested.
-RUN pip install --no-compile -c constraints.txt -e .
+RUN pip install --no-compile -c constraints.txt -e '.[server]'
 
 USER onelamp
 EXPOSE 8000

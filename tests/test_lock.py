@@ -44,7 +44,9 @@ def _declared() -> list[Requirement]:
         lines += extra
     for group in meta.get("dependency-groups", {}).values():
         lines += [g for g in group if isinstance(g, str)]
-    return [Requirement(line) for line in lines]
+    # An extra that pulls in others (dev: "onelamp[server,lab]") names the project itself.
+    own = canonicalize_name(project["name"])
+    return [r for r in map(Requirement, lines) if canonicalize_name(r.name) != own]
 
 
 def test_every_lock_entry_is_an_exact_pin() -> None:

@@ -9,6 +9,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,6 +28,8 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one() -> Non
     serve, test = commands
     assert "\n" not in serve.strip() and "\n" not in test.strip()
     assert serve.strip().endswith("onelamp serve")
+    # The bare install is the SDK: serving needs the server extra, the tests the dev one.
+    assert "-e '.[server]'" in serve and "-e '.[dev]'" in test
     ci = (ROOT / ".ci" / "run").read_text()
     assert test.strip() in ci.splitlines()
 
@@ -35,7 +38,13 @@ def test_pyproject_packages_and_entry_point() -> None:
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert meta["project"]["name"] == "onelamp"
     assert meta["project"]["scripts"]["onelamp"] == "client.cli:main"
-    assert "dev" in meta["project"]["optional-dependencies"]
+    extras = meta["project"]["optional-dependencies"]
+    assert {"server", "lab", "dev"} <= set(extras)
+    assert "onelamp[server,lab]" in extras["dev"]
+    # The bare install is the SDK: none of the service's or the lab's heavy dependencies.
+    bare = {re.split(r"[\[<>=~; ]", d, maxsplit=1)[0] for d in meta["project"]["dependencies"]}
+    heavy = {"fastapi", "sqlalchemy", "psycopg", "opencv-python-headless", "scipy", "matplotlib"}
+    assert not bare & heavy, bare & heavy
 
 
 def test_docker_files_parse_and_reference_existing_paths() -> None:
@@ -48,6 +57,7 @@ def test_docker_files_parse_and_reference_existing_paths() -> None:
     entry = re.search(r"^ENTRYPOINT\s+(\[.*\])", dockerfile, flags=re.M)
     assert entry is not None
     assert yaml.safe_load(entry.group(1)) == ["onelamp", "serve"]
+    assert re.search(r"^RUN pip install .*-e '\.\[server\]'", dockerfile, flags=re.M)
 
     compose = yaml.safe_load((ROOT / "docker" / "compose.yaml").read_text())
     api = compose["services"]["api"]
@@ -103,3 +113,46 @@ def test_mypy_is_clean() -> None:
         [sys.executable, "-m", "mypy", "server", "client"], cwd=ROOT, capture_output=True, text=True
     )
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+@pytest.mark.slow
+def test_the_client_imports_with_only_httpx_and_pydantic(tmp_path: Path) -> None:
+    """``pip install onelamp`` is the SDK: in a virtual environment holding only httpx and
+    pydantic (at the lock's versions) and the project without its dependencies, ``client`` and
+    its public API import, and nothing of the server's or the lab's is loaded or even there."""
+    venv = tmp_path / "sdk"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    pip = [
+        str(venv / "bin" / "python"),
+        "-m",
+        "pip",
+        "install",
+        "-q",
+        "--disable-pip-version-check",
+    ]
+    lock = str(ROOT / "constraints.txt")
+    subprocess.run([*pip, "-c", lock, "httpx", "pydantic"], check=True, timeout=600)
+    subprocess.run([*pip, "--no-deps", "-e", str(ROOT)], check=True, timeout=600)
+    probe = (
+        "import importlib.util, sys\n"
+        "import client\n"
+        "from client import *\n"
+        "import client.models, client.errors\n"
+        "missing = [n for n in client.__all__ if not hasattr(client, n)]\n"
+        "assert not missing, missing\n"
+        "heavy = ('fastapi', 'sqlalchemy', 'cv2', 'scipy', 'matplotlib', 'server')\n"
+        "loaded = sorted(m for m in sys.modules if m.split('.')[0] in heavy)\n"
+        "assert not loaded, loaded\n"
+        "present = [m for m in heavy[:-1] if importlib.util.find_spec(m) is not None]\n"
+        "assert not present, present\n"
+        "print(len(client.__all__))\n"
+    )
+    done = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", probe],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) > 10

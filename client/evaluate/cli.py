@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from client._extras import require_extra
+
 if TYPE_CHECKING:
     from rich.console import Console
 
@@ -169,6 +171,7 @@ def eval_command(
     Resumable: results are appended to OUT/results.jsonl as they arrive, and a new run skips
     the frames already there (use --restart to start over).
     """
+    require_extra("lab", "onelamp eval")
     from rich.console import Console
     from rich.progress import (
         BarColumn,

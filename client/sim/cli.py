@@ -11,6 +11,8 @@ from pathlib import Path
 
 import typer
 
+from client._extras import require_extra
+
 __all__ = ["main", "register"]
 
 _SCENARIOS = ("chen2024", "cheng2024", "hou2016", "building")
@@ -37,6 +39,7 @@ def simulate_command(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing data set in --out."),
 ) -> None:
     """Simulate a scenario into a data set (scenario.json, truth.jsonl, frames/)."""
+    require_extra("lab", "onelamp simulate")
     if scenario not in _SCENARIOS:
         raise typer.BadParameter(
             f"unknown scenario {scenario!r}; choose from {', '.join(_SCENARIOS)}",

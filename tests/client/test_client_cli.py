@@ -252,6 +252,33 @@ def test_serve_runs_the_server_module_with_the_options(run, monkeypatch) -> None
     ]
 
 
+@pytest.mark.parametrize(
+    ("argv", "extra", "absent"),
+    [
+        (["serve"], "server", "fastapi"),
+        (["simulate", "chen2024", "--out", "x"], "lab", "matplotlib"),
+        (["eval", "."], "lab", "cv2"),
+    ],
+)
+def test_a_command_of_a_missing_extra_says_which_in_one_line(
+    run, monkeypatch, argv, extra, absent
+) -> None:
+    import client._extras as extras
+
+    real = extras.importlib.util.find_spec
+    monkeypatch.setattr(
+        extras.importlib.util, "find_spec", lambda name: None if name == absent else real(name)
+    )
+    monkeypatch.setattr(cli, "run_server", lambda argv: pytest.fail("the server was started"))
+    result = run(*argv)
+    assert result.exit_code == 1, result.output
+    lines = result.stderr.strip().splitlines()
+    assert lines == [
+        f"onelamp {argv[0]} needs the '{extra}' extra ({absent} not installed): "
+        f"pip install 'onelamp[{extra}]'"
+    ]
+
+
 def test_run_server_replaces_the_process_on_posix(monkeypatch) -> None:
     # So that SIGTERM or SIGKILL on `onelamp serve` reaches the server, never orphaning it.
     class Replaced(Exception):
@@ -272,9 +299,7 @@ def test_run_server_elsewhere_waits_for_a_child(monkeypatch) -> None:
     assert cli.run_server([sys.executable, "-c", "raise SystemExit(5)"]) == 5
 
 
-def test_extensions_register_commands_and_missing_ones_are_skipped(
-    tmp_path: Path, monkeypatch
-) -> None:
+def test_extensions_register_commands(tmp_path: Path, monkeypatch) -> None:
     (tmp_path / "ext_ok").mkdir()
     (tmp_path / "ext_ok" / "__init__.py").write_text("")
     (tmp_path / "ext_ok" / "cli.py").write_text(
@@ -284,14 +309,15 @@ def test_extensions_register_commands_and_missing_ones_are_skipped(
         "    def simulate() -> None:\n"
         "        typer.echo('simulated')\n"
     )
-    (tmp_path / "ext_partial").mkdir()  # the package exists, its cli module not yet
-    (tmp_path / "ext_partial" / "__init__.py").write_text("")
     monkeypatch.syspath_prepend(str(tmp_path))
     app = typer.Typer()
     app.command("noop")(lambda: None)
-    cli.register_extensions(app, ["ext_ok.cli", "ext_missing.cli", "ext_partial.cli"])
+    cli.register_extensions(app, ["ext_ok.cli"])
     result = CliRunner().invoke(app, ["simulate"])
     assert result.exit_code == 0 and result.stdout == "simulated\n"
+    # The extensions ship with the client: one that is not there is a broken install.
+    with pytest.raises(ModuleNotFoundError, match="ext_missing"):
+        cli.register_extensions(typer.Typer(), ["ext_missing.cli"])
 
 
 def test_extension_with_a_broken_import_is_an_error(tmp_path: Path, monkeypatch) -> None:
