@@ -3,6 +3,7 @@ style hold."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -106,6 +107,39 @@ def test_ruff_lint_and_format_are_clean() -> None:
             [sys.executable, "-m", "ruff", *args], cwd=ROOT, capture_output=True, text=True
         )
         assert done.returncode == 0, done.stdout + done.stderr
+
+
+# Files allowed a function over complexity 15 (pyproject's per-file-ignores for C901), as of
+# the gate's introduction: an entry may be removed once its file is simplified, never added.
+COMPLEX_FILES = frozenset(
+    {
+        "client/sim/render.py",
+        "server/api/idempotency.py",
+        "server/app.py",
+        "server/positioning/chen.py",
+        "server/positioning/fusion.py",
+        "server/positioning/multi.py",
+        "server/vision/intrinsics.py",
+        "server/vision/shape.py",
+    }
+)
+
+
+def test_complexity_gate_lists_exactly_the_remaining_offenders() -> None:
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    lint = meta["tool"]["ruff"]["lint"]
+    assert "C901" in lint["select"] and lint["mccabe"]["max-complexity"] == 15
+    allowed = {f for f, rules in lint["per-file-ignores"].items() if "C901" in rules}
+    assert allowed <= COMPLEX_FILES, f"new exemptions: {sorted(allowed - COMPLEX_FILES)}"
+    # Without the exemptions, exactly the exempted files have an offender (a simplified file
+    # must leave the list).
+    done = subprocess.run(
+        [sys.executable, "-m", "ruff", "check", "--select", "C901", "--output-format", "json",
+         "--config", "lint.per-file-ignores = {}", "--exit-zero", "."],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    offenders = {Path(d["filename"]).relative_to(ROOT).as_posix() for d in json.loads(done.stdout)}
+    assert offenders == allowed
 
 
 def test_mypy_is_clean() -> None:
