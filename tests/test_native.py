@@ -67,22 +67,26 @@ def _run(how: str, **env: str) -> dict:
     return result
 
 
+@pytest.mark.slow  # a fresh interpreter with numpy, scipy and OpenCV per case
 @pytest.mark.parametrize("how", ["entry point", "start-up"])
 def test_no_blas_worker_runs_beside_the_caller(how: str) -> None:
     result = _run(how)
     assert result["others_ms"] < 1.0, result
 
 
+@pytest.mark.slow  # a fresh interpreter with numpy, scipy and OpenCV per case
 def test_the_entry_point_starts_no_blas_workers() -> None:
     assert _run("entry point")["threads"] == 1
 
 
+@pytest.mark.slow  # a fresh interpreter with numpy, scipy and OpenCV per case
 def test_onelamp_blas_threads_sizes_the_pool() -> None:
     if (os.cpu_count() or 1) < 2:
         pytest.skip("one core: OpenBLAS starts no worker")
     assert _run("entry point", ONELAMP_BLAS_THREADS="2")["threads"] > 1
 
 
+@pytest.mark.slow  # a fresh interpreter with numpy, scipy and OpenCV per case
 def test_unbounded_a_worker_does_run() -> None:
     """The control: without either step the product is shared (and the worker spins)."""
     if (os.cpu_count() or 1) < 2:

@@ -23,7 +23,8 @@ from client import OneLampClient, PreconditionFailedError, UnknownLampError
 from tests.api.bodies import CAMERA, ITF_LAMP, PWM_LAMP
 from tests.api.features import observation, orientation
 
-pytestmark = pytest.mark.e2e
+# Each starts uvicorn (and the README demo installs nothing but migrates and seeds): seconds.
+pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[2]
 ADMIN = "e2e-admin-key-abcdefghijklmnop"
 

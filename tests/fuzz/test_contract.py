@@ -41,6 +41,9 @@ from server.settings import Settings
 from tests.api.bodies import make_lab
 from tests.conftest import ADMIN_KEY, POSTGRES_URL, require_postgres
 
+# Fuzzing every operation on both databases takes minutes: the full suite runs it.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = int(os.environ.get("ONELAMP_FUZZ_EXAMPLES", "15"))
 

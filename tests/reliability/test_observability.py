@@ -96,6 +96,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.e2e
+@pytest.mark.slow
 def test_metrics_and_json_logs_across_two_uvicorn_workers(tmp_path: Path) -> None:
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith(("ONELAMP_", "PROMETHEUS_"))}

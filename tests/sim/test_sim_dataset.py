@@ -31,7 +31,11 @@ def test_client_never_imports_the_server():
     assert offenders == []
 
 
-@pytest.mark.parametrize("name", ["chen2024", "cheng2024", "hou2016", "building"])
+@pytest.mark.parametrize(
+    "name",
+    # building renders 34 lamps twice: the full suite runs it.
+    ["chen2024", "cheng2024", "hou2016", pytest.param("building", marks=pytest.mark.slow)],
+)
 def test_generation_is_deterministic_for_a_seed(tmp_path, name):
     limit = 40
     simulate(name, tmp_path / "a", seed=3, frames=False, limit=limit)
