@@ -4796,6 +4796,11 @@ components:
         algorithm:
           type: string
           title: Algorithm
+        lamp_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Lamp Id
         reason:
           type: string
           title: Reason
