@@ -340,7 +340,7 @@ export class Plan {
     const { ctx } = this;
     const cx = w - 40;
     const cy = 100; // below the zoom buttons
-    // North in the plan: +y turned counter-clockwise by the bearing of +y (DESIGN section 3).
+    // North in the plan: +y turned counter-clockwise by the bearing of +y (docs/conventions.md#georeference).
     const known = this.rotationDeg !== null;
     const a = known ? (this.rotationDeg * Math.PI) / 180 : 0;
     const [dx, dy] = [-Math.sin(a), Math.cos(a)];
