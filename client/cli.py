@@ -185,6 +185,21 @@ def serve(
     raise typer.Exit(run_server([*argv, *ctx.args]))
 
 
+def admin_key(
+    data_dir: Annotated[
+        Path | None,
+        typer.Option(help="The server's data directory (default: ONELAMP_DATA_DIR, else data)."),
+    ] = None,
+) -> None:
+    """Print the admin key: ONELAMP_ADMIN_KEY, else the one 'onelamp serve' stored (made now if
+    there is none yet)."""
+    argv = [sys.executable, "-m", "server", "admin-key"]
+    if data_dir is not None:
+        argv += ["--data-dir", str(data_dir)]
+    # A child process, not exec: the command is short and its status is this one's.
+    raise typer.Exit(subprocess.call(argv))
+
+
 # --- data -------------------------------------------------------------------------------------
 
 
@@ -582,6 +597,7 @@ def build_app() -> typer.Typer:
     app.callback()(_root)
     passthrough = {"allow_extra_args": True, "ignore_unknown_options": True}
     app.command("serve", context_settings=passthrough)(serve)
+    app.command("admin-key")(admin_key)
     app.command("import-lamps")(import_lamps)
     app.command("locate")(locate)
 

@@ -2,6 +2,7 @@
 
 python -m server serve [--host 127.0.0.1] [--port 8000] [--workers N] [--no-demo]
 python -m server migrate
+python -m server admin-key [--data-dir DIR]
 python -m server openapi [PATH]
 """
 
@@ -10,10 +11,11 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import secrets
 import sys
 from pathlib import Path
 
+from server.admin_key import ENV_VAR as ADMIN_ENV_VAR
+from server.admin_key import resolve_admin_key
 from server.native import export_blas_threads
 from server.settings import Settings
 
@@ -50,16 +52,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     if args.data_dir:
         os.environ["ONELAMP_DATA_DIR"] = args.data_dir
-    if not os.environ.get("ONELAMP_ADMIN_KEY"):
-        # Workers re-read the environment, so the generated key must live there.
-        os.environ["ONELAMP_ADMIN_KEY"] = f"olk-admin-{secrets.token_urlsafe(24)}"
-        print(
-            f"Admin key (set ONELAMP_ADMIN_KEY to choose your own): "
-            f"{os.environ['ONELAMP_ADMIN_KEY']}",
-            flush=True,
-        )
-    else:
-        print("Admin key: taken from ONELAMP_ADMIN_KEY.", flush=True)
+    _announce_admin_key(Settings().data_dir)
     settings = Settings()
     # Before _prepare imports numpy; uvicorn's worker processes inherit the environment.
     export_blas_threads(settings.blas_threads)
@@ -86,6 +79,31 @@ def cmd_serve(args: argparse.Namespace) -> int:
         proxy_headers=args.proxy_headers,
         forwarded_allow_ips=args.forwarded_allow_ips,
     )
+    return 0
+
+
+def _announce_admin_key(data_dir: Path) -> None:
+    """Put the admin key in force into the environment (uvicorn's workers re-read it) and
+    say where it comes from; a generated key is printed once, when it is created."""
+    key = resolve_admin_key(data_dir)
+    os.environ[ADMIN_ENV_VAR] = key.secret
+    if key.source == "environment":
+        print("Admin key: taken from ONELAMP_ADMIN_KEY.", flush=True)
+    elif key.source == "created":
+        print(f"Admin key: {key.secret}", flush=True)
+        print(
+            f"  (generated once and stored in {key.path}, readable by you only; "
+            "'onelamp admin-key' prints it again; ONELAMP_ADMIN_KEY overrides it)",
+            flush=True,
+        )
+    else:
+        print(f"Admin key: stored in {key.path} ('onelamp admin-key' prints it).", flush=True)
+
+
+def cmd_admin_key(args: argparse.Namespace) -> int:
+    if args.data_dir:
+        os.environ["ONELAMP_DATA_DIR"] = args.data_dir
+    print(resolve_admin_key(Settings().data_dir).secret)
     return 0
 
 
@@ -144,6 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("migrate", help="bring the database to the newest schema").set_defaults(
         func=cmd_migrate
     )
+    ak = sub.add_parser(
+        "admin-key",
+        help="print the admin key (ONELAMP_ADMIN_KEY, else the one stored in the data directory)",
+    )
+    ak.add_argument("--data-dir", default=None)
+    ak.set_defaults(func=cmd_admin_key)
     op = sub.add_parser("openapi", help="write the OpenAPI document as YAML")
     op.add_argument("path", nargs="?", default="openapi.yaml")
     op.set_defaults(func=cmd_openapi)

@@ -1,0 +1,97 @@
+"""The bootstrap admin key: ``ONELAMP_ADMIN_KEY`` when set, else one generated once and kept in
+the data directory (``admin-key``, readable by its owner only), so it survives a restart."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+ENV_VAR = "ONELAMP_ADMIN_KEY"
+FILE_NAME = "admin-key"
+PREFIX = "olk-admin-"
+
+
+@dataclass(frozen=True)
+class AdminKey:
+    """The admin key in force and where it came from.
+
+    Attributes
+    ----------
+    secret : str
+        The key itself.
+    source : {"environment", "created", "stored"}
+        ``ONELAMP_ADMIN_KEY``, generated just now, or read from ``path``.
+    path : Path or None
+        The file holding it (None when it comes from the environment).
+    """
+
+    secret: str
+    source: Literal["environment", "created", "stored"]
+    path: Path | None = None
+
+
+def key_path(data_dir: Path) -> Path:
+    """Where the generated admin key of ``data_dir`` is kept."""
+    return data_dir / FILE_NAME
+
+
+def _read(path: Path) -> str | None:
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+    except FileNotFoundError:
+        return None
+    if not text:
+        raise ValueError(f"{path} is empty; delete it to generate a new admin key")
+    # A file another user could read is tightened rather than trusted as it is.
+    if stat.S_IMODE(path.stat().st_mode) & 0o077:
+        path.chmod(0o600)
+    return text
+
+
+def _create(path: Path) -> str | None:
+    """Write a new key to ``path`` with mode 0600; None when another process won the race."""
+    secret = f"{PREFIX}{secrets.token_urlsafe(24)}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        # O_EXCL: two servers starting at once must not each write their own key.
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        return None
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(secret + "\n")
+    return secret
+
+
+def resolve_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> AdminKey:
+    """The admin key in force: the environment's, else the stored one, else a new one.
+
+    Parameters
+    ----------
+    data_dir : Path
+        The service's data directory (``ONELAMP_DATA_DIR``); created when a key is written.
+    environ : dict, optional
+        The environment to read ``ONELAMP_ADMIN_KEY`` from (default ``os.environ``).
+
+    Returns
+    -------
+    AdminKey
+    """
+    env = os.environ if environ is None else environ
+    given = env.get(ENV_VAR, "").strip()
+    if given:
+        return AdminKey(given, "environment")
+    path = key_path(data_dir)
+    stored = _read(path)
+    if stored is not None:
+        return AdminKey(stored, "stored", path)
+    created = _create(path)
+    if created is not None:
+        return AdminKey(created, "created", path)
+    stored = _read(path)
+    if stored is None:  # created and deleted again between our two looks
+        raise ValueError(f"{path} vanished while it was being read; start again")
+    return AdminKey(stored, "stored", path)
