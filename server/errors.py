@@ -26,6 +26,8 @@ from starlette.requests import ClientDisconnect
 log = logging.getLogger("onelamp.errors")
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
+# The challenge every 401 carries: the API key goes in the X-API-Key header.
+WWW_AUTHENTICATE = 'APIKey header="X-API-Key"'
 # Status of a request whose client disconnected mid-body (nginx's convention; never sent).
 CLIENT_CLOSED_REQUEST = 499
 
@@ -195,6 +197,9 @@ def problem_response(
         body.update(extra)
     body["request_id"] = _request_id(request)
     hdrs = {"X-Request-ID": body["request_id"], **(headers or {})}
+    if status == 401:
+        # RFC 9110 section 11.6.1: a 401 names the scheme that would be accepted.
+        hdrs.setdefault("WWW-Authenticate", WWW_AUTHENTICATE)
     return JSONResponse(body, status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=hdrs)
 
 

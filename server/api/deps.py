@@ -23,8 +23,9 @@ from server.errors import Forbidden, ServiceUnavailable, Unauthorized
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
 from server.services.keys import (
+    KeyRefused,
     Principal,
-    authenticate,
+    check_key,
     is_admin_key,
     known_to_this_worker,
     well_formed,
@@ -76,8 +77,9 @@ api_key_header = APIKeyHeader(
     description="An API key: the bootstrap admin key or a secret from POST /v1/keys.",
 )
 
-# Set on the request's state by the Idempotency-Key middleware when it looked the key up and
-# found none, so the route charges that one failure without looking the key up again.
+# Set on the request's state by the Idempotency-Key middleware to the KeyRefused reason when it
+# looked the key up and found none, so the route charges that one failure without looking the
+# key up again.
 KEY_REFUSED = "api_key_refused"
 # Set by screen_key to the secret it let through.
 KEY_SCREENED = "api_key_screened"
@@ -108,6 +110,14 @@ def lockout_for(request: Request, secret: str | None) -> float:
     return left
 
 
+# What a 401 says: a key that is merely unknown is never called revoked.
+REFUSALS = {
+    KeyRefused.unknown: "The API key is unknown: send the admin key or a secret from "
+    "POST /v1/keys.",
+    KeyRefused.revoked: "The API key has been revoked.",
+}
+
+
 def _refuse(request: Request, detail: str) -> NoReturn:
     """Spend one of the address's failures (429 once they are used up), else answer 401."""
     charge_failed_authentication(_limiter(request), _address(request))
@@ -126,19 +136,22 @@ def screen_key(request: Request, secret: str | None) -> str:
     refuse_locked_out(lockout_for(request, secret))
     if not secret:
         _refuse(request, "Send an API key in the X-API-Key header.")
-    if getattr(request.state, KEY_REFUSED, False) or not (
+    refused: KeyRefused | None = getattr(request.state, KEY_REFUSED, None)
+    if refused is None and not (
         well_formed(secret) or is_admin_key(secret, request.app.state.admin_key_hash)
     ):
-        _refuse(request, "The API key is unknown or revoked.")
+        refused = KeyRefused.unknown
+    if refused is not None:
+        _refuse(request, REFUSALS[refused])
     setattr(request.state, KEY_SCREENED, secret)
     return secret
 
 
 def _lookup(request: Request, session: Session, secret: str) -> Principal:
-    principal = authenticate(session, secret, request.app.state.admin_key_hash)
-    if principal is None:
-        _refuse(request, "The API key is unknown or revoked.")
-    return principal
+    found = check_key(session, secret, request.app.state.admin_key_hash)
+    if isinstance(found, KeyRefused):
+        _refuse(request, REFUSALS[found])
+    return found
 
 
 def _lookup_alone(request: Request, secret: str) -> Principal:

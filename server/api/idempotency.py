@@ -23,7 +23,7 @@ from starlette.requests import Request
 
 from server.api.deps import KEY_REFUSED, lockout_for
 from server.services import idempotency as svc
-from server.services.keys import authenticate
+from server.services.keys import KeyRefused, check_key
 
 log = logging.getLogger("onelamp.idempotency")
 
@@ -102,10 +102,10 @@ class IdempotencyMiddleware:
         except SQLAlchemyError:
             await self.app(scope, receive, send)  # the route's own authentication answers (503)
             return
-        if principal is None:
-            # Unknown key: the route charges this one failure and answers 401 before reading
+        if isinstance(principal, KeyRefused):
+            # Refused key: the route charges this one failure and answers 401 before reading
             # the body, without a second lookup.
-            setattr(request.state, KEY_REFUSED, True)
+            setattr(request.state, KEY_REFUSED, principal)
             await self.app(scope, receive, send)
             return
 
@@ -200,10 +200,10 @@ class IdempotencyMiddleware:
                 log.warning("could not store the Idempotency-Key response")
 
 
-def _principal(factory: Any, secret: str, admin_key_hash: str | None) -> str | None:
+def _principal(factory: Any, secret: str, admin_key_hash: str | None) -> str | KeyRefused:
     with factory() as session:
-        p = authenticate(session, secret, admin_key_hash)
-        return p.key_id if p is not None else None
+        p = check_key(session, secret, admin_key_hash)
+        return p if isinstance(p, KeyRefused) else p.key_id
 
 
 async def _read_body(receive: Any) -> bytes:

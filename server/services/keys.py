@@ -6,6 +6,7 @@ import hashlib
 import hmac
 import secrets
 from dataclasses import dataclass, replace
+from enum import StrEnum
 
 from sqlalchemy.orm import Session
 
@@ -85,8 +86,24 @@ def is_admin_key(secret: str, admin_key_hash: str | None) -> bool:
     return admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash)
 
 
+class KeyRefused(StrEnum):
+    """Why a presented secret stands for no principal."""
+
+    unknown = "unknown"
+    revoked = "revoked"
+
+
 def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> Principal | None:
-    """The principal a presented secret stands for, or None.
+    """The principal a presented secret stands for, or None (see :func:`check_key`)."""
+    found = check_key(session, secret, admin_key_hash)
+    return found if isinstance(found, Principal) else None
+
+
+def check_key(session: Session, secret: str, admin_key_hash: str | None) -> Principal | KeyRefused:
+    """The principal a presented secret stands for, or why it stands for none.
+
+    Only a secret that matches a revoked key's hash is called revoked: a wrong secret for an
+    existing key id is as unknown as one that names no key.
 
     Looked up on every request (one indexed query), so a revoked key stops working at once
     on every worker. Only while the database does not answer is a key accepted from this
@@ -96,7 +113,7 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
     if admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash):
         return Principal(BOOTSTRAP, BOOTSTRAP, frozenset({"admin"}))
     if not well_formed(secret):
-        return None
+        return KeyRefused.unknown
     parts = secret.split(".")
     digest = hash_secret(secret)
     fallbacks = resilience.current()
@@ -110,16 +127,16 @@ def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> P
         resilience.reset_session(session)
         return replace(cached, degraded=True, locate_inputs_epoch=None)
     if found is None:
-        return None
+        return KeyRefused.unknown
     row, revocations, epoch = found
     if fallbacks is not None:
         fallbacks.keys.saw_revocations(revocations)
+    if not hmac.compare_digest(row.secret_hash, digest):
+        return KeyRefused.unknown
     if row.revoked_at is not None:
         if fallbacks is not None:
             fallbacks.keys.forget(digest)
-        return None
-    if not hmac.compare_digest(row.secret_hash, digest):
-        return None
+        return KeyRefused.revoked
     principal = Principal(row.key_id, row.name, frozenset(row.scopes))
     if fallbacks is not None:
         fallbacks.keys.confirm(digest, principal, revocations)

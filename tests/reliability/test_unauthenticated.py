@@ -327,7 +327,7 @@ def test_idempotency_key_lookups_respect_the_lockout_and_are_charged_once(url: s
         # charged once: three failures, then the lockout.
         answers = [post(WRONG, f"guess-{i}") for i in range(4)]
         assert [r.status_code for r in answers] == [401, 401, 401, 429]
-        assert answers[0].json()["detail"] == "The API key is unknown or revoked."
+        assert answers[0].json()["detail"].startswith("The API key is unknown")
         assert seen["lookups"] == 4
         # Locked out, the address costs no lookup, with a wrong key or a right guess (which
         # the middleware's lookup would also have made known here, passing the lockout) ...
