@@ -7,11 +7,14 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request, Response
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.utils import get_openapi
 from sqlalchemy.orm.exc import StaleDataError
 
 from server.api import operations
 from server.api.concurrency import InFlightLimit
+from server.api.conditional import NotModifiedMiddleware
+from server.api.docs import install_docs, operation_id
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import (
@@ -40,7 +43,7 @@ from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
 from server.services.keys import hash_secret
-from server.settings import Settings
+from server.settings import Settings, environment_names, unknown_variables
 
 log = logging.getLogger("onelamp")
 
@@ -62,11 +65,33 @@ def get_openapi_document(app: FastAPI) -> dict:
     )
 
 
+# What a browser page on an allowed origin may send and read (ONELAMP_CORS_ORIGINS).
+CORS_REQUEST_HEADERS = [
+    "X-API-Key",
+    "Content-Type",
+    "If-Match",
+    "If-None-Match",
+    "Idempotency-Key",
+    "X-Request-ID",
+    "X-Device-ID",
+]
+CORS_RESPONSE_HEADERS = ["ETag", "Retry-After", "X-Request-ID", "Idempotent-Replayed"]
+
+
+def warn_unknown_variables() -> None:
+    """Log each ``ONELAMP_`` variable (environment or ``.env``) that nothing reads, naming the
+    closest one that is read: a typo must not silently leave a default in force."""
+    for name, closest in unknown_variables(environment_names()):
+        hint = f"; did you mean {closest}?" if closest else ""
+        log.warning("%s is not a OneLamp setting and is ignored%s", name, hint)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        warn_unknown_variables()
         # Native pools would multiply with uvicorn's workers and threadpool (server/native.py).
         size_native_pools(settings.blas_threads, settings.opencv_threads)
         engine = make_engine(settings.resolved_database_url, settings)
@@ -84,6 +109,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         summary="Single-LED visible-light indoor positioning",
         description=API_DESCRIPTION,
         lifespan=lifespan,
+        generate_unique_id_function=operation_id,
+        # Swagger UI from the package (server/api/docs.py), not a CDN; ReDoc needs one.
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.lamp_cache = LampCache(max_stale_s=settings.db_outage_grace_s)
@@ -140,11 +169,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         timeout_s=settings.body_timeout_s,
         min_bytes_per_s=settings.body_min_bytes_per_s,
     )
+    app.add_middleware(NotModifiedMiddleware)
     app.add_middleware(ObservabilityMiddleware, access_log_enabled=settings.access_log)
+    if settings.cors_origin_list:
+        # Outermost: a preflight is answered before any key is asked for.
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origin_list,
+            allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=CORS_REQUEST_HEADERS,
+            expose_headers=CORS_RESPONSE_HEADERS,
+            max_age=600,
+        )
 
     # Every route that needs a key screens it before its body is read (server/api/routing.py),
     # routes added to the app itself included.
     app.router.route_class = KeyFirstRoute
+    install_docs(app)
     for module in (health, buildings, lamps, cameras, calibrations, keys, locate, frames):
         app.include_router(key_first(module.router))
     for module in (survey, camera_calibration, row_time):

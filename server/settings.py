@@ -1,7 +1,11 @@
-"""Service settings, read from the environment with the prefix ``ONELAMP_``."""
+"""Service settings, read from the environment with the prefix ``ONELAMP_`` (and from a
+``.env`` file in the working directory; the environment wins)."""
 
 from __future__ import annotations
 
+import difflib
+import os
+from collections.abc import Iterable, Mapping
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -9,11 +13,27 @@ from typing import Literal
 from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+ENV_PREFIX = "ONELAMP_"
+# ONELAMP_ variables that are not service settings: the client's and the test suite's.
+OTHER_VARIABLES = frozenset(
+    {
+        "ONELAMP_URL",
+        "ONELAMP_API_KEY",
+        "ONELAMP_TEST_DATA_DIR",
+        "ONELAMP_TEST_POSTGRES_URL",
+        "ONELAMP_TEST_REDIS_URL",
+        "ONELAMP_FUZZ_EXAMPLES",
+        "ONELAMP_LOCATE_EXAMPLES",
+    }
+)
+
 
 class Settings(BaseSettings):
     """Everything the service can be configured with; defaults run it on SQLite, no set-up."""
 
-    model_config = SettingsConfigDict(env_prefix="ONELAMP_", extra="ignore")
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX, extra="ignore", env_file=".env", env_file_encoding="utf-8"
+    )
 
     data_dir: Path = Path("data")
     database_url: str | None = Field(
@@ -53,6 +73,10 @@ class Settings(BaseSettings):
     blas_threads: int = Field(default=1, ge=1)
 
     log_level: str = "info"
+
+    # Browser clients: origins allowed by CORS, comma-separated ("*" for any); empty (the
+    # default) sends no CORS headers, so browsers keep other sites' pages out.
+    cors_origins: str = ""
 
     # --- Reliability, security and observability (README "Operations") -------------------
     # Logs: one JSON object per line (request id, route, status, latency); "text" for humans.
@@ -133,3 +157,51 @@ class Settings(BaseSettings):
     @property
     def is_sqlite(self) -> bool:
         return self.resolved_database_url.startswith("sqlite")
+
+    @property
+    def cors_origin_list(self) -> list[str]:
+        return [o.strip() for o in self.cors_origins.split(",") if o.strip()]
+
+
+def known_variables() -> frozenset[str]:
+    """Every ``ONELAMP_`` variable something in the project reads."""
+    fields = {ENV_PREFIX + name.upper() for name in Settings.model_fields}
+    return frozenset(fields) | OTHER_VARIABLES
+
+
+def unknown_variables(names: Iterable[str]) -> list[tuple[str, str | None]]:
+    """The ``ONELAMP_`` names nothing reads, each with the closest known name (or None).
+
+    Parameters
+    ----------
+    names : iterable of str
+        Variable names, e.g. the environment's and a ``.env`` file's.
+
+    Returns
+    -------
+    list of (str, str or None)
+        Sorted by name.
+    """
+    known = known_variables()
+    out = []
+    for name in sorted(set(names)):
+        upper = name.upper()
+        if not upper.startswith(ENV_PREFIX) or upper in known:
+            continue
+        # Compared without the shared prefix, which would make every pair look alike.
+        suffixes = sorted(k.removeprefix(ENV_PREFIX) for k in known)
+        close = difflib.get_close_matches(upper.removeprefix(ENV_PREFIX), suffixes, n=1)
+        out.append((name, ENV_PREFIX + close[0] if close else None))
+    return out
+
+
+def environment_names(
+    environ: Mapping[str, str] | None = None, env_file: str = ".env"
+) -> list[str]:
+    """The variable names the settings see: the environment's and the ``.env`` file's."""
+    from dotenv import dotenv_values
+
+    names = list(os.environ if environ is None else environ)
+    if os.path.isfile(env_file):
+        names += [n for n in dotenv_values(env_file) if n]
+    return names

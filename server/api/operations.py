@@ -24,7 +24,7 @@ from server.settings import Settings
 
 # Routes that need no key (the route-table test allows exactly these).
 PUBLIC_PATHS = frozenset(
-    {"/healthz", "/readyz", "/metrics", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"}
+    {"/healthz", "/readyz", "/metrics", "/docs", "/docs/assets", "/openapi.json"}
 )
 
 

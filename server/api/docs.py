@@ -1,0 +1,45 @@
+"""``/docs``: Swagger UI served from the installed ``swagger-ui-bundle-v2`` package (Apache-2.0,
+its licence ships in the package's metadata), so the page works without reaching a CDN; and
+the stable ``operationId`` every route gets.
+"""
+
+from __future__ import annotations
+
+import re
+
+from fastapi import FastAPI
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse
+from fastapi.routing import APIRoute
+from fastapi.staticfiles import StaticFiles
+
+DOCS_PATH = "/docs"
+ASSETS_PATH = "/docs/assets"
+
+_WORD = re.compile(r"[A-Za-z0-9]+")
+
+
+def operation_id(route: APIRoute) -> str:
+    """A route's ``operationId``: its endpoint function's name in camelCase (``list_lamps`` ->
+    ``listLamps``), so generated SDKs get readable method names that do not change when a
+    path does. Endpoint names are unique across the app (the OpenAPI test checks it)."""
+    first, *rest = _WORD.findall(route.name)
+    return first.lower() + "".join(word[:1].upper() + word[1:] for word in rest)
+
+
+def install_docs(app: FastAPI) -> None:
+    """Serve Swagger UI and its assets from the package at ``/docs`` (no CDN)."""
+    from swagger_ui_bundle import swagger_ui_path
+
+    app.mount(ASSETS_PATH, StaticFiles(directory=str(swagger_ui_path)), name="docs-assets")
+
+    async def docs() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url or "/openapi.json",
+            title=f"{app.title} API",
+            swagger_js_url=f"{ASSETS_PATH}/swagger-ui-bundle.js",
+            swagger_css_url=f"{ASSETS_PATH}/swagger-ui.css",
+            swagger_favicon_url=f"{ASSETS_PATH}/favicon-32x32.png",
+        )
+
+    app.add_api_route(DOCS_PATH, docs, methods=["GET"], include_in_schema=False)
