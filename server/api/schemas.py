@@ -17,6 +17,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PlainSerializer,
     StringConstraints,
     field_validator,
     model_validator,
@@ -31,6 +32,21 @@ NonNegFloat = Annotated[float, Field(ge=0)]
 Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
 Pixel = Annotated[float, Field(ge=-1e5, le=1e5, strict=True)]
 PixelPair = Annotated[list[Pixel], Field(min_length=2, max_length=2)]
+
+
+def _rounded(places: int) -> PlainSerializer:
+    """Serialise a float at a fixed precision (and never as -0.0): answers carry what the fix
+    means, not 17 digits of solver noise."""
+
+    def out(value: float) -> float:
+        return round(value, places) + 0.0 if math.isfinite(value) else value
+
+    return PlainSerializer(out, return_type=float)
+
+
+# Answered positions: metres at 0.1 mm; WGS84 degrees at 1e-9 (~0.1 mm on the ground).
+MetresOut = Annotated[float, _rounded(4)]
+DegreesOut = Annotated[float, _rounded(9)]
 # Timestamps must carry a zone; they are kept and shown in UTC.
 UtcDatetime = Annotated[AwareDatetime, AfterValidator(lambda d: d.astimezone(UTC))]
 
@@ -598,9 +614,9 @@ class LocateRequest(LocateCommon):
 
 
 class PositionOut(BaseModel):
-    x: float
-    y: float
-    z: float
+    x: MetresOut
+    y: MetresOut
+    z: MetresOut
     frame: str
     unit: Literal["m"] = "m"
 
@@ -612,6 +628,14 @@ class GeoOut(BaseModel):
     lat: float
     lon: float
     alt: float
+
+
+class FixGeoOut(GeoOut):
+    """A fix in WGS84, at the precision of the position (1e-9 degrees, 0.1 mm)."""
+
+    lat: DegreesOut
+    lon: DegreesOut
+    alt: MetresOut
 
 
 class AccuracyOut(BaseModel):
@@ -681,9 +705,13 @@ class UnidentifiedLamp(BaseModel):
 class LocateResponse(BaseModel):
     position: PositionOut
     # The position in WGS84 when the building has a georeference, else null.
-    geo: GeoOut | None = None
+    geo: FixGeoOut | None = None
     level: LevelRef | None
+    # Counter-clockwise from the building's +x axis (the convention of euler_deg.yaw).
     heading_deg: float | None
+    # The same direction as a compass bearing, clockwise from true north (W3C Geolocation's
+    # heading); only when the building is georeferenced and the heading is known.
+    bearing_deg: float | None = None
     orientation: dict[str, list[float]] | None = None
     accuracy: AccuracyOut
     covariance: CovarianceOut | None

@@ -138,6 +138,16 @@ class Georeference:
     rotation_deg: float = 0.0
     scale: float = 1.0
 
+    def bearing_deg(self, heading_deg: float) -> float:
+        """Compass bearing (clockwise from true north, degrees in [0, 360)) of the horizontal
+        direction ``heading_deg`` counter-clockwise from the building's ``+x`` axis.
+
+        The building's ``+x`` has bearing ``rotation_deg + 90``; turning counter-clockwise
+        lowers a bearing. True north is the origin's: the meridians' convergence across one
+        building is far below a heading's uncertainty.
+        """
+        return (self.rotation_deg + 90.0 - heading_deg) % 360.0
+
     @property
     def origin(self) -> FloatArray:
         return np.array([self.origin_lat, self.origin_lon, self.origin_alt_m])

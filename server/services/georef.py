@@ -221,3 +221,13 @@ def geo_for(
         return None
     g = geo.local_to_geodetic(np.array([position["x"], position["y"], position["z"]]))
     return geo_point(g)
+
+
+def bearing_for(
+    session: Session, snap: BuildingSnapshot, heading_deg: float | None
+) -> float | None:
+    """Compass bearing of a fix's heading when the building is georeferenced, else None."""
+    if heading_deg is None:
+        return None
+    geo = _cached_georeference(session, snap)
+    return None if geo is None else geo.bearing_deg(heading_deg)

@@ -244,6 +244,7 @@ def locate(
         "geo": georef.geo_for(session, snap, best["position"]),
         "level": {"ordinal": best_lamp.level_ordinal, "short_name": best_lamp.level_short_name},
         "heading_deg": best["heading_deg"],
+        "bearing_deg": georef.bearing_for(session, snap, best["heading_deg"]),
         "orientation": best["orientation"],
         "accuracy": best["accuracy"],
         "covariance": best["covariance"],

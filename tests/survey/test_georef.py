@@ -206,9 +206,9 @@ def test_locate_answers_in_wgs84_once_the_building_is_georeferenced(client) -> N
     fix = client.post("/v1/locate", json=LOCATE).json()
     p = fix["position"]
     want = ZURICH.local_to_geodetic([p["x"], p["y"], p["z"]])
-    assert [fix["geo"]["lat"], fix["geo"]["lon"], fix["geo"]["alt"]] == pytest.approx(
-        list(want), abs=1e-10
-    )
+    # Both are answered at 0.1 mm (1e-9 degrees is 0.11 mm of latitude).
+    assert [fix["geo"]["lat"], fix["geo"]["lon"]] == pytest.approx(list(want[:2]), abs=2e-9)
+    assert fix["geo"]["alt"] == pytest.approx(want[2], abs=2e-4)
     _put(client, {**ORIGIN, "rotation_deg": 120.0})
     turned = client.post("/v1/locate", json=LOCATE).json()["geo"]
     assert turned != fix["geo"]
