@@ -8,8 +8,12 @@ nothing at CLI start-up.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Literal
 
 import typer
+
+if TYPE_CHECKING:
+    from client.sim.dataset import SimulationPlan
 
 __all__ = ["main", "register"]
 
@@ -52,10 +56,14 @@ def simulate_command(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from client.sim.dataset import simulate
+    from client.sim.dataset import plan_simulation, simulate
 
     console = Console(stderr=True)
-    fmt = "png" if image_format == "png" else "jpg"
+    fmt: Literal["jpg", "png"] = "png" if image_format == "png" else "jpg"
+    plan = plan_simulation(
+        scenario, seed, frames=frames, image_format=fmt, jpeg_quality=jpeg_quality, limit=limit
+    )
+    console.print(_plan_line(scenario, plan, out), markup=False, highlight=False, soft_wrap=True)
     with Progress(
         "[progress.description]{task.description}",
         BarColumn(),
@@ -74,7 +82,7 @@ def simulate_command(
             out,
             seed,
             frames=frames,
-            image_format=fmt,  # type: ignore[arg-type]
+            image_format=fmt,
             jpeg_quality=jpeg_quality,
             limit=limit,
             progress=progress,
@@ -87,9 +95,70 @@ def simulate_command(
     )
 
 
+def _plan_line(scenario: str, plan: SimulationPlan, out: Path) -> str:
+    """What ``simulate`` is about to write, in one line (before it starts)."""
+    size = f"about {plan.estimated_bytes / 1e6:.1f} MB"
+    if not plan.images:
+        return (
+            f"{scenario}: writing {plan.frames} frames (features only, no images; {size}) to {out}"
+        )
+    return (
+        f"{scenario}: writing {plan.frames} frames, {plan.images} images of "
+        f"{plan.width}x{plan.height} ({size}) to {out}"
+    )
+
+
+def _parse_point(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(part) for part in text.split(","))
+    except ValueError as exc:
+        raise typer.BadParameter(
+            f"expected X,Y,Z in metres, got {text!r}", param_hint="--at"
+        ) from exc
+    return x, y, z
+
+
+def demo_frame_command(
+    ctx: typer.Context,
+    out: Path = typer.Option(Path("demo-frame.jpg"), "--out", "-o", help="Image file to write."),
+    building: str = typer.Option("demo", "--building", help="Building whose lamps are drawn."),
+    camera: str = typer.Option("demo-phone", "--camera", help="Camera profile that shoots it."),
+    at: str = typer.Option("0.2,0.3,0.0", "--at", help="Camera position X,Y,Z, metres."),
+    yaw: float = typer.Option(0.0, "--yaw", help="Camera yaw, degrees (level camera)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the noise and the lamps' phases."),
+) -> None:
+    """Render the frame a level phone would take in a building (by default the demo's), from
+    the lamps and camera profile the server holds; upload it to /v1/locate/frame."""
+    import numpy as np
+
+    from client.cli import open_client
+    from client.sim.geometry import Pose
+    from client.sim.models import Camera, Lamp
+    from client.sim.render import encode_image, render_frame
+
+    position = _parse_point(at)
+    with open_client(ctx) as onelamp:
+        cam = Camera.from_body(onelamp.get_camera(camera).model_dump(mode="json"))
+        lamps = [Lamp.from_body(x.model_dump(mode="json")) for x in onelamp.iter_lamps(building)]
+    rng = np.random.default_rng(seed)
+    phases = [float(t) for t in rng.uniform(0.0, 1.0, size=len(lamps))]
+    frame = render_frame(cam, Pose.from_euler(position, yaw), lamps, rng=rng, t0_s=phases)
+    if not frame.lamp_ids:
+        raise typer.BadParameter(
+            f"no lamp of {building!r} is in view from {at} (yaw {yaw:g})", param_hint="--at"
+        )
+    data = encode_image(frame.image, "png" if out.suffix.lower() == ".png" else "jpg")
+    out.write_bytes(data)
+    typer.echo(
+        f"wrote {out} ({cam.width}x{cam.height}, {len(data) / 1e3:.0f} kB): "
+        f"{', '.join(frame.lamp_ids)} seen by {camera} at ({at}) m, level, yaw {yaw:g}"
+    )
+
+
 def register(app: typer.Typer) -> None:
-    """Add the ``simulate`` command to ``app``."""
+    """Add the ``simulate`` and ``demo-frame`` commands to ``app``."""
     app.command("simulate")(simulate_command)
+    app.command("demo-frame")(demo_frame_command)
 
 
 def main() -> None:

@@ -479,6 +479,72 @@ def generate_dataset(
     return DatasetSummary(root, n, w.images, time.perf_counter() - t_start, w.render_seconds)
 
 
+@dataclass(frozen=True)
+class SimulationPlan:
+    """What :func:`simulate` will write, known before it starts.
+
+    Attributes
+    ----------
+    frames : int
+        Lines of ``truth.jsonl``.
+    images : int
+        Image files (frames and calibration references; 0 without frames).
+    width, height : int
+        Image size in pixels.
+    estimated_bytes : int
+        Images (one background frame of the camera encoded alike, times ``images``) plus
+        ``truth.jsonl``; lamps add a little to each image.
+    """
+
+    frames: int
+    images: int
+    width: int
+    height: int
+    estimated_bytes: int
+
+
+# truth.jsonl holds about this much per frame (features, truth, request bodies).
+_TRUTH_BYTES_PER_FRAME = 2_000
+
+
+def plan_simulation(
+    name: str,
+    seed: int = 0,
+    *,
+    frames: bool = True,
+    image_format: Literal["jpg", "png"] = "jpg",
+    jpeg_quality: int = 90,
+    limit: int | None = None,
+) -> SimulationPlan:
+    """How many frames and images :func:`simulate` with the same arguments writes, and about
+    how many bytes, so a command can say so before it starts.
+
+    Parameters
+    ----------
+    name, seed, frames, image_format, jpeg_quality, limit
+        As for :func:`simulate`.
+
+    Returns
+    -------
+    SimulationPlan
+    """
+    layout_rng, _ = np.random.default_rng(seed).spawn(2)
+    scenario = build_scenario(name, layout_rng)
+    n = len(scenario.poses) if limit is None else max(0, min(limit, len(scenario.poses)))
+    cam = scenario.camera
+    images = n + sum(len(c.poses) for c in scenario.calibrations) if frames else 0
+    per_image = 0
+    if images:
+        # A frame with no lamp in it: the noisy background that most of every image is.
+        empty = render_frame(
+            cam, Pose((0.0, 0.0, 0.0)), [], scenario.render, np.random.default_rng(0)
+        )
+        per_image = len(encode_image(empty.image, image_format, jpeg_quality))
+    return SimulationPlan(
+        n, images, cam.width, cam.height, images * per_image + n * _TRUTH_BYTES_PER_FRAME
+    )
+
+
 def simulate(
     name: str,
     out: str | os.PathLike[str],
