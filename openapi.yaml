@@ -19,7 +19,7 @@ paths:
       tags:
       - health
       summary: The process is up and can serve
-      operationId: healthz_healthz_get
+      operationId: healthz
       responses:
         '200':
           description: Successful Response
@@ -43,7 +43,7 @@ paths:
       tags:
       - health
       summary: The database answers
-      operationId: readyz_readyz_get
+      operationId: readyz
       responses:
         '200':
           description: Successful Response
@@ -67,7 +67,7 @@ paths:
       tags:
       - buildings
       summary: Create Building
-      operationId: create_building_v1_buildings_post
+      operationId: createBuilding
       security:
       - APIKeyHeader: []
       requestBody:
@@ -161,7 +161,7 @@ paths:
       tags:
       - buildings
       summary: List Buildings
-      operationId: list_buildings_v1_buildings_get
+      operationId: listBuildings
       security:
       - APIKeyHeader: []
       parameters:
@@ -230,7 +230,7 @@ paths:
       tags:
       - buildings
       summary: Get Building
-      operationId: get_building_v1_buildings__building_id__get
+      operationId: getBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -292,7 +292,7 @@ paths:
       tags:
       - buildings
       summary: Patch Building
-      operationId: patch_building_v1_buildings__building_id__patch
+      operationId: patchBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -398,7 +398,7 @@ paths:
       tags:
       - buildings
       summary: Delete Building
-      operationId: delete_building_v1_buildings__building_id__delete
+      operationId: deleteBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -477,7 +477,7 @@ paths:
       tags:
       - buildings
       summary: Create Level
-      operationId: create_level_v1_buildings__building_id__levels_post
+      operationId: createLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -579,7 +579,7 @@ paths:
       tags:
       - buildings
       summary: List Levels
-      operationId: list_levels_v1_buildings__building_id__levels_get
+      operationId: listLevels
       security:
       - APIKeyHeader: []
       parameters:
@@ -660,7 +660,7 @@ paths:
       tags:
       - buildings
       summary: Get Level
-      operationId: get_level_v1_buildings__building_id__levels__ordinal__get
+      operationId: getLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -728,7 +728,7 @@ paths:
       tags:
       - buildings
       summary: Patch Level
-      operationId: patch_level_v1_buildings__building_id__levels__ordinal__patch
+      operationId: patchLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -840,7 +840,7 @@ paths:
       tags:
       - buildings
       summary: Delete Level
-      operationId: delete_level_v1_buildings__building_id__levels__ordinal__delete
+      operationId: deleteLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -931,7 +931,7 @@ paths:
       tags:
       - lamps
       summary: Create Lamp
-      operationId: create_lamp_v1_buildings__building_id__lamps_post
+      operationId: createLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1033,7 +1033,7 @@ paths:
       tags:
       - lamps
       summary: List Lamps
-      operationId: list_lamps_v1_buildings__building_id__lamps_get
+      operationId: listLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -1114,7 +1114,7 @@ paths:
       tags:
       - lamps
       summary: Import lamps from a JSON list or CSV, all or nothing
-      operationId: import_lamps_v1_buildings__building_id__lamps_import_post
+      operationId: importLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -1241,7 +1241,7 @@ paths:
       tags:
       - lamps
       summary: Get Lamp
-      operationId: get_lamp_v1_buildings__building_id__lamps__lamp_id__get
+      operationId: getLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1309,7 +1309,7 @@ paths:
       tags:
       - lamps
       summary: Replace Lamp
-      operationId: replace_lamp_v1_buildings__building_id__lamps__lamp_id__put
+      operationId: replaceLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1421,7 +1421,7 @@ paths:
       tags:
       - lamps
       summary: Patch Lamp
-      operationId: patch_lamp_v1_buildings__building_id__lamps__lamp_id__patch
+      operationId: patchLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1533,7 +1533,7 @@ paths:
       tags:
       - lamps
       summary: Delete Lamp
-      operationId: delete_lamp_v1_buildings__building_id__lamps__lamp_id__delete
+      operationId: deleteLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1618,7 +1618,7 @@ paths:
       tags:
       - cameras
       summary: Create Camera
-      operationId: create_camera_v1_cameras_post
+      operationId: createCamera
       security:
       - APIKeyHeader: []
       requestBody:
@@ -1708,7 +1708,7 @@ paths:
       tags:
       - cameras
       summary: List Cameras
-      operationId: list_cameras_v1_cameras_get
+      operationId: listCameras
       security:
       - APIKeyHeader: []
       parameters:
@@ -1777,7 +1777,7 @@ paths:
       tags:
       - cameras
       summary: Get Camera
-      operationId: get_camera_v1_cameras__camera_id__get
+      operationId: getCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -1839,7 +1839,7 @@ paths:
       tags:
       - cameras
       summary: Replace Camera
-      operationId: replace_camera_v1_cameras__camera_id__put
+      operationId: replaceCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -1945,7 +1945,7 @@ paths:
       tags:
       - cameras
       summary: Delete Camera
-      operationId: delete_camera_v1_cameras__camera_id__delete
+      operationId: deleteCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -2028,7 +2028,7 @@ paths:
         the
 
         lamp''s centre and beacon (server/services/reference_frames.py).'
-      operationId: add_reference_v1_buildings__building_id__lamps__lamp_id__references_post
+      operationId: addReference
       security:
       - APIKeyHeader: []
       parameters:
@@ -2193,7 +2193,7 @@ paths:
       tags:
       - calibration
       summary: List References
-      operationId: list_references_v1_buildings__building_id__lamps__lamp_id__references_get
+      operationId: listReferences
       security:
       - APIKeyHeader: []
       parameters:
@@ -2280,7 +2280,7 @@ paths:
       tags:
       - calibration
       summary: Chen et al.'s optical-centre and scale calibration from three references
-      operationId: create_calibration_v1_calibrations_post
+      operationId: createCalibration
       security:
       - APIKeyHeader: []
       requestBody:
@@ -2376,7 +2376,7 @@ paths:
       tags:
       - calibration
       summary: List Calibrations
-      operationId: list_calibrations_v1_calibrations_get
+      operationId: listCalibrations
       security:
       - APIKeyHeader: []
       parameters:
@@ -2472,7 +2472,7 @@ paths:
       tags:
       - keys
       summary: Create Key
-      operationId: create_key_v1_keys_post
+      operationId: createKey
       security:
       - APIKeyHeader: []
       requestBody:
@@ -2562,7 +2562,7 @@ paths:
       tags:
       - keys
       summary: List Keys
-      operationId: list_keys_v1_keys_get
+      operationId: listKeys
       security:
       - APIKeyHeader: []
       parameters:
@@ -2631,7 +2631,7 @@ paths:
       tags:
       - keys
       summary: Revoke Key
-      operationId: revoke_key_v1_keys__key_id__delete
+      operationId: revokeKey
       security:
       - APIKeyHeader: []
       parameters:
@@ -2690,7 +2690,7 @@ paths:
       tags:
       - locate
       summary: Position from the features a phone extracted
-      operationId: locate_v1_locate_post
+      operationId: locate
       security:
       - APIKeyHeader: []
       parameters:
@@ -2790,7 +2790,7 @@ paths:
       tags:
       - locate
       summary: Position from an uploaded frame (JPEG, PNG or WebP)
-      operationId: locate_frame_v1_locate_frame_post
+      operationId: locateFrame
       security:
       - APIKeyHeader: []
       parameters:
@@ -2903,7 +2903,7 @@ paths:
       tags:
       - survey
       summary: Check a building's lamp survey for what would hurt positioning
-      operationId: check_survey_v1_buildings__building_id__survey_check_get
+      operationId: checkSurvey
       security:
       - APIKeyHeader: []
       parameters:
@@ -2991,7 +2991,7 @@ paths:
       tags:
       - survey
       summary: Export the building's lamps as JSON, CSV or GeoJSON (importable as they are)
-      operationId: export_lamps_v1_buildings__building_id__lamps_export_get
+      operationId: exportLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -3085,7 +3085,7 @@ paths:
       tags:
       - survey
       summary: 'Set the building''s georeference: origin and rotation, or fitted control points'
-      operationId: put_georeference_v1_buildings__building_id__georeference_put
+      operationId: putGeoreference
       security:
       - APIKeyHeader: []
       parameters:
@@ -3192,7 +3192,7 @@ paths:
       tags:
       - survey
       summary: Convert points local -> WGS84 and back with the building's (or a candidate) georeference
-      operationId: test_georeference_v1_buildings__building_id__georeference_test_post
+      operationId: testGeoreference
       security:
       - APIKeyHeader: []
       parameters:
@@ -3295,7 +3295,7 @@ paths:
       tags:
       - survey
       summary: Fit the lamp's RSS model to a photodiode survey (log-space least squares)
-      operationId: fit_rss_model_v1_buildings__building_id__lamps__lamp_id__rss_model_fit_post
+      operationId: fitRssModel
       security:
       - APIKeyHeader: []
       parameters:
@@ -3424,7 +3424,7 @@ paths:
       tags:
       - cameras
       summary: Calibrate the camera's intrinsics and distortion from checkerboard views
-      operationId: calibrate_intrinsics_v1_cameras__camera_id__intrinsics_calibrate_post
+      operationId: calibrateIntrinsics
       security:
       - APIKeyHeader: []
       parameters:
@@ -3563,7 +3563,7 @@ paths:
       tags:
       - cameras
       summary: Calibrate the rolling-shutter row time from frames of PWM lamps
-      operationId: calibrate_row_time_v1_cameras__camera_id__row_time_calibrate_post
+      operationId: calibrateRowTime
       security:
       - APIKeyHeader: []
       parameters:
@@ -3702,7 +3702,7 @@ paths:
       tags:
       - locate
       summary: 'Check a locate key: authentication and rate limit, no work'
-      operationId: ping_v1_ping_get
+      operationId: ping
       responses:
         '200':
           description: Successful Response
@@ -3746,7 +3746,7 @@ paths:
       tags:
       - privacy
       summary: 'The building''s privacy settings: fix log, its retention, raw frames'
-      operationId: get_privacy_v1_buildings__building_id__privacy_get
+      operationId: getPrivacy
       security:
       - APIKeyHeader: []
       parameters:
@@ -3810,7 +3810,7 @@ paths:
       summary: Opt the building in or out of the fix log; allow raw frames to be stored
       description: '`If-Match` is optional here (the settings are replaced whole); when given it must
         match. Every worker applies the change on its next request.'
-      operationId: put_privacy_v1_buildings__building_id__privacy_put
+      operationId: putPrivacy
       security:
       - APIKeyHeader: []
       parameters:
@@ -3911,7 +3911,7 @@ paths:
       tags:
       - privacy
       summary: The building's fix log, newest first, within its retention
-      operationId: list_fixes_v1_buildings__building_id__fixes_get
+      operationId: listFixes
       security:
       - APIKeyHeader: []
       parameters:
@@ -4003,7 +4003,7 @@ paths:
       summary: Erase one device's fix history in every building
       description: The device is the `X-Device-ID` an app sent with its locate requests. Answers how many
         rows were deleted (0 when there were none).
-      operationId: erase_device_v1_devices__device_id__fixes_delete
+      operationId: eraseDevice
       security:
       - APIKeyHeader: []
       parameters:
@@ -4061,7 +4061,7 @@ paths:
       tags:
       - health
       summary: Prometheus metrics of every worker
-      operationId: metrics_metrics_get
+      operationId: metrics
       responses:
         '200':
           description: Successful Response
@@ -4802,6 +4802,24 @@ components:
       - algorithm
       - reason
       title: FailedEstimate
+    FixGeoOut:
+      properties:
+        lat:
+          type: number
+          title: Lat
+        lon:
+          type: number
+          title: Lon
+        alt:
+          type: number
+          title: Alt
+      type: object
+      required:
+      - lat
+      - lon
+      - alt
+      title: FixGeoOut
+      description: A fix in WGS84, at the precision of the position (1e-9 degrees, 0.1 mm).
     FixOut:
       properties:
         request_id:
@@ -6070,7 +6088,7 @@ components:
           $ref: '#/components/schemas/PositionOut'
         geo:
           anyOf:
-          - $ref: '#/components/schemas/GeoOut'
+          - $ref: '#/components/schemas/FixGeoOut'
           - type: 'null'
         level:
           anyOf:
@@ -6081,6 +6099,11 @@ components:
           - type: number
           - type: 'null'
           title: Heading Deg
+        bearing_deg:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Bearing Deg
         orientation:
           anyOf:
           - additionalProperties:
@@ -6521,6 +6544,11 @@ components:
             type: string
           type: array
           title: Scopes
+        cpu_pools:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Cpu Pools
       type: object
       required:
       - status

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections import Counter
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from types import TracebackType
 from typing import Any, Self, TypeVar, Unpack
@@ -22,6 +23,7 @@ from client._core import (
     RetryPolicy,
     http_client_options,
     next_offset,
+    retry_reason,
 )
 from client._endpoints import Endpoints, PageCall
 
@@ -44,6 +46,12 @@ class _ClientBase(Endpoints):
             timeout=options.get("timeout", 10.0),
             user_agent=options.get("user_agent", DEFAULT_USER_AGENT),
         )
+        # Retries this client made, by reason ("503 overloaded", "connect error", ...): a batch
+        # run reports them, so an overloaded server is seen rather than hidden by the retries.
+        self.retries: Counter[str] = Counter()
+
+    def _note_retry(self, outcome: Outcome) -> None:
+        self.retries[retry_reason(outcome)] += 1
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.base_url!r})"
@@ -97,6 +105,7 @@ class OneLampClient(_ClientBase):
             delay = self.retry_policy.delay(call, attempt, outcome)
             if delay is None:
                 return call.finish(outcome)
+            self._note_retry(outcome)
             self._sleep(delay)
             attempt += 1
 
@@ -156,6 +165,7 @@ class AsyncOneLampClient(_ClientBase):
             delay = self.retry_policy.delay(call, attempt, outcome)
             if delay is None:
                 return call.finish(outcome)
+            self._note_retry(outcome)
             await self._sleep(delay)
             attempt += 1
 

@@ -127,6 +127,21 @@ class RetryPolicy:
         return ceiling * (0.5 + 0.5 * self.random())
 
 
+def retry_reason(outcome: Outcome) -> str:
+    """Why a call was retried, in a few words: ``"503 overloaded"``, ``"connect error"``."""
+    if isinstance(outcome, httpx.TransportError):
+        return (
+            "connect error" if isinstance(outcome, httpx.ConnectError) else type(outcome).__name__
+        )
+    slug = ""
+    if outcome.headers.get("content-type", "").startswith("application/problem+json"):
+        try:
+            slug = str(outcome.json().get("type", "")).rsplit("/", 1)[-1]
+        except ValueError:
+            slug = ""
+    return f"{outcome.status_code} {slug}".strip()
+
+
 @dataclass(frozen=True)
 class Call(Generic[T]):
     """One API exchange: what to send and how to read a successful answer."""

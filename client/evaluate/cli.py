@@ -138,7 +138,14 @@ def eval_command(
             "(a deployment); auto = per-condition in paper mode, once in best mode."
         ),
     ] = CalibrationChoice.auto,
-    concurrency: Annotated[int, typer.Option(min=1, help="Requests in flight.")] = 8,
+    concurrency: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="Requests in flight (default: --path frame sends as many as the server's "
+            "frame pool runs at once, as GET /v1/ping says; features 8).",
+        ),
+    ] = None,
     executor: Annotated[
         str | None,
         typer.Option(
@@ -228,8 +235,11 @@ def eval_command(
     )
     state: dict[str, Any] = {"task": None, "failed": 0, "logged": 0}
 
-    def on_plan(todo: int, done: int) -> None:
-        where = "offline, " + executor if executor else f"concurrency {concurrency}"
+    def on_plan(todo: int, done: int, resolved: int) -> None:
+        chosen = "" if concurrency is not None else " (the server's frame pool)"
+        if path.value != "frame":
+            chosen = ""
+        where = "offline, " + executor if executor else f"concurrency {resolved}{chosen}"
         console.print(
             f"{dataset}: {todo} requests to send ({where}), {done} already in "
             f"{config.out_dir / 'results.jsonl'}",
@@ -275,6 +285,17 @@ def eval_command(
             f"skipped {s.skipped} already done",
             markup=False,
         )
+        if s.retries:
+            reasons = ", ".join(f"{n} × {why}" for why, n in sorted(s.retries.items()))
+            console.print(
+                f"retried {sum(s.retries.values())} requests ({reasons})"
+                + (
+                    "; lower --concurrency or add server workers"
+                    if any(why.startswith("503") for why in s.retries)
+                    else ""
+                ),
+                markup=False,
+            )
     _summary_table(outcome.report, Console(highlight=False))
     for file in outcome.files:
         typer.echo(str(file))

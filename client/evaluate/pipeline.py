@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,10 +17,12 @@ from typing import Any
 from client.evaluate.records import FrameResult, FrameTask, ResultsLog, RunKey, latest
 from client.evaluate.report import Report, build_report, write_report
 from client.evaluate.runner import (
+    DEFAULT_CONCURRENCY,
     NO_OBSERVATIONS,
     ClientSpec,
     EvaluationError,
     RunSummary,
+    auto_concurrency,
     check_frame_route,
     make_executor,
     preflight,
@@ -65,8 +68,11 @@ class EvalConfig:
         ``"all"`` (every algorithm's estimate, plus the chosen one as ``auto``) or a name.
     modes : tuple of {"paper", "best"}
         One pass per mode.
-    concurrency : int
-        Requests in flight (asynchronous mode).
+    concurrency : int or None
+        Requests in flight (asynchronous mode). None: the frame path sends as many as the
+        server's frame pool runs at once (``GET /v1/ping``'s ``cpu_pools``, else
+        :data:`~client.evaluate.runner.DEFAULT_FRAME_POOL`), the feature path
+        :data:`~client.evaluate.runner.DEFAULT_CONCURRENCY`.
     executor : str or None
         ``"thread"``, ``"process"``, ``"dask"`` or ``"dask:ADDRESS"``: offline mode.
     workers : int or None
@@ -99,7 +105,7 @@ class EvalConfig:
     path: str = "features"
     algorithm: str = "all"
     modes: tuple[str, ...] = MODES
-    concurrency: int = 8
+    concurrency: int | None = None
     executor: str | None = None
     workers: int | None = None
     shard_size: int = 32
@@ -343,8 +349,12 @@ def _run(
     scenario: Mapping[str, Any],
     on_result: Callable[[FrameResult], None] | None,
     posted: Any,
-) -> None:
-    """Run the phases in order; each waits for the previous one's requests to finish."""
+) -> Counter[str]:
+    """Run the phases in order; each waits for the previous one's requests to finish.
+
+    Returns the retries the asynchronous clients made, by reason (offline executors' clients
+    run elsewhere and are not counted)."""
+    retries: Counter[str] = Counter()
     handle = make_executor(config.executor, config.workers) if config.executor else None
     try:
         for phase in phases:
@@ -373,14 +383,22 @@ def _run(
 
             async def main(tasks: Sequence[FrameTask] = phase.tasks) -> None:
                 async with config.client.async_client() as client:
-                    await run_async(
-                        tasks, client, log, concurrency=config.concurrency, on_result=on_result
-                    )
+                    try:
+                        await run_async(
+                            tasks,
+                            client,
+                            log,
+                            concurrency=config.concurrency or DEFAULT_CONCURRENCY,
+                            on_result=on_result,
+                        )
+                    finally:
+                        retries.update(client.retries)
 
             asyncio.run(main())
     finally:
         if handle is not None:
             handle.close()
+    return retries
 
 
 def _calibration_meta(config: EvalConfig, scenario: Mapping[str, Any]) -> dict[str, str]:
@@ -421,7 +439,7 @@ def _rss_model_meta(config: EvalConfig, scenario: Mapping[str, Any]) -> dict[str
 def evaluate(
     config: EvalConfig,
     *,
-    on_plan: Callable[[int, int], None] | None = None,
+    on_plan: Callable[[int, int, int], None] | None = None,
     on_result: Callable[[FrameResult], None] | None = None,
     on_setup: Callable[[SetupReport], None] | None = None,
 ) -> EvalOutcome:
@@ -431,7 +449,7 @@ def evaluate(
     ----------
     config : EvalConfig
     on_plan : callable, optional
-        Called as ``on_plan(to_send, already_done)`` before the first request.
+        Called as ``on_plan(to_send, already_done, concurrency)`` before the first request.
     on_result : callable, optional
         Called with every result as it is logged (progress bars).
     on_setup : callable, optional
@@ -467,10 +485,13 @@ def evaluate(
     setup_report: SetupReport | None = None
     sent_before = time.perf_counter()
     todo: list[FrameTask] = []
+    retries: Counter[str] = Counter()
     if config.send:
         with config.client.sync() as client:
             if config.path == "frame":
                 check_frame_route(client)
+            if config.concurrency is None and config.executor is None:
+                config = replace(config, concurrency=auto_concurrency(client, config.path))
             if config.setup:
                 setup_report = setup_scenario(client, dataset.scenario)
                 if on_setup is not None:
@@ -488,11 +509,11 @@ def evaluate(
             setup=config.setup,
         )
         if on_plan is not None:
-            on_plan(len(todo), len(plan.tasks) - len(todo))
+            on_plan(len(todo), len(plan.tasks) - len(todo), config.concurrency or 0)
         sent_before = time.perf_counter()
         posted = _references(dataset.scenario.get("calibration")) if setup_report else None
         try:
-            _run(config, phases, log, dataset.scenario, on_result, posted)
+            retries = _run(config, phases, log, dataset.scenario, on_result, posted)
         finally:
             log.close()
     seconds = time.perf_counter() - sent_before
@@ -507,6 +528,7 @@ def evaluate(
         failed=sum(1 for r in sent_results if not r.ok),
         seconds=seconds,
         unsendable=sum(1 for r in sent_results if r.problem == NO_OBSERVATIONS),
+        retries=dict(retries),
     )
     scenario: Mapping[str, Any] = dataset.scenario
     meta = {

@@ -26,7 +26,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -231,6 +231,34 @@ def _route_missing(error: ApiError) -> bool:
     return isinstance(error, NotFoundError) and error.problem.slug in (None, "not-found")
 
 
+# Requests in flight by default: the feature path's, and the frame path's when the server does
+# not say its frame pool (the service's default ONELAMP_CPU_CONCURRENCY has "frame": 2).
+DEFAULT_CONCURRENCY = 8
+DEFAULT_FRAME_POOL = 2
+
+
+def server_cpu_pools(client: OneLampClient) -> dict[str, int]:
+    """Requests each CPU pool of one server worker runs at once (``GET /v1/ping``); empty when
+    the server does not say (an older server, or a key without the locate scope)."""
+    try:
+        answer = client.request_json("GET", "/v1/ping")
+    except ApiError:
+        return {}
+    pools = answer.get("cpu_pools") if isinstance(answer, dict) else None
+    if not isinstance(pools, dict):
+        return {}
+    return {str(k): v for k, v in pools.items() if isinstance(v, int) and v >= 1}
+
+
+def auto_concurrency(client: OneLampClient, path: str) -> int:
+    """Requests in flight for ``path`` when the user did not choose: the frame path sends as
+    many frames as a worker's frame pool runs at once, so it does not meet 503 overloaded by
+    design; the feature path's requests are cheap."""
+    if path != "frame":
+        return DEFAULT_CONCURRENCY
+    return server_cpu_pools(client).get("frame", DEFAULT_FRAME_POOL)
+
+
 def check_frame_route(client: OneLampClient) -> None:
     """Raise :class:`FrameRouteMissingError` when the server has no frame route."""
     try:
@@ -433,6 +461,8 @@ class RunSummary:
     failed: int
     seconds: float
     unsendable: int = 0
+    # Retries the clients made (429/503 answers, connect errors), by reason.
+    retries: dict[str, int] = field(default_factory=dict)
 
     @property
     def rate(self) -> float:
@@ -448,6 +478,7 @@ class RunSummary:
             "ok": self.ok,
             "failed": self.failed,
             "unsendable": self.unsendable,
+            "retries": dict(self.retries),
             "seconds": self.seconds,
             "requests_per_s": rate if math.isfinite(rate) else None,
         }

@@ -50,3 +50,6 @@ class Pong(BaseModel):
     status: str
     key_id: str
     scopes: list[str]
+    # Requests each CPU pool of this worker runs at once (ONELAMP_CPU_CONCURRENCY): a client
+    # that sends more at a time per worker meets 503 overloaded.
+    cpu_pools: dict[str, int] = Field(default_factory=dict)

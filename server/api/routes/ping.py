@@ -2,7 +2,9 @@
 
 It passes the same authentication (one indexed key lookup), scope check and rate limit as
 ``POST /v1/locate`` and nothing else, so a client can check its key and connectivity, and the
-load test compares the locate path's throughput against it (DESIGN section 10).
+load test compares the locate path's throughput against it (DESIGN section 10). It also says
+how many requests each CPU pool of the worker runs at once, so a batch client (``onelamp eval
+--path frame``) can size its concurrency to the frame pool instead of meeting 503s.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from server.api import ops_schemas
-from server.api.deps import LocateKey
+from server.api.deps import LocateKey, SettingsDep
 from server.errors import Forbidden, Unauthorized, responses
 
 router = APIRouter(prefix="/v1", tags=["locate"])
@@ -22,5 +24,10 @@ router = APIRouter(prefix="/v1", tags=["locate"])
     responses=responses(Unauthorized, Forbidden),
     summary="Check a locate key: authentication and rate limit, no work",
 )
-def ping(principal: LocateKey) -> dict:
-    return {"status": "ok", "key_id": principal.key_id, "scopes": sorted(principal.scopes)}
+def ping(principal: LocateKey, settings: SettingsDep) -> dict:
+    return {
+        "status": "ok",
+        "key_id": principal.key_id,
+        "scopes": sorted(principal.scopes),
+        "cpu_pools": dict(settings.cpu_concurrency),
+    }
