@@ -2,7 +2,9 @@
 
 Global options ``--server`` (env ``ONELAMP_URL``) and ``--key`` (env ``ONELAMP_API_KEY``, else
 ``ONELAMP_ADMIN_KEY``) configure the client every command uses. API errors print the problem's
-title and detail on stderr and exit with status 1.
+title and detail on stderr and exit with status 1; so do the user's own mistakes (a server that
+does not answer, a URL that is not one, a missing key or file), in one line that says what to
+do, never as a traceback.
 
 Other packages add commands through :func:`register_extensions` (see the marked section at the
 end). Their commands get a configured client with :func:`open_client`.
@@ -14,6 +16,7 @@ Tests inject a client factory as the root context object::
 
 import csv
 import importlib
+import importlib.metadata
 import json
 import os
 import random
@@ -21,18 +24,25 @@ import subprocess
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
+import httpx
 import typer
 from pydantic import BaseModel
 from rich.console import Console
 from rich.table import Table
 
 from client._client import OneLampClient
-from client.errors import ApiError, ImportRejectedError, OneLampError
+from client.errors import (
+    ApiError,
+    AuthenticationError,
+    ImportRejectedError,
+    OneLampError,
+    TransportError,
+)
 from client.models import Scope
 
 ClientFactory = Callable[[str, str | None], OneLampClient]
@@ -57,6 +67,42 @@ class CliState:
     client_factory: ClientFactory
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("onelamp")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
+        return "unknown"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"onelamp {_version()}")
+        raise typer.Exit()
+
+
+def normalize_server_url(url: str) -> str:
+    """The server's base URL as the client wants it: ``http(s)://host[:port][/prefix]``.
+
+    A trailing ``/v1`` (the API's own prefix, which every route adds) is dropped, so the URL
+    of the API as a user copies it works too. Raises :class:`typer.BadParameter` for anything
+    that is not an http(s) URL with a host.
+    """
+    text = url.strip().rstrip("/")
+    try:
+        parsed = httpx.URL(text)
+    except httpx.InvalidURL as exc:
+        raise typer.BadParameter(f"{url!r} is not a URL ({exc})", param_hint=SERVER_HINT) from exc
+    if parsed.scheme not in ("http", "https") or not parsed.host:
+        raise typer.BadParameter(
+            f"{url!r} is not an http(s) URL with a host, e.g. {DEFAULT_SERVER_URL}",
+            param_hint=SERVER_HINT,
+        )
+    return text[: -len("/v1")] if parsed.path.endswith("/v1") else text
+
+
+SERVER_HINT = "--server / ONELAMP_URL"
+
+
 def _root(
     ctx: typer.Context,
     server: Annotated[
@@ -71,6 +117,12 @@ def _root(
             show_envvar=False,
         ),
     ] = None,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
 ) -> None:
     """OneLamp: single-LED visible-light positioning service and tools."""
     factory = ctx.obj if callable(ctx.obj) else OneLampClient
@@ -81,9 +133,34 @@ def _error_console() -> Console:
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
-def report_error(error: OneLampError) -> None:
-    """Print an error the way every command does: title, detail, field errors, request id."""
+def _transport_message(error: TransportError, server_url: str | None) -> str:
+    """One line for a request that got no answer: what happened and what to do."""
+    cause = error.cause
+    where = server_url or "the server"
+    if isinstance(cause, httpx.ConnectError):
+        # "[Errno 111] Connection refused" -> "connection refused"
+        why = str(cause).split("] ", 1)[-1].strip().lower() or "connection failed"
+        return (
+            f"cannot reach {where}: {why}; is 'onelamp serve' running? set --server or ONELAMP_URL"
+        )
+    if isinstance(cause, httpx.TimeoutException):
+        return f"{where} did not answer in time ({type(cause).__name__}); try again later"
+    return f"no answer from {where}: {cause!r}" if cause is not None else str(error)
+
+
+def report_error(error: OneLampError, state: CliState | None = None) -> None:
+    """Print an error the way every command does: title, detail, field errors, request id.
+
+    With the command's ``state``, a 401 says whether a key was given at all and how to give
+    one, and an unreachable server names the URL that was tried.
+    """
     console = _error_console()
+    if isinstance(error, TransportError):
+        message = _transport_message(error, state.server_url if state else None)
+        console.print(
+            message if message.startswith("error:") else f"error: {message}", markup=False
+        )
+        return
     if not isinstance(error, ApiError):
         console.print(f"error: {error}", markup=False)
         return
@@ -101,6 +178,12 @@ def report_error(error: OneLampError) -> None:
             console.print(f"  row {row.row} ({row.lamp_id or '?'}): {reasons}", markup=False)
     if error.request_id:
         console.print(f"  request id: {error.request_id}", markup=False)
+    if isinstance(error, AuthenticationError) and state is not None:
+        if state.api_key is None:
+            hint = "no API key was given: pass --key KEY or set ONELAMP_API_KEY"
+        else:
+            hint = "the key given with --key or ONELAMP_API_KEY was refused"
+        console.print(f"  {hint} ('onelamp admin-key' prints the admin key)", markup=False)
 
 
 @contextmanager
@@ -109,11 +192,12 @@ def open_client(ctx: typer.Context) -> Iterator[OneLampClient]:
     state = ctx.find_object(CliState)
     if state is None:  # a command invoked without the root callback (should not happen)
         state = CliState(DEFAULT_SERVER_URL, None, OneLampClient)
+    state = replace(state, server_url=normalize_server_url(state.server_url))
     try:
         with state.client_factory(state.server_url, state.api_key) as onelamp:
             yield onelamp
     except OneLampError as error:
-        report_error(error)
+        report_error(error, state)
         raise typer.Exit(1) from error
 
 
@@ -133,7 +217,10 @@ def _print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any
 
 
 def _read_json(path: Path) -> Any:
-    text = sys.stdin.read() if str(path) == "-" else path.read_text(encoding="utf-8")
+    try:
+        text = sys.stdin.read() if str(path) == "-" else path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise typer.BadParameter(f"{path}: {exc.strerror or exc}") from exc
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -605,8 +692,10 @@ def build_app() -> typer.Typer:
     buildings.command("list")(list_buildings)
     app.add_typer(buildings, name="buildings")
 
-    cameras = typer.Typer(help="Camera profiles.", no_args_is_help=True)
+    cameras = typer.Typer(help="Camera profiles and their calibration.", no_args_is_help=True)
     cameras.command("list")(list_cameras)
+    cameras.command("calibrate")(camera_calibrate)
+    cameras.command("row-time")(camera_row_time)
     app.add_typer(cameras, name="cameras")
 
     keys = typer.Typer(help="API keys (scope admin).", no_args_is_help=True)
@@ -623,11 +712,6 @@ def build_app() -> typer.Typer:
     rss = typer.Typer(help="Photodiode RSS models.", no_args_is_help=True)
     rss.command("fit")(rss_fit)
     app.add_typer(rss, name="rss")
-
-    camera = typer.Typer(help="Camera calibration.", no_args_is_help=True)
-    camera.command("calibrate")(camera_calibrate)
-    camera.command("row-time")(camera_row_time)
-    app.add_typer(camera, name="camera")
 
     register_extensions(app)
     return app
@@ -664,8 +748,20 @@ app = build_app()
 
 
 def main() -> None:
-    """Entry point of the ``onelamp`` script."""
-    app()
+    """Entry point of the ``onelamp`` script.
+
+    A command's own errors are reported where they happen (:func:`open_client`); what still
+    escapes as a client or file error is the user's situation, not a bug: one line, status 1.
+    """
+    try:
+        app()
+    except OneLampError as error:
+        report_error(error)
+        sys.exit(1)
+    except OSError as error:
+        where = f"{error.filename}: " if error.filename else ""
+        _error_console().print(f"error: {where}{error.strerror or error}", markup=False)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

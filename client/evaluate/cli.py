@@ -60,12 +60,12 @@ def _server_and_key(
     ctx: typer.Context, server: str | None, key: str | None
 ) -> tuple[str, str | None]:
     """This command's ``--server``/``--key``, else the global options' values."""
-    from client.cli import DEFAULT_SERVER_URL
+    from client.cli import DEFAULT_SERVER_URL, normalize_server_url
 
     # Duck-typed, not find_object(CliState): under `python -m client.cli` the root callback's
     # CliState is __main__.CliState, a different class from client.cli.CliState.
     state = ctx.find_root().obj
-    url = server or getattr(state, "server_url", None) or DEFAULT_SERVER_URL
+    url = normalize_server_url(server or getattr(state, "server_url", None) or DEFAULT_SERVER_URL)
     return url, key if key is not None else getattr(state, "api_key", None)
 
 
@@ -189,7 +189,8 @@ def eval_command(
     )
     from rich.text import Text
 
-    from client.cli import report_error
+    from client import OneLampClient
+    from client.cli import CliState, report_error
     from client.errors import OneLampError
     from client.evaluate.pipeline import EvalConfig, evaluate
     from client.evaluate.runner import ClientSpec, EvaluationError
@@ -273,7 +274,7 @@ def eval_command(
         console.print(f"error: {error}", markup=False)
         raise typer.Exit(1) from error
     except OneLampError as error:
-        report_error(error)
+        report_error(error, CliState(url, api_key, OneLampClient))
         raise typer.Exit(1) from error
 
     s = outcome.summary

@@ -24,6 +24,7 @@ from client.evaluate.runner import (
     RunSummary,
     auto_concurrency,
     check_frame_route,
+    check_reachable,
     make_executor,
     preflight,
     run_async,
@@ -487,6 +488,7 @@ def evaluate(
     todo: list[FrameTask] = []
     retries: Counter[str] = Counter()
     if config.send:
+        check_reachable(config.client)
         with config.client.sync() as client:
             if config.path == "frame":
                 check_frame_route(client)

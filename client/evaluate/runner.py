@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import importlib.util
 import math
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -257,6 +258,17 @@ def auto_concurrency(client: OneLampClient, path: str) -> int:
     if path != "frame":
         return DEFAULT_CONCURRENCY
     return server_cpu_pools(client).get("frame", DEFAULT_FRAME_POOL)
+
+
+def check_reachable(spec: ClientSpec) -> None:
+    """Raise :class:`client.errors.TransportError` at once when nothing answers at the
+    server's URL: the run's own requests retry connect errors for a minute, which is right
+    while a server restarts and wrong when none was started."""
+    probe = replace(spec, max_retries=0, timeout=min(spec.timeout, 10.0)).sync()
+    # Something that answers, even with an error, is reachable: the run's requests say what
+    # they meet.
+    with probe, contextlib.suppress(ApiError):
+        probe.request_json("GET", "/healthz")
 
 
 def check_frame_route(client: OneLampClient) -> None:

@@ -1,5 +1,5 @@
 """calibrate_row_time (multipart frames + meta), add_reference with a frame, and
-``onelamp camera row-time``, against the scripted fake server."""
+``onelamp cameras row-time``, against the scripted fake server."""
 
 from __future__ import annotations
 
@@ -138,7 +138,7 @@ def test_cli_camera_row_time(fake, tmp_path: Path) -> None:
         frames.append(tmp_path / f"f{i}.jpg")
         frames[-1].write_bytes(JPEG)
     fake.reply(200, CAMERA, headers={"ETag": '"3"'}).reply(200, RESULT, headers={"ETag": '"4"'})
-    result = _run(fake, "camera", "row-time", *map(str, frames), "--camera", "phone",
+    result = _run(fake, "cameras", "row-time", *map(str, frames), "--camera", "phone",
                   "--building", "lab")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert [r.url.path for r in fake.requests] == [
@@ -150,7 +150,7 @@ def test_cli_camera_row_time(fake, tmp_path: Path) -> None:
     assert "left out (no-signal)" in result.stdout and "stored on the profile" in result.stdout
 
     fake.reply(200, {**RESULT, "applied": False})
-    dry = _run(fake, "camera", "row-time", str(frames[0]), "--camera", "phone",
+    dry = _run(fake, "cameras", "row-time", str(frames[0]), "--camera", "phone",
                "--frequency", "2000", "--frequency", "2500", "--dry-run", "--json")  # fmt: skip
     assert dry.exit_code == 0, dry.output
     assert "If-Match" not in fake.last.headers
@@ -158,8 +158,8 @@ def test_cli_camera_row_time(fake, tmp_path: Path) -> None:
     assert meta == {"apply": False, "frequencies_hz": [2000.0, 2500.0]}
     assert json.loads(dry.stdout)["row_time_s"] == RESULT["row_time_s"]
 
-    assert _run(fake, "camera", "row-time", str(frames[0]), "--camera", "phone").exit_code == 2
+    assert _run(fake, "cameras", "row-time", str(frames[0]), "--camera", "phone").exit_code == 2
     fake.problem(422, "calibration-rejected")
-    failed = _run(fake, "camera", "row-time", str(frames[0]), "--camera", "phone",
+    failed = _run(fake, "cameras", "row-time", str(frames[0]), "--camera", "phone",
                   "--building", "lab", "--dry-run")  # fmt: skip
     assert failed.exit_code == 1 and "detail of calibration-rejected" in failed.stderr

@@ -122,7 +122,7 @@ def test_camera_calibrate_uploads_the_views(fake, tmp_path: Path) -> None:
         views[-1].write_bytes(PNG)
     camera = {"camera_id": "phone", "width": 800, "height": 600, "fx": 1, "fy": 1, "cx": 0, "cy": 0}
     fake.reply(200, camera, headers={"ETag": '"3"'}).reply(200, CALIBRATION)
-    result = _run(fake, "camera", "calibrate", "phone", *map(str, views),
+    result = _run(fake, "cameras", "calibrate", "phone", *map(str, views),
                   "--columns", "9", "--rows", "6", "--square", "0.025")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert fake.last.url.path == "/v1/cameras/phone/intrinsics:calibrate"
