@@ -240,6 +240,13 @@ paths:
         schema:
           type: string
           title: Building Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -247,6 +254,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/BuildingOut'
+          headers:
+            ETag: &id002
+              description: 'The resource''s version: send it as If-Match to change the resource, or as
+                If-None-Match to be answered 304 while it has not changed.'
+              schema:
+                type: string
         '401':
           description: Missing or invalid API key
           content:
@@ -271,6 +284,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -676,6 +691,13 @@ paths:
         schema:
           type: integer
           title: Ordinal
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -683,6 +705,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LevelOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -707,6 +731,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -1257,6 +1283,13 @@ paths:
         schema:
           type: string
           title: Lamp Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -1264,6 +1297,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LampOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -1288,6 +1323,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -1787,6 +1824,13 @@ paths:
         schema:
           type: string
           title: Camera Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -1794,6 +1838,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/CameraOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -1818,6 +1864,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -3756,6 +3804,13 @@ paths:
         schema:
           type: string
           title: Building Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -3763,6 +3818,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PrivacyOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -3787,6 +3844,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up

@@ -71,12 +71,47 @@ def _problem(description: str, retry_after: bool = False) -> dict[str, Any]:
     return out
 
 
+# The reads that answer an ETag (the resource's version, for If-Match on its writes), and so
+# answer 304 to an If-None-Match that matches it (server/api/conditional.py). A test checks
+# that each really sends one.
+ETAG_READS = frozenset({"getBuilding", "getLevel", "getLamp", "getCamera", "getPrivacy"})
+
+_ETAG = {
+    "ETag": {
+        "description": "The resource's version: send it as If-Match to change the resource, "
+        "or as If-None-Match to be answered 304 while it has not changed.",
+        "schema": {"type": "string"},
+    }
+}
+
+
+def _document_etag(op: dict[str, Any]) -> None:
+    resp = op.setdefault("responses", {})
+    ok = resp.get("200")
+    if ok is not None:
+        ok.setdefault("headers", {}).update(_ETAG)
+    resp.setdefault("304", {"description": "Not modified: If-None-Match matched the ETag"})
+    params = op.setdefault("parameters", [])
+    if not any(p.get("name") == "If-None-Match" for p in params):
+        params.append(
+            {
+                "name": "If-None-Match",
+                "in": "header",
+                "required": False,
+                "description": "ETags (or *): answered 304 without a body when one matches.",
+                "schema": {"type": "string", "maxLength": 1000},
+            }
+        )
+
+
 def document(doc: dict[str, Any]) -> dict[str, Any]:
     """Add the responses and headers the middlewares and dependencies give every operation."""
     for path, ops in doc.get("paths", {}).items():
         for method, op in ops.items():
             if method not in ("get", "post", "put", "patch", "delete"):
                 continue
+            if method == "get" and op.get("operationId") in ETAG_READS:
+                _document_etag(op)
             resp = op.setdefault("responses", {})
             if path.startswith("/v1/"):
                 resp.setdefault(

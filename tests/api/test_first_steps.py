@@ -261,3 +261,27 @@ def test_dotenv_is_read_and_the_environment_wins(
     settings = Settings()
     assert settings.max_observations == 7
     assert settings.log_level == "warning"
+
+
+def test_the_documented_etag_reads_send_etags_and_answer_304(client) -> None:
+    from server.api.operations import ETAG_READS
+
+    make_lab(client)
+    client.put(
+        "/v1/buildings/lab/privacy", json={"fix_log_enabled": False}, headers={"If-Match": "*"}
+    )
+    doc = openapi_document()
+    documented = {
+        op["operationId"]: path
+        for path, methods in doc["paths"].items()
+        for method, op in methods.items()
+        if method == "get" and "304" in op["responses"]
+    }
+    assert set(documented) == ETAG_READS
+    concrete = {"building_id": "lab", "ordinal": "0", "lamp_id": "L-017", "camera_id": "vivo-y3"}
+    for oid, path in documented.items():
+        url = re.sub(r"\{(\w+)\}", lambda m: concrete[m.group(1)], path)
+        first = client.get(url)
+        assert first.status_code == 200 and "ETag" in first.headers, (oid, first.text)
+        again = client.get(url, headers={"If-None-Match": first.headers["ETag"]})
+        assert again.status_code == 304, oid
