@@ -71,16 +71,17 @@ def test_noise_free_level_poses_are_exact_and_pixel_noise_gives_the_closed_form(
     result = _eval(server_url, noisy.root, "--setup", "--no-figures", "--mode", "paper")
     assert result.exit_code == 0, result.output
     expected = {fid: h / FX * n for fid, (h, n) in noisy.centre_noise_px.items()}
+    # The service answers positions to 0.1 mm: the closed form holds to that.
     for r in load_results(noisy.root / "eval" / "results.jsonl"):
         estimate = r.estimate("ellipse-pinhole")
         assert estimate is not None
-        assert estimate.error_h_m == pytest.approx(expected[r.frame_id], abs=1e-9)
+        assert estimate.error_h_m == pytest.approx(expected[r.frame_id], abs=1e-4)
     report = _report(noisy.root / "eval")
     tall = [v for fid, v in expected.items() if noisy.centre_noise_px[fid][0] == 2.0]
     row = _row(report, "ellipse-pinhole", "paper", "height_m=2.0")
-    assert row["horizontal"]["mean_cm"] == pytest.approx(100 * np.mean(tall), abs=1e-6)
-    assert row["horizontal"]["p90_cm"] == pytest.approx(100 * np.percentile(tall, 90), abs=1e-6)
-    assert row["horizontal"]["max_cm"] == pytest.approx(100 * max(tall), abs=1e-6)
+    assert row["horizontal"]["mean_cm"] == pytest.approx(100 * np.mean(tall), abs=0.01)
+    assert row["horizontal"]["p90_cm"] == pytest.approx(100 * np.percentile(tall, 90), abs=0.01)
+    assert row["horizontal"]["max_cm"] == pytest.approx(100 * max(tall), abs=0.01)
     assert row["paper"] == {"mean_cm": 0.25, "p90_cm": 0.5, "max_cm": 0.75}
     markdown = (noisy.root / "eval" / "report.md").read_text()
     assert "paper mean (3-D)" in markdown  # no receiver height given: 3-D is compared
