@@ -53,17 +53,35 @@ def _read(path: Path) -> str | None:
 
 
 def _create(path: Path) -> str | None:
-    """Write a new key to ``path`` with mode 0600; None when another process won the race."""
+    """Write a new key to ``path`` with mode 0600; None when another process won the race.
+
+    The key is written to a private temporary file first and published with a hard link,
+    which fails if ``path`` exists: two servers (or workers) starting at once never each keep
+    their own key, and no reader ever sees a half-written file."""
     secret = f"{PREFIX}{secrets.token_urlsafe(24)}"
     path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     try:
-        # O_EXCL: two servers starting at once must not each write their own key.
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(secret + "\n")
+        os.link(tmp, path)
     except FileExistsError:
         return None
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(secret + "\n")
+    finally:
+        tmp.unlink(missing_ok=True)
     return secret
+
+
+def existing_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> AdminKey | None:
+    """The environment's admin key, else the stored one, else None (nothing is written)."""
+    env = os.environ if environ is None else environ
+    given = env.get(ENV_VAR, "").strip()
+    if given:
+        return AdminKey(given, "environment")
+    path = key_path(data_dir)
+    stored = _read(path)
+    return None if stored is None else AdminKey(stored, "stored", path)
 
 
 def resolve_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> AdminKey:
@@ -80,14 +98,10 @@ def resolve_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> 
     -------
     AdminKey
     """
-    env = os.environ if environ is None else environ
-    given = env.get(ENV_VAR, "").strip()
-    if given:
-        return AdminKey(given, "environment")
+    found = existing_admin_key(data_dir, environ)
+    if found is not None:
+        return found
     path = key_path(data_dir)
-    stored = _read(path)
-    if stored is not None:
-        return AdminKey(stored, "stored", path)
     created = _create(path)
     if created is not None:
         return AdminKey(created, "created", path)

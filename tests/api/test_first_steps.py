@@ -285,3 +285,22 @@ def test_the_documented_etag_reads_send_etags_and_answer_304(client) -> None:
         assert first.status_code == 200 and "ETag" in first.headers, (oid, first.text)
         again = client.get(url, headers={"If-None-Match": first.headers["ETag"]})
         assert again.status_code == 304, oid
+
+
+def test_the_uvicorn_entry_point_takes_the_stored_key_and_makes_none(tmp_path: Path) -> None:
+    from server.admin_key import existing_admin_key
+
+    assert existing_admin_key(tmp_path / "data", environ={}) is None
+    assert not (tmp_path / "data").exists()  # nothing written
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ONELAMP_")}
+    probe = [
+        sys.executable,
+        "-c",
+        "import os, server.main; print(os.environ.get('ONELAMP_ADMIN_KEY'))",
+    ]
+    run = subprocess.run(probe, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "None" and not (tmp_path / "data" / "admin-key").exists()
+    stored = resolve_admin_key(tmp_path / "data", environ={}).secret
+    run = subprocess.run(probe, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() == stored, run.stderr
