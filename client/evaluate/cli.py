@@ -237,7 +237,7 @@ def eval_command(
     state: dict[str, Any] = {"task": None, "failed": 0, "logged": 0}
 
     def on_plan(todo: int, done: int, resolved: int) -> None:
-        chosen = "" if concurrency is not None else " (the server's frame pool)"
+        chosen = "" if concurrency is not None else ", the server's frame pool"
         if path.value != "frame":
             chosen = ""
         where = "offline, " + executor if executor else f"concurrency {resolved}{chosen}"
