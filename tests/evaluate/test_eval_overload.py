@@ -201,7 +201,9 @@ def test_eval_prints_the_retries_and_what_to_do(
         ["--server", BASE, "--key", "k", "eval", str(data.root), "--no-progress", "--no-figures"],
     )
     assert result.exit_code == 0, result.output
-    assert "retried 3 requests (3 × 503 overloaded); lower --concurrency" in result.output
+    said = " ".join(result.output.split())  # rich wraps long lines
+    assert "retried 3 requests (3 × 503 overloaded); lower --concurrency" in said
+    assert "requests to send (concurrency 8)" in said  # the feature path's default
 
 
 def _flaky_locate() -> Handler:
