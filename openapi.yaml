@@ -21,7 +21,7 @@ paths:
       tags:
       - health
       summary: The process is up and can serve
-      operationId: healthz_healthz_get
+      operationId: healthz
       responses:
         '200':
           description: Successful Response
@@ -45,7 +45,7 @@ paths:
       tags:
       - health
       summary: The database answers
-      operationId: readyz_readyz_get
+      operationId: readyz
       responses:
         '200':
           description: Successful Response
@@ -69,7 +69,7 @@ paths:
       tags:
       - buildings
       summary: Create Building
-      operationId: create_building_v1_buildings_post
+      operationId: createBuilding
       security:
       - APIKeyHeader: []
       requestBody:
@@ -163,7 +163,7 @@ paths:
       tags:
       - buildings
       summary: List Buildings
-      operationId: list_buildings_v1_buildings_get
+      operationId: listBuildings
       security:
       - APIKeyHeader: []
       parameters:
@@ -232,7 +232,7 @@ paths:
       tags:
       - buildings
       summary: Get Building
-      operationId: get_building_v1_buildings__building_id__get
+      operationId: getBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -242,6 +242,13 @@ paths:
         schema:
           type: string
           title: Building Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -249,6 +256,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/BuildingOut'
+          headers:
+            ETag: &id002
+              description: 'The resource''s version: send it as If-Match to change the resource, or as
+                If-None-Match to be answered 304 while it has not changed.'
+              schema:
+                type: string
         '401':
           description: Missing or invalid API key
           content:
@@ -273,6 +286,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -294,7 +309,7 @@ paths:
       tags:
       - buildings
       summary: Patch Building
-      operationId: patch_building_v1_buildings__building_id__patch
+      operationId: patchBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -400,7 +415,7 @@ paths:
       tags:
       - buildings
       summary: Delete Building
-      operationId: delete_building_v1_buildings__building_id__delete
+      operationId: deleteBuilding
       security:
       - APIKeyHeader: []
       parameters:
@@ -479,7 +494,7 @@ paths:
       tags:
       - buildings
       summary: Create Level
-      operationId: create_level_v1_buildings__building_id__levels_post
+      operationId: createLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -581,7 +596,7 @@ paths:
       tags:
       - buildings
       summary: List Levels
-      operationId: list_levels_v1_buildings__building_id__levels_get
+      operationId: listLevels
       security:
       - APIKeyHeader: []
       parameters:
@@ -662,7 +677,7 @@ paths:
       tags:
       - buildings
       summary: Get Level
-      operationId: get_level_v1_buildings__building_id__levels__ordinal__get
+      operationId: getLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -678,6 +693,13 @@ paths:
         schema:
           type: integer
           title: Ordinal
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -685,6 +707,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LevelOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -709,6 +733,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -730,7 +756,7 @@ paths:
       tags:
       - buildings
       summary: Patch Level
-      operationId: patch_level_v1_buildings__building_id__levels__ordinal__patch
+      operationId: patchLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -842,7 +868,7 @@ paths:
       tags:
       - buildings
       summary: Delete Level
-      operationId: delete_level_v1_buildings__building_id__levels__ordinal__delete
+      operationId: deleteLevel
       security:
       - APIKeyHeader: []
       parameters:
@@ -933,7 +959,7 @@ paths:
       tags:
       - lamps
       summary: Create Lamp
-      operationId: create_lamp_v1_buildings__building_id__lamps_post
+      operationId: createLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1035,7 +1061,7 @@ paths:
       tags:
       - lamps
       summary: List Lamps
-      operationId: list_lamps_v1_buildings__building_id__lamps_get
+      operationId: listLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -1116,7 +1142,7 @@ paths:
       tags:
       - lamps
       summary: Import lamps from a JSON list or CSV, all or nothing
-      operationId: import_lamps_v1_buildings__building_id__lamps_import_post
+      operationId: importLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -1243,7 +1269,7 @@ paths:
       tags:
       - lamps
       summary: Get Lamp
-      operationId: get_lamp_v1_buildings__building_id__lamps__lamp_id__get
+      operationId: getLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1259,6 +1285,13 @@ paths:
         schema:
           type: string
           title: Lamp Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -1266,6 +1299,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/LampOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -1290,6 +1325,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -1311,7 +1348,7 @@ paths:
       tags:
       - lamps
       summary: Replace Lamp
-      operationId: replace_lamp_v1_buildings__building_id__lamps__lamp_id__put
+      operationId: replaceLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1423,7 +1460,7 @@ paths:
       tags:
       - lamps
       summary: Patch Lamp
-      operationId: patch_lamp_v1_buildings__building_id__lamps__lamp_id__patch
+      operationId: patchLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1535,7 +1572,7 @@ paths:
       tags:
       - lamps
       summary: Delete Lamp
-      operationId: delete_lamp_v1_buildings__building_id__lamps__lamp_id__delete
+      operationId: deleteLamp
       security:
       - APIKeyHeader: []
       parameters:
@@ -1620,7 +1657,7 @@ paths:
       tags:
       - cameras
       summary: Create Camera
-      operationId: create_camera_v1_cameras_post
+      operationId: createCamera
       security:
       - APIKeyHeader: []
       requestBody:
@@ -1710,7 +1747,7 @@ paths:
       tags:
       - cameras
       summary: List Cameras
-      operationId: list_cameras_v1_cameras_get
+      operationId: listCameras
       security:
       - APIKeyHeader: []
       parameters:
@@ -1779,7 +1816,7 @@ paths:
       tags:
       - cameras
       summary: Get Camera
-      operationId: get_camera_v1_cameras__camera_id__get
+      operationId: getCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -1789,6 +1826,13 @@ paths:
         schema:
           type: string
           title: Camera Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -1796,6 +1840,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/CameraOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -1820,6 +1866,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -1841,7 +1889,7 @@ paths:
       tags:
       - cameras
       summary: Replace Camera
-      operationId: replace_camera_v1_cameras__camera_id__put
+      operationId: replaceCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -1947,7 +1995,7 @@ paths:
       tags:
       - cameras
       summary: Delete Camera
-      operationId: delete_camera_v1_cameras__camera_id__delete
+      operationId: deleteCamera
       security:
       - APIKeyHeader: []
       parameters:
@@ -2030,7 +2078,7 @@ paths:
         the
 
         lamp''s centre and beacon (server/services/reference_frames.py).'
-      operationId: add_reference_v1_buildings__building_id__lamps__lamp_id__references_post
+      operationId: addReference
       security:
       - APIKeyHeader: []
       parameters:
@@ -2195,7 +2243,7 @@ paths:
       tags:
       - calibration
       summary: List References
-      operationId: list_references_v1_buildings__building_id__lamps__lamp_id__references_get
+      operationId: listReferences
       security:
       - APIKeyHeader: []
       parameters:
@@ -2282,7 +2330,7 @@ paths:
       tags:
       - calibration
       summary: Chen et al.'s optical-centre and scale calibration from three references
-      operationId: create_calibration_v1_calibrations_post
+      operationId: createCalibration
       security:
       - APIKeyHeader: []
       requestBody:
@@ -2378,7 +2426,7 @@ paths:
       tags:
       - calibration
       summary: List Calibrations
-      operationId: list_calibrations_v1_calibrations_get
+      operationId: listCalibrations
       security:
       - APIKeyHeader: []
       parameters:
@@ -2474,7 +2522,7 @@ paths:
       tags:
       - keys
       summary: Create Key
-      operationId: create_key_v1_keys_post
+      operationId: createKey
       security:
       - APIKeyHeader: []
       requestBody:
@@ -2564,7 +2612,7 @@ paths:
       tags:
       - keys
       summary: List Keys
-      operationId: list_keys_v1_keys_get
+      operationId: listKeys
       security:
       - APIKeyHeader: []
       parameters:
@@ -2633,7 +2681,7 @@ paths:
       tags:
       - keys
       summary: Revoke Key
-      operationId: revoke_key_v1_keys__key_id__delete
+      operationId: revokeKey
       security:
       - APIKeyHeader: []
       parameters:
@@ -2692,7 +2740,7 @@ paths:
       tags:
       - locate
       summary: Position from the features a phone extracted
-      operationId: locate_v1_locate_post
+      operationId: locate
       security:
       - APIKeyHeader: []
       parameters:
@@ -2792,7 +2840,7 @@ paths:
       tags:
       - locate
       summary: Position from an uploaded frame (JPEG, PNG or WebP)
-      operationId: locate_frame_v1_locate_frame_post
+      operationId: locateFrame
       security:
       - APIKeyHeader: []
       parameters:
@@ -2905,7 +2953,7 @@ paths:
       tags:
       - survey
       summary: Check a building's lamp survey for what would hurt positioning
-      operationId: check_survey_v1_buildings__building_id__survey_check_get
+      operationId: checkSurvey
       security:
       - APIKeyHeader: []
       parameters:
@@ -2993,7 +3041,7 @@ paths:
       tags:
       - survey
       summary: Export the building's lamps as JSON, CSV or GeoJSON (importable as they are)
-      operationId: export_lamps_v1_buildings__building_id__lamps_export_get
+      operationId: exportLamps
       security:
       - APIKeyHeader: []
       parameters:
@@ -3087,7 +3135,7 @@ paths:
       tags:
       - survey
       summary: 'Set the building''s georeference: origin and rotation, or fitted control points'
-      operationId: put_georeference_v1_buildings__building_id__georeference_put
+      operationId: putGeoreference
       security:
       - APIKeyHeader: []
       parameters:
@@ -3194,7 +3242,7 @@ paths:
       tags:
       - survey
       summary: Convert points local -> WGS84 and back with the building's (or a candidate) georeference
-      operationId: test_georeference_v1_buildings__building_id__georeference_test_post
+      operationId: testGeoreference
       security:
       - APIKeyHeader: []
       parameters:
@@ -3297,7 +3345,7 @@ paths:
       tags:
       - survey
       summary: Fit the lamp's RSS model to a photodiode survey (log-space least squares)
-      operationId: fit_rss_model_v1_buildings__building_id__lamps__lamp_id__rss_model_fit_post
+      operationId: fitRssModel
       security:
       - APIKeyHeader: []
       parameters:
@@ -3426,7 +3474,7 @@ paths:
       tags:
       - cameras
       summary: Calibrate the camera's intrinsics and distortion from checkerboard views
-      operationId: calibrate_intrinsics_v1_cameras__camera_id__intrinsics_calibrate_post
+      operationId: calibrateIntrinsics
       security:
       - APIKeyHeader: []
       parameters:
@@ -3565,7 +3613,7 @@ paths:
       tags:
       - cameras
       summary: Calibrate the rolling-shutter row time from frames of PWM lamps
-      operationId: calibrate_row_time_v1_cameras__camera_id__row_time_calibrate_post
+      operationId: calibrateRowTime
       security:
       - APIKeyHeader: []
       parameters:
@@ -3704,7 +3752,7 @@ paths:
       tags:
       - locate
       summary: 'Check a locate key: authentication and rate limit, no work'
-      operationId: ping_v1_ping_get
+      operationId: ping
       responses:
         '200':
           description: Successful Response
@@ -3748,7 +3796,7 @@ paths:
       tags:
       - privacy
       summary: 'The building''s privacy settings: fix log, its retention, raw frames'
-      operationId: get_privacy_v1_buildings__building_id__privacy_get
+      operationId: getPrivacy
       security:
       - APIKeyHeader: []
       parameters:
@@ -3758,6 +3806,13 @@ paths:
         schema:
           type: string
           title: Building Id
+      - name: If-None-Match
+        in: header
+        required: false
+        description: 'ETags (or *): answered 304 without a body when one matches.'
+        schema:
+          type: string
+          maxLength: 1000
       responses:
         '200':
           description: Successful Response
@@ -3765,6 +3820,8 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PrivacyOut'
+          headers:
+            ETag: *id002
         '401':
           description: Missing or invalid API key
           content:
@@ -3789,6 +3846,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '304':
+          description: 'Not modified: If-None-Match matched the ETag'
         '429':
           description: The key's rate limit for this scope, or the client address's failed authentications,
             are used up
@@ -3812,7 +3871,7 @@ paths:
       summary: Opt the building in or out of the fix log; allow raw frames to be stored
       description: '`If-Match` is optional here (the settings are replaced whole); when given it must
         match. Every worker applies the change on its next request.'
-      operationId: put_privacy_v1_buildings__building_id__privacy_put
+      operationId: putPrivacy
       security:
       - APIKeyHeader: []
       parameters:
@@ -3913,7 +3972,7 @@ paths:
       tags:
       - privacy
       summary: The building's fix log, newest first, within its retention
-      operationId: list_fixes_v1_buildings__building_id__fixes_get
+      operationId: listFixes
       security:
       - APIKeyHeader: []
       parameters:
@@ -4005,7 +4064,7 @@ paths:
       summary: Erase one device's fix history in every building
       description: The device is the `X-Device-ID` an app sent with its locate requests. Answers how many
         rows were deleted (0 when there were none).
-      operationId: erase_device_v1_devices__device_id__fixes_delete
+      operationId: eraseDevice
       security:
       - APIKeyHeader: []
       parameters:
@@ -4063,7 +4122,7 @@ paths:
       tags:
       - health
       summary: Prometheus metrics of every worker
-      operationId: metrics_metrics_get
+      operationId: metrics
       responses:
         '200':
           description: Successful Response
@@ -4809,6 +4868,24 @@ components:
       - algorithm
       - reason
       title: FailedEstimate
+    FixGeoOut:
+      properties:
+        lat:
+          type: number
+          title: Lat
+        lon:
+          type: number
+          title: Lon
+        alt:
+          type: number
+          title: Alt
+      type: object
+      required:
+      - lat
+      - lon
+      - alt
+      title: FixGeoOut
+      description: A fix in WGS84, at the precision of the position (1e-9 degrees, 0.1 mm).
     FixOut:
       properties:
         request_id:
@@ -6077,7 +6154,7 @@ components:
           $ref: '#/components/schemas/PositionOut'
         geo:
           anyOf:
-          - $ref: '#/components/schemas/GeoOut'
+          - $ref: '#/components/schemas/FixGeoOut'
           - type: 'null'
         level:
           anyOf:
@@ -6088,6 +6165,11 @@ components:
           - type: number
           - type: 'null'
           title: Heading Deg
+        bearing_deg:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Bearing Deg
         orientation:
           anyOf:
           - additionalProperties:
@@ -6530,6 +6612,11 @@ components:
             type: string
           type: array
           title: Scopes
+        cpu_pools:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Cpu Pools
       type: object
       required:
       - status

@@ -62,12 +62,12 @@ def _server_and_key(
     ctx: typer.Context, server: str | None, key: str | None
 ) -> tuple[str, str | None]:
     """This command's ``--server``/``--key``, else the global options' values."""
-    from client.cli import DEFAULT_SERVER_URL
+    from client.cli import DEFAULT_SERVER_URL, normalize_server_url
 
     # Duck-typed, not find_object(CliState): under `python -m client.cli` the root callback's
     # CliState is __main__.CliState, a different class from client.cli.CliState.
     state = ctx.find_root().obj
-    url = server or getattr(state, "server_url", None) or DEFAULT_SERVER_URL
+    url = normalize_server_url(server or getattr(state, "server_url", None) or DEFAULT_SERVER_URL)
     return url, key if key is not None else getattr(state, "api_key", None)
 
 
@@ -140,7 +140,14 @@ def eval_command(
             "(a deployment); auto = per-condition in paper mode, once in best mode."
         ),
     ] = CalibrationChoice.auto,
-    concurrency: Annotated[int, typer.Option(min=1, help="Requests in flight.")] = 8,
+    concurrency: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="Requests in flight (default: --path frame sends as many as the server's "
+            "frame pool runs at once, as GET /v1/ping says; features 8).",
+        ),
+    ] = None,
     executor: Annotated[
         str | None,
         typer.Option(
@@ -185,7 +192,8 @@ def eval_command(
     )
     from rich.text import Text
 
-    from client.cli import report_error
+    from client import OneLampClient
+    from client.cli import CliState, report_error
     from client.errors import OneLampError
     from client.evaluate.pipeline import EvalConfig, evaluate
     from client.evaluate.runner import ClientSpec, EvaluationError
@@ -231,8 +239,11 @@ def eval_command(
     )
     state: dict[str, Any] = {"task": None, "failed": 0, "logged": 0}
 
-    def on_plan(todo: int, done: int) -> None:
-        where = "offline, " + executor if executor else f"concurrency {concurrency}"
+    def on_plan(todo: int, done: int, resolved: int) -> None:
+        chosen = "" if concurrency is not None else ", the server's frame pool"
+        if path.value != "frame":
+            chosen = ""
+        where = "offline, " + executor if executor else f"concurrency {resolved}{chosen}"
         console.print(
             f"{dataset}: {todo} requests to send ({where}), {done} already in "
             f"{config.out_dir / 'results.jsonl'}",
@@ -266,7 +277,7 @@ def eval_command(
         console.print(f"error: {error}", markup=False)
         raise typer.Exit(1) from error
     except OneLampError as error:
-        report_error(error)
+        report_error(error, CliState(url, api_key, OneLampClient))
         raise typer.Exit(1) from error
 
     s = outcome.summary
@@ -278,6 +289,17 @@ def eval_command(
             f"skipped {s.skipped} already done",
             markup=False,
         )
+        if s.retries:
+            reasons = ", ".join(f"{n} × {why}" for why, n in sorted(s.retries.items()))
+            console.print(
+                f"retried {sum(s.retries.values())} requests ({reasons})"
+                + (
+                    "; lower --concurrency or add server workers"
+                    if any(why.startswith("503") for why in s.retries)
+                    else ""
+                ),
+                markup=False,
+            )
     _summary_table(outcome.report, Console(highlight=False))
     for file in outcome.files:
         typer.echo(str(file))
