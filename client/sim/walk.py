@@ -113,9 +113,9 @@ def _waypoints(cfg: WalkConfig, rng: np.random.Generator, bounds: Sequence[float
 
 
 def _plan(cfg: WalkConfig, rng: np.random.Generator, bounds: Sequence[float]) -> tuple:
-    """Walk the waypoints: steer toward the next (turn rate at most 180 deg/s, slowing for sharp turns), accelerate at
-    most 1.5 m/s^2, brake to stop where a stop is planned. Returns speed, walking direction and
-    the 2-D position per sample."""
+    """Walk the waypoints: steer toward the next (at most 180 deg/s, slowing for sharp turns),
+    accelerate at most 1.5 m/s^2, brake to stop where a stop is planned. Returns speed, walking
+    direction and the 2-D position per sample."""
     dt = 1.0 / cfg.imu_hz
     n = int(cfg.duration_s / dt)
     wps = _waypoints(cfg, rng, bounds)
