@@ -291,7 +291,7 @@ class TrackFilter:
             "lamp", m.t, True, lamp_id=m.lamp_id, mahalanobis_d2=d2, gate_d2=gate
         )
 
-    def _iterated(self, m: LampMeasurement, lin0: Any, iterations: int = 4) -> None:
+    def _iterated(self, m: LampMeasurement, lin0: Any, iterations: int = 3) -> None:
         """Iterated EKF update: relinearise at the running estimate (Gauss-Newton on the prior)."""
         x0, P0 = self.x.copy(), self.P
         xi, lin = x0, lin0

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -27,6 +28,11 @@ from .types import IPSI, IX, IY, IZ, N_STATE, LampMeasurement
 # Central-difference steps: metres for positions, radians for angles.
 _STEPS = np.array([1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-4, 1e-4, 1e-4])
 _N_PARAM = 9
+
+
+@lru_cache(maxsize=16)
+def _k_inverse(fx: float, fy: float, cx: float, cy: float) -> FloatArray:
+    return np.array([[1.0 / fx, 0.0, -cx / fx], [0.0, 1.0 / fy, -cy / fy], [0.0, 0.0, 1.0]])
 
 
 class MeasurementError(ValueError):
@@ -99,13 +105,19 @@ def predict_batch(params: FloatArray, m: LampMeasurement, use_axis: bool) -> Flo
         - h[:, None, None] * (n[:, :, None] * P[:, None, :] + P[:, :, None] * n[:, None, :])
         + (pp - rho * rho)[:, None, None] * (n[:, :, None] * n[:, None, :])
     )
-    kinv = np.linalg.inv(cam.K)
+    kinv = _k_inverse(cam.fx, cam.fy, cam.cx, cam.cy)
     M = kinv.T[None] @ Q @ kinv[None]
-    A, b, c = M[:, :2, :2], M[:, :2, 2], M[:, 2, 2]
-    centre = -np.linalg.solve(A, b[:, :, None])[:, :, 0]
-    k0 = c + np.einsum("ki,ki->k", b, centre)
-    lam = np.linalg.eigvalsh(A)
+    # The 2x2 algebra in closed form: batched LAPACK calls cost more than the arithmetic.
+    a, b2, c2 = M[:, 0, 0], 0.5 * (M[:, 0, 1] + M[:, 1, 0]), M[:, 1, 1]
+    bu, bv, c = M[:, 0, 2], M[:, 1, 2], M[:, 2, 2]
+    det = a * c2 - b2 * b2
     with np.errstate(invalid="ignore", divide="ignore"):
+        u0 = -(c2 * bu - b2 * bv) / det
+        v0 = -(a * bv - b2 * bu) / det
+        centre = np.stack([u0, v0], axis=1)
+        k0 = c + bu * u0 + bv * v0
+        mean, half = 0.5 * (a + c2), np.hypot(0.5 * (a - c2), b2)
+        lam = np.stack([mean - half, mean + half], axis=1)
         axes = 2.0 * np.sqrt(-k0[:, None] / lam)
     if not np.all(np.isfinite(axes)):
         raise MeasurementError("lamp-outline-degenerate")
