@@ -3697,6 +3697,333 @@ paths:
                   maxLength: 10000
                   description: 'JSON: the known frequencies (RowTimeMeta).'
               additionalProperties: false
+  /v1/tracks:
+    post:
+      tags:
+      - tracks
+      summary: Open a track for a device in a building with a camera profile
+      operationId: open_track_v1_tracks_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TrackCreate'
+        required: true
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrackOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: Conflict, or a request with this Idempotency-Key is running
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: 'Makes a retried POST safe: the first answer is stored and replayed (Idempotent-Replayed:
+          true) for the same key and request; the same key with another request is 422.'
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 255
+          pattern: ^[ -~]+$
+  /v1/tracks/{track_id}/epochs:
+    post:
+      tags:
+      - tracks
+      summary: Apply an ordered batch of lamp observations, IMU samples or step events
+      description: '`sequence` must be the track''s last plus one (409 `stale-sequence` otherwise, also
+        when another replica applied that number first). The answer is the filtered state at the batch''s
+        last stamp and what became of each measurement.'
+      operationId: post_epoch_v1_tracks__track_id__epochs_post
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{32}$
+          title: Track Id
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: 'Makes a retried POST safe: the first answer is stored and replayed (Idempotent-Replayed:
+          true) for the same key and request; the same key with another request is 422.'
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 255
+          pattern: ^[ -~]+$
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/EpochIn'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EpochOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The epoch's sequence number is not the next
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+  /v1/tracks/{track_id}:
+    get:
+      tags:
+      - tracks
+      summary: The track's state and its trajectory, filtered and smoothed
+      operationId: get_track_v1_tracks__track_id__get
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{32}$
+          title: Track Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrackDetail'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+    delete:
+      tags:
+      - tracks
+      summary: Delete the track and everything stored of it
+      operationId: delete_track_v1_tracks__track_id__delete
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{32}$
+          title: Track Id
+      responses:
+        '204':
+          description: Successful Response
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
   /v1/ping:
     get:
       tags:
@@ -4077,6 +4404,19 @@ paths:
                 $ref: '#/components/schemas/Problem'
 components:
   schemas:
+    Accuracy:
+      properties:
+        horizontal_m:
+          type: number
+          title: Horizontal M
+        confidence:
+          type: number
+          title: Confidence
+          default: 0.95
+      type: object
+      required:
+      - horizontal_m
+      title: Accuracy
     AccuracyOut:
       properties:
         horizontal_m:
@@ -4097,6 +4437,24 @@ components:
       required:
       - horizontal_m
       title: AccuracyOut
+    BarometerIn:
+      properties:
+        t:
+          type: number
+          maximum: 1000000000.0
+          minimum: -1000000000.0
+          title: T
+        pressure_pa:
+          type: number
+          maximum: 120000.0
+          exclusiveMinimum: 30000.0
+          title: Pressure Pa
+      additionalProperties: false
+      type: object
+      required:
+      - t
+      - pressure_pa
+      title: BarometerIn
     Beacon:
       properties:
         offset_m:
@@ -4591,6 +4949,25 @@ components:
       - residual_m
       - error_m
       title: ControlPointResidual
+    Covariance:
+      properties:
+        order:
+          items:
+            type: string
+          type: array
+          title: Order
+        matrix:
+          items:
+            items:
+              type: number
+            type: array
+          type: array
+          title: Matrix
+      type: object
+      required:
+      - order
+      - matrix
+      title: Covariance
     CovarianceOut:
       properties:
         order:
@@ -4687,6 +5064,65 @@ components:
       - major_px
       - minor_px
       title: EllipseIn
+    EpochIn:
+      properties:
+        sequence:
+          type: integer
+          maximum: 2147483647.0
+          minimum: 1.0
+          title: Sequence
+        observations:
+          items:
+            $ref: '#/components/schemas/TrackObservation'
+          type: array
+          maxItems: 64
+          title: Observations
+        imu:
+          anyOf:
+          - $ref: '#/components/schemas/ImuSamples'
+          - type: 'null'
+        steps:
+          items:
+            $ref: '#/components/schemas/StepIn'
+          type: array
+          maxItems: 64
+          title: Steps
+        barometer:
+          items:
+            $ref: '#/components/schemas/BarometerIn'
+          type: array
+          maxItems: 64
+          title: Barometer
+      additionalProperties: false
+      type: object
+      required:
+      - sequence
+      title: EpochIn
+      description: One ordered batch; ``sequence`` is the previous epoch's plus one.
+    EpochOut:
+      properties:
+        track_id:
+          type: string
+          title: Track Id
+        sequence:
+          type: integer
+          title: Sequence
+        state:
+          anyOf:
+          - $ref: '#/components/schemas/TrackState'
+          - type: 'null'
+        measurements:
+          items:
+            $ref: '#/components/schemas/MeasurementOut'
+          type: array
+          title: Measurements
+      type: object
+      required:
+      - track_id
+      - sequence
+      - state
+      - measurements
+      title: EpochOut
     ErrorStats:
       properties:
         median:
@@ -5155,6 +5591,53 @@ components:
       - lamp_id
       - status
       title: ImportRow
+    ImuSamples:
+      properties:
+        t:
+          items:
+            type: number
+            maximum: 1000000000.0
+            minimum: -1000000000.0
+          type: array
+          maxItems: 4000
+          minItems: 1
+          title: T
+        accel:
+          items:
+            items:
+              type: number
+              maximum: 10000.0
+              minimum: -10000.0
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          maxItems: 4000
+          minItems: 1
+          title: Accel
+        gyro:
+          items:
+            items:
+              type: number
+              maximum: 10000.0
+              minimum: -10000.0
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          maxItems: 4000
+          minItems: 1
+          title: Gyro
+      additionalProperties: false
+      type: object
+      required:
+      - t
+      - accel
+      - gyro
+      title: ImuSamples
+      description: 'Raw samples in device axes: times (s), accelerometer (m/s^2, specific force) and
+
+        gyroscope (rad/s), one row per sample, times strictly increasing.'
     InlineCamera:
       properties:
         width:
@@ -5875,6 +6358,20 @@ components:
       - lamp_id
       - center_px
       title: LampUsed
+    Level:
+      properties:
+        ordinal:
+          type: integer
+          title: Ordinal
+        short_name:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Short Name
+      type: object
+      required:
+      - ordinal
+      title: Level
     LevelCreate:
       properties:
         ordinal:
@@ -6158,6 +6655,48 @@ components:
       - lamp_db_version
       - request_id
       title: LocateResponse
+    MeasurementOut:
+      properties:
+        kind:
+          type: string
+          enum:
+          - lamp
+          - heading
+          - step
+          - barometer
+          title: Kind
+        t:
+          type: number
+          title: T
+        used:
+          type: boolean
+          title: Used
+        lamp_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Lamp Id
+        reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Reason
+        mahalanobis_d2:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Mahalanobis D2
+        gate_d2:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Gate D2
+      type: object
+      required:
+      - kind
+      - t
+      - used
+      title: MeasurementOut
     ObservationIn:
       properties:
         lamp_id:
@@ -6527,6 +7066,32 @@ components:
       - key_id
       - scopes
       title: Pong
+    Position:
+      properties:
+        x:
+          type: number
+          title: X
+        y:
+          type: number
+          title: Y
+        z:
+          type: number
+          title: Z
+        frame:
+          type: string
+          title: Frame
+        unit:
+          type: string
+          const: m
+          title: Unit
+          default: m
+      type: object
+      required:
+      - x
+      - y
+      - z
+      - frame
+      title: Position
     PositionOut:
       properties:
         x:
@@ -7257,6 +7822,45 @@ components:
       additionalProperties: false
       type: object
       title: Sigmas
+    StepIn:
+      properties:
+        t:
+          type: number
+          maximum: 1000000000.0
+          minimum: -1000000000.0
+          title: T
+        heading_deg:
+          anyOf:
+          - type: number
+            maximum: 360.0
+            minimum: -360.0
+          - type: 'null'
+          title: Heading Deg
+        heading_sigma_deg:
+          type: number
+          maximum: 180.0
+          exclusiveMinimum: 0.0
+          title: Heading Sigma Deg
+          default: 5.0
+        length_m:
+          anyOf:
+          - type: number
+            maximum: 3.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Length M
+        length_sigma_m:
+          type: number
+          maximum: 3.0
+          exclusiveMinimum: 0.0
+          title: Length Sigma M
+          default: 0.1
+      additionalProperties: false
+      type: object
+      required:
+      - t
+      title: StepIn
+      description: A step the phone detected itself, with its heading estimate and step length if any.
     Survey:
       properties:
         surveyed_by:
@@ -7371,6 +7975,251 @@ components:
       - lamp_ids
       - detail
       title: SurveyIssue
+    TrackCreate:
+      properties:
+        building_id:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$
+          title: Building Id
+        camera_id:
+          type: string
+          pattern: ^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$
+          title: Camera Id
+        device_id:
+          anyOf:
+          - type: string
+            maxLength: 128
+            minLength: 1
+          - type: 'null'
+          title: Device Id
+      additionalProperties: false
+      type: object
+      required:
+      - building_id
+      - camera_id
+      title: TrackCreate
+    TrackDetail:
+      properties:
+        track_id:
+          type: string
+          title: Track Id
+        building_id:
+          type: string
+          title: Building Id
+        camera_id:
+          type: string
+          title: Camera Id
+        sequence:
+          type: integer
+          title: Sequence
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+        expires_at:
+          type: string
+          format: date-time
+          title: Expires At
+        state:
+          anyOf:
+          - $ref: '#/components/schemas/TrackState'
+          - type: 'null'
+        filtered:
+          items:
+            $ref: '#/components/schemas/TrajectoryPoint'
+          type: array
+          title: Filtered
+        smoothed:
+          items:
+            $ref: '#/components/schemas/TrajectoryPoint'
+          type: array
+          title: Smoothed
+      type: object
+      required:
+      - track_id
+      - building_id
+      - camera_id
+      - sequence
+      - created_at
+      - expires_at
+      - state
+      - filtered
+      - smoothed
+      title: TrackDetail
+    TrackObservation:
+      properties:
+        lamp_id:
+          anyOf:
+          - type: string
+            pattern: ^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$
+          - type: 'null'
+          title: Lamp Id
+        signal:
+          anyOf:
+          - oneOf:
+            - $ref: '#/components/schemas/PwmSignal'
+            - $ref: '#/components/schemas/ItfSignal'
+            discriminator:
+              propertyName: scheme
+              mapping:
+                itf: '#/components/schemas/ItfSignal'
+                pwm: '#/components/schemas/PwmSignal'
+          - type: 'null'
+          title: Signal
+        center_px:
+          items:
+            type: number
+            maximum: 100000.0
+            minimum: -100000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Center Px
+        ellipse:
+          anyOf:
+          - $ref: '#/components/schemas/EllipseIn'
+          - type: 'null'
+        beacon_px:
+          anyOf:
+          - items:
+              type: number
+              maximum: 100000.0
+              minimum: -100000.0
+            type: array
+            maxItems: 2
+            minItems: 2
+          - type: 'null'
+          title: Beacon Px
+        rss:
+          anyOf:
+          - type: number
+            maximum: 1000000000000.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Rss
+        decode_score:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Decode Score
+        t:
+          type: number
+          maximum: 1000000000.0
+          minimum: -1000000000.0
+          title: T
+        orientation:
+          $ref: '#/components/schemas/Orientation'
+        sigmas:
+          anyOf:
+          - $ref: '#/components/schemas/Sigmas'
+          - type: 'null'
+      additionalProperties: false
+      type: object
+      required:
+      - center_px
+      - t
+      - orientation
+      title: TrackObservation
+      description: A ``/v1/locate`` observation with its time and the IMU orientation of its frame.
+    TrackOut:
+      properties:
+        track_id:
+          type: string
+          title: Track Id
+        building_id:
+          type: string
+          title: Building Id
+        camera_id:
+          type: string
+          title: Camera Id
+        sequence:
+          type: integer
+          title: Sequence
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+        expires_at:
+          type: string
+          format: date-time
+          title: Expires At
+        state:
+          anyOf:
+          - $ref: '#/components/schemas/TrackState'
+          - type: 'null'
+      type: object
+      required:
+      - track_id
+      - building_id
+      - camera_id
+      - sequence
+      - created_at
+      - expires_at
+      - state
+      title: TrackOut
+    TrackState:
+      properties:
+        t:
+          type: number
+          title: T
+        position:
+          $ref: '#/components/schemas/Position'
+        velocity:
+          additionalProperties:
+            type: number
+          type: object
+          title: Velocity
+        speed_m_s:
+          type: number
+          title: Speed M S
+        heading_deg:
+          type: number
+          title: Heading Deg
+        heading_sigma_deg:
+          type: number
+          title: Heading Sigma Deg
+        level:
+          anyOf:
+          - $ref: '#/components/schemas/Level'
+          - type: 'null'
+        accuracy:
+          $ref: '#/components/schemas/Accuracy'
+        covariance:
+          $ref: '#/components/schemas/Covariance'
+        step_length_m:
+          type: number
+          title: Step Length M
+      type: object
+      required:
+      - t
+      - position
+      - velocity
+      - speed_m_s
+      - heading_deg
+      - heading_sigma_deg
+      - level
+      - accuracy
+      - covariance
+      - step_length_m
+      title: TrackState
+    TrajectoryPoint:
+      properties:
+        t:
+          type: number
+          title: T
+        position:
+          $ref: '#/components/schemas/Position'
+        horizontal_m:
+          type: number
+          title: Horizontal M
+      type: object
+      required:
+      - t
+      - position
+      - horizontal_m
+      title: TrajectoryPoint
     UnidentifiedLamp:
       properties:
         center_px:

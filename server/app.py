@@ -41,6 +41,7 @@ from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
 from server.services.keys import hash_secret
 from server.settings import Settings
+from server.tracks import endpoints as tracks
 
 log = logging.getLogger("onelamp")
 
@@ -147,7 +148,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.router.route_class = KeyFirstRoute
     for module in (health, buildings, lamps, cameras, calibrations, keys, locate, frames):
         app.include_router(key_first(module.router))
-    for module in (survey, camera_calibration, row_time):
+    for module in (survey, camera_calibration, row_time, tracks):
         app.include_router(key_first(module.router))
     for router in operations.routers(settings):
         app.include_router(key_first(router))

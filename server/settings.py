@@ -123,6 +123,8 @@ class Settings(BaseSettings):
     idempotency_lease_s: int = Field(default=120, ge=1)
     # Fix log (opt-in per building): the default retention of a building that opts in.
     fix_log_default_retention_days: int = Field(default=30, ge=1, le=3650)
+    # Tracks (/v1/tracks): a track no epoch has reached for this long is gone (404) and purged.
+    track_idle_expiry_s: int = Field(default=3600, ge=60, le=30 * 86_400)
 
     @cached_property
     def resolved_database_url(self) -> str:

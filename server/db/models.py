@@ -234,3 +234,4 @@ class ChangeCounter(Base):
 # Reliability and privacy tables (idempotency, fix log, building privacy), kept in their own
 # module; imported here so Base.metadata always holds them.
 from server.db.ops_models import BuildingPrivacy, FixRecord, IdempotencyRecord  # noqa: E402, F401
+from server.db.track_models import TrackEpochRecord, TrackRecord  # noqa: E402, F401

@@ -1,0 +1,91 @@
+"""``/v1/tracks`` (scope ``locate``): open a track, post epochs, read and delete it."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Response
+
+from server.api.concurrency import cpu_bound
+from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
+from server.errors import (
+    Forbidden,
+    NotFound,
+    PayloadTooLarge,
+    Unauthorized,
+    ValidationFailed,
+    responses,
+)
+from server.tracks import schemas, service
+
+router = APIRouter(prefix="/v1/tracks", tags=["tracks"])
+
+TrackId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
+AUTH = (Unauthorized, Forbidden, ValidationFailed)
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=schemas.TrackOut,
+    responses=responses(*AUTH, NotFound),
+    summary="Open a track for a device in a building with a camera profile",
+)
+def open_track(
+    body: schemas.TrackCreate,
+    session: SessionDep,
+    settings: SettingsDep,
+    cache: LampCacheDep,
+    principal: LocateKey,
+) -> schemas.TrackOut:
+    return service.open_track(session, cache, settings, body, principal.key_id)
+
+
+@router.post(
+    "/{track_id}/epochs",
+    response_model=schemas.EpochOut,
+    responses=responses(
+        *AUTH, NotFound, PayloadTooLarge, service.StaleSequence, service.EpochOutOfOrder
+    ),
+    summary="Apply an ordered batch of lamp observations, IMU samples or step events",
+    description="`sequence` must be the track's last plus one (409 `stale-sequence` "
+    "otherwise, also when another replica applied that number first). The answer is the "
+    "filtered state at the batch's last stamp and what became of each measurement.",
+)
+@cpu_bound("locate")
+def post_epoch(
+    track_id: TrackId,
+    body: schemas.EpochIn,
+    session: SessionDep,
+    settings: SettingsDep,
+    cache: LampCacheDep,
+    _: LocateKey,
+) -> schemas.EpochOut:
+    return service.post_epoch(session, cache, settings, track_id, body)
+
+
+@router.get(
+    "/{track_id}",
+    response_model=schemas.TrackDetail,
+    responses=responses(*AUTH, NotFound),
+    summary="The track's state and its trajectory, filtered and smoothed",
+)
+def get_track(
+    track_id: TrackId,
+    session: SessionDep,
+    settings: SettingsDep,
+    cache: LampCacheDep,
+    _: LocateKey,
+) -> schemas.TrackDetail:
+    return service.get_track(session, cache, settings, track_id)
+
+
+@router.delete(
+    "/{track_id}",
+    status_code=204,
+    responses=responses(*AUTH, NotFound),
+    summary="Delete the track and everything stored of it",
+)
+def delete_track(track_id: TrackId, session: SessionDep, _: LocateKey) -> Response:
+    service.delete_track(session, track_id)
+    return Response(status_code=204)
