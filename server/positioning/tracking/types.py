@@ -52,7 +52,8 @@ class MotionNoise:
     walk_offset_sigma0, walk_offset_walk : float
         Prior sigma of the walking-direction offset (rad) and its random walk (rad/sqrt(s)).
     step_miss_rate : float
-        Probability of a missed or a false step; adds ``rate * L^2`` along the track.
+        Probability of a missed, false or short (starting, stopping) step; adds ``rate * L^2``
+        along the track. 0.06 was chosen on walk seeds 1-4 (coverage), see docs/tracking.md.
     position_walk : float
         Horizontal motion no step explains (sway, shuffling), m/sqrt(s).
     height_walk : float
@@ -73,7 +74,7 @@ class MotionNoise:
     step_cross_rad: float = math.radians(2.0)
     walk_offset_sigma0: float = math.radians(5.0)
     walk_offset_walk: float = math.radians(0.8)
-    step_miss_rate: float = 0.03
+    step_miss_rate: float = 0.06
     position_walk: float = 0.01
     height_walk: float = 0.02
 
