@@ -183,3 +183,38 @@ def test_tracks_need_a_building_a_camera_and_a_locate_key(client, walk) -> None:
     secret = r.json()["secret"]
     body = {"building_id": "hq", "camera_id": walk.camera.camera_id}
     assert_problem(client.post("/v1/tracks", json=body, headers={"X-API-Key": secret}), 403)
+
+
+EDGES = [
+    {"imu": {"t": [1.0], "accel": [[0.0, 0.0, 0.0]], "gyro": [[0.0, 0.0, 0.0]]}},
+    {"imu": {"t": [1.0, 1.005], "accel": [[1e4, -1e4, 1e4]] * 2, "gyro": [[1e4, 1e4, -1e4]] * 2}},
+    {"steps": [{"t": 1e9, "heading_deg": 359.9, "length_m": 3.0}]},
+    {"steps": [{"t": -1e9}, {"t": -1e9}]},
+]
+
+
+@pytest.mark.parametrize("change", EDGES)
+def test_edge_values_inside_the_schema_are_never_a_5xx(client, walk, change) -> None:
+    _setup(client, walk)
+    track = _open(client, walk)
+    first = _epochs(walk)
+    seq = 1
+    for body in first[: next(i for i, e in enumerate(first) if e["observations"]) + 1]:
+        assert client.post(f"/v1/tracks/{track}/epochs", json=body).status_code == 200
+        seq += 1
+    t_last = first[seq - 2]["imu"]["t"][-1]
+    # Tiny outline at the image corner, gimbal-lock orientation, then the edge batch.
+    obs = {
+        "t": t_last + 0.01, "lamp_id": walk.lamps[0].lamp_id, "center_px": [0.0, 0.0],
+        "ellipse": {"center_px": [0.0, 0.0], "major_px": 0.5, "minor_px": 0.5},
+        "orientation": {"euler_deg": {"yaw": 0.0, "pitch": 90.0, "roll": 0.0}},
+    }  # fmt: skip
+    r = client.post(f"/v1/tracks/{track}/epochs", json={"sequence": seq, "observations": [obs]})
+    assert r.status_code < 500, r.text
+    shifted = dict(change)
+    if "imu" in change:
+        imu = change["imu"]
+        shifted["imu"] = {**imu, "t": [t_last + 1.0 + t for t in imu["t"]]}
+    r = client.post(f"/v1/tracks/{track}/epochs", json={"sequence": seq + 1, **shifted})
+    assert r.status_code < 500, r.text
+    assert client.get(f"/v1/tracks/{track}").status_code == 200
