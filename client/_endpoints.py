@@ -686,6 +686,39 @@ class Endpoints:
         )
         return self._run(call)
 
+    # --- tracks -------------------------------------------------------------------------------
+
+    def create_track(
+        self,
+        building_id: str,
+        camera_id: str,
+        *,
+        device_id: str | None = None,
+        idempotency_key: str | None = None,
+    ) -> dict[str, Any]:
+        """Open a track (``POST /v1/tracks``); the answer's ``track_id`` names it."""
+        body: dict[str, Any] = {"building_id": building_id, "camera_id": camera_id}
+        if device_id is not None:
+            body["device_id"] = device_id
+        call = Call("POST", "/v1/tracks", parse_json, json=body, idempotency_key=idempotency_key)
+        return self._run(call)
+
+    def post_track_epoch(self, track_id: str, epoch: Body) -> dict[str, Any]:
+        """Apply one epoch (``POST /v1/tracks/{id}/epochs``): its ``sequence`` must be the
+        track's last plus one. Never retried: a lost answer's retry would be a stale sequence
+        (409); read the track to see whether it was applied."""
+        return self._run(
+            Call("POST", path("tracks", track_id, "epochs"), parse_json, json=as_body(epoch))
+        )
+
+    def get_track(self, track_id: str) -> dict[str, Any]:
+        """The track's state and its trajectory, filtered and smoothed."""
+        return self._run(Call("GET", path("tracks", track_id), parse_json))
+
+    def delete_track(self, track_id: str) -> None:
+        """Delete a track and everything stored of it."""
+        return self._run(_delete(path("tracks", track_id)))
+
     # --- escape hatch -------------------------------------------------------------------------
 
     def request_json(

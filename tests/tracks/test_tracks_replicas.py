@@ -71,3 +71,30 @@ def test_any_replica_continues_the_track(replicas: tuple[str, str]) -> None:
         )
     assert codes == [200, 409]
     assert b.get(f"/v1/tracks/{track}").json()["sequence"] == len(epochs)
+
+
+def test_the_python_client_drives_a_track(replicas: tuple[str, str]) -> None:
+    from client import OneLampClient
+    from client.errors import OneLampError
+
+    walk = simulate(8, duration_s=8.0)
+    with OneLampClient(replicas[0], api_key=ADMIN) as ol:
+        ol.create_building("hq", "HQ")
+        ol.create_level("hq", 0, "G")
+        for lamp in walk.lamps:
+            ol.create_lamp("hq", lamp.to_body())
+        ol.create_camera(walk.camera.to_body())
+        track = ol.create_track("hq", walk.camera.camera_id, device_id="phone-2")["track_id"]
+        epochs = _epochs(walk)
+        for body in epochs:
+            answer = ol.post_track_epoch(track, body)
+        assert answer["sequence"] == len(epochs)
+        with pytest.raises(OneLampError) as err:
+            ol.post_track_epoch(track, epochs[-1])
+        assert err.value.status == 409
+        detail = ol.get_track(track)
+        assert len(detail["smoothed"]) == len(detail["filtered"])
+        ol.delete_track(track)
+        with pytest.raises(OneLampError) as err:
+            ol.get_track(track)
+        assert err.value.status == 404
