@@ -81,10 +81,27 @@ def test_prediction_matches_the_simulators_image_of_the_disc(C, yaw, pitch, roll
 
 def _started(config: FilterConfig | None = None) -> TrackFilter:
     f = TrackFilter(config)
-    m = _observe(np.array([1.2, 1.0, 1.3]), 0.3, 0.0, 0.0, "A", t=0.0)
-    res = f.process(_still(-0.5, 0.5), lamps=[m])
+    first = _observe(np.array([1.2, 1.0, 1.3]), 0.3, 0.0, 0.0, "A", t=-0.2)
+    second = _observe(np.array([1.2, 1.0, 1.3]), 0.3, 0.0, 0.0, "A", t=0.0)
+    res = f.process(_still(-0.5, 0.5), lamps=[first, second])
+    reasons = [o.reason for o in res.outcomes if o.kind == "lamp"]
+    assert reasons == ["first-lamp-awaiting-confirmation", None]
     assert res.estimate is not None
     return f
+
+
+def test_a_misidentified_first_lamp_does_not_start_the_track() -> None:
+    f = TrackFilter()
+    C = np.array([1.2, 1.0, 1.3])
+    seen = _observe(C, 0.3, 0.0, 0.0, "A", t=0.0)
+    wrong = LampMeasurement(**{**seen.__dict__, "lamp_id": "B", "lamp_position": LAMPS["B"]})
+    right = _observe(C, 0.3, 0.0, 0.0, "A", t=0.2)
+    f.process(_still(-0.5, 0.7), lamps=[wrong, right])
+    # The two fixes are 3 m apart: no start; a third agreeing with the second starts it.
+    assert not f.initialized
+    f.process(_still(0.2, 0.3), lamps=[_observe(C, 0.3, 0.0, 0.0, "A", t=0.4)])
+    assert f.initialized
+    np.testing.assert_allclose(f.x[:3], C, atol=0.01)
 
 
 def test_first_lamp_starts_the_track_at_the_single_lamp_position() -> None:

@@ -63,6 +63,9 @@ _INIT_POSITION_SIGMA_M = 0.5
 _MIN_STEP_S, _MAX_STEP_S, _DEFAULT_STEP_S = 0.25, 1.5, 0.55
 # Consecutive gated lamps (over at least this span, s) after which the track restarts from them.
 _REINIT_AFTER, _REINIT_SPAN_S = 4, 0.3
+# A first lamp is confirmed by a second whose fix is within this (m, plus walking at most
+# _WALK_MAX_M_S for the time between them), at most _CONFIRM_WITHIN_S later.
+_CONFIRM_M, _WALK_MAX_M_S, _CONFIRM_WITHIN_S = 0.5, 1.5, 3.0
 
 
 @dataclass(frozen=True)
@@ -112,6 +115,8 @@ class TrackFilter:
         # Consecutive lamps the gate rejected: [time, lamp_id] (see _locked_out).
         self.rejected: list[list[Any]] = []
         self._restarted = False  # the last lamp restarted the track (a smoother boundary)
+        # The first lamp's fix, waiting for a second to agree: {t, C, lamp_id}.
+        self.candidate: dict[str, Any] = {}
         self._F = np.eye(N_STATE)
         self._gates = {d: _gate(d, self.config.gate_probability) for d in (1, 2, 3)}
 
@@ -128,6 +133,7 @@ class TrackFilter:
             "step_times": list(self.step_times),
             "motion": dict(self.motion),
             "rejected": [list(r) for r in self.rejected],
+            "candidate": dict(self.candidate),
             "F": self._F.tolist(),
         }
 
@@ -143,6 +149,7 @@ class TrackFilter:
         f.step_times = [float(v) for v in d.get("step_times", [])]
         f.motion = dict(d.get("motion", {}))
         f.rejected = [list(r) for r in d.get("rejected", [])]
+        f.candidate = dict(d.get("candidate", {}))
         f._F = np.asarray(d.get("F", np.eye(N_STATE).tolist()), dtype=float)
         return f
 
@@ -319,6 +326,41 @@ class TrackFilter:
 
     # ------------------------------------------------------------------ first fix
 
+    def _first_lamp(self, m: LampMeasurement) -> MeasurementOutcome:
+        """Start the track once two single-lamp fixes agree: one misidentified lamp cannot
+        start it in the wrong place (there is no state yet to gate it against)."""
+        C, reason = self._single_fix(m)
+        if C is None:
+            return MeasurementOutcome("lamp", m.t, False, lamp_id=m.lamp_id, reason=reason)
+        cand = self.candidate
+        if cand:
+            dt = m.t - float(cand["t"])
+            near = float(np.hypot(*(C[:2] - np.asarray(cand["C"])[:2])))
+            if 0.0 <= dt <= _CONFIRM_WITHIN_S and near <= _CONFIRM_M + _WALK_MAX_M_S * dt:
+                self.candidate = {}
+                self.initialise(m)
+                return self._update_lamp(m, gated=False)
+        self.candidate = {"t": m.t, "C": C.tolist(), "lamp_id": m.lamp_id}
+        return MeasurementOutcome(
+            "lamp", m.t, False, lamp_id=m.lamp_id, reason="first-lamp-awaiting-confirmation"
+        )
+
+    def _single_fix(self, m: LampMeasurement) -> tuple[FloatArray | None, str | None]:
+        """Camera centre from one lamp: range from its imaged size, else the prior height."""
+        R = R_from_euler(m.yaw, m.pitch, m.roll)
+        cam = m.camera
+        ray = np.array([(m.center_px[0] - cam.cx) / cam.fx, (m.center_px[1] - cam.cy) / cam.fy, 1])
+        if m.mean_axis_px is not None and m.diameter_m is not None and m.mean_axis_px > 0:
+            depth = math.sqrt(cam.fx * cam.fy) * m.diameter_m / m.mean_axis_px
+            return m.lamp_position - depth * (R @ ray), None
+        if self.config.prior_height_m is not None:
+            w = R @ ray
+            if w[2] <= 1e-6:
+                return None, "lamp-not-above-camera"
+            scale = (m.lamp_position[2] - self.config.prior_height_m) / w[2]
+            return m.lamp_position - scale * w, None
+        return None, "first-lamp-needs-outline-or-height"
+
     def initialise(self, m: LampMeasurement, position: FloatArray | None = None) -> str | None:
         """Start the state from one lamp (size gives the range) or a given position.
 
@@ -327,21 +369,13 @@ class TrackFilter:
         str or None
             A reason when this lamp cannot start the track.
         """
-        R = R_from_euler(m.yaw, m.pitch, m.roll)
-        cam = m.camera
-        ray = np.array([(m.center_px[0] - cam.cx) / cam.fx, (m.center_px[1] - cam.cy) / cam.fy, 1])
-        if position is not None:
-            C = np.asarray(position, dtype=float)
-        elif m.mean_axis_px is not None and m.diameter_m is not None and m.mean_axis_px > 0:
-            depth = math.sqrt(cam.fx * cam.fy) * m.diameter_m / m.mean_axis_px
-            C = m.lamp_position - depth * (R @ ray)
-        elif self.config.prior_height_m is not None:
-            w = R @ ray
-            if w[2] <= 1e-6:
-                return "lamp-not-above-camera"
-            C = m.lamp_position - (m.lamp_position[2] - self.config.prior_height_m) / w[2] * w
-        else:
-            return "first-lamp-needs-outline-or-height"
+        C, reason = (
+            (np.asarray(position, dtype=float), None)
+            if position is not None
+            else self._single_fix(m)
+        )
+        if C is None:
+            return reason
         n = self.config.noise
         self.x = np.array([C[0], C[1], C[2], m.yaw, 0.0, n.step_length0, 0.0])
         ps = _INIT_POSITION_SIGMA_M
@@ -367,11 +401,7 @@ class TrackFilter:
     def _lamp_event(self, m: LampMeasurement) -> list[MeasurementOutcome]:
         out: list[MeasurementOutcome] = []
         if not self.initialized:
-            reason = self.initialise(m)
-            if reason is not None:
-                return [MeasurementOutcome("lamp", m.t, False, lamp_id=m.lamp_id, reason=reason)]
-            out.append(self._update_lamp(m, gated=False))
-            return out
+            return [self._first_lamp(m)]
         out.append(self._update_heading(m.yaw, m.sigmas.yaw_rad))
         outcome = self._update_lamp(m)
         if outcome.used or outcome.reason != "mahalanobis-gate":
