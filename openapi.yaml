@@ -3752,7 +3752,7 @@ paths:
       tags:
       - tracks
       summary: Open a track for a device in a building with a camera profile
-      operationId: open_track_v1_tracks_post
+      operationId: openTrack
       requestBody:
         content:
           application/json:
@@ -3852,7 +3852,7 @@ paths:
       description: '`sequence` must be the track''s last plus one (409 `stale-sequence` otherwise, also
         when another replica applied that number first). The answer is the filtered state at the batch''s
         last stamp and what became of each measurement.'
-      operationId: post_epoch_v1_tracks__track_id__epochs_post
+      operationId: postEpoch
       security:
       - APIKeyHeader: []
       parameters:
@@ -3956,7 +3956,7 @@ paths:
       tags:
       - tracks
       summary: The track's state and its trajectory, filtered and smoothed
-      operationId: get_track_v1_tracks__track_id__get
+      operationId: getTrack
       security:
       - APIKeyHeader: []
       parameters:
@@ -4019,7 +4019,7 @@ paths:
       tags:
       - tracks
       summary: Delete the track and everything stored of it
-      operationId: delete_track_v1_tracks__track_id__delete
+      operationId: deleteTrack
       security:
       - APIKeyHeader: []
       parameters:
