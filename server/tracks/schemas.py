@@ -1,4 +1,4 @@
-"""Request and response bodies of ``/v1/tracks`` (extends DESIGN section 6)."""
+"""Request and response bodies of ``/v1/tracks`` (extends the contract of docs/api.md)."""
 
 from __future__ import annotations
 
