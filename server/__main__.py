@@ -67,8 +67,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         port=args.port,
         workers=args.workers,
         log_level=settings.log_level,
-        # One JSON line per record (ONELAMP_LOG_FORMAT=text for humans); the service writes
-        # its own access log, with route templates and request ids, instead of uvicorn's.
+        # Text on a terminal, else one JSON line per record (ONELAMP_LOG_FORMAT); the service
+        # writes its own access log, with route templates and request ids, instead of uvicorn's.
         log_config=uvicorn_log_config(settings.log_format, settings.log_level),
         access_log=False,
         # uvicorn's own protocol, with a bound on the time to send the request headers.
@@ -172,7 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     op.add_argument("path", nargs="?", default="openapi.yaml")
     op.set_defaults(func=cmd_openapi)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO)
+    from server.observability.logs import configure_logging
+
+    # Before the migrations: Alembic's lines take the same formatter as the service's.
+    settings = Settings()
+    configure_logging(settings.log_format, settings.log_level)
     return int(args.func(args))
 
 

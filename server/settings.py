@@ -79,8 +79,9 @@ class Settings(BaseSettings):
     cors_origins: str = ""
 
     # --- Reliability, security and observability (README "Operations") -------------------
-    # Logs: one JSON object per line (request id, route, status, latency); "text" for humans.
-    log_format: Literal["json", "text"] = "json"
+    # Logs (request id, route, status, latency): "json", one object per line; "text" for
+    # humans; "auto" is text when stderr is a terminal and JSON when it is a pipe or a file.
+    log_format: Literal["auto", "json", "text"] = "auto"
     access_log: bool = True
     # Prometheus metrics at /metrics (multiprocess mode when PROMETHEUS_MULTIPROC_DIR is set).
     metrics_enabled: bool = True

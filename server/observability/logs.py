@@ -1,4 +1,10 @@
-"""Structured logs: one JSON object per line, carrying the request id; secrets redacted.
+"""Structured logs: one JSON object per line (or readable text on a terminal), carrying the
+request id; secrets redacted.
+
+``ONELAMP_LOG_FORMAT`` is ``auto`` (the default: text when stderr is a terminal, JSON when it
+is a pipe or a file, as under a supervisor or in a container), ``text`` or ``json``.
+:func:`configure_logging` installs the one handler on the root logger before anything logs, so
+Alembic's migration lines and uvicorn's lines come out in the same format as the service's.
 
 Every record logged while a request is handled carries that request's id (a context
 variable set by the observability middleware, copied into the threadpool with the request),
@@ -16,10 +22,12 @@ from __future__ import annotations
 import contextvars
 import json
 import logging
+import logging.config
 import re
+import sys
 import threading
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, TextIO
 
 REQUEST_ID: contextvars.ContextVar[str | None] = contextvars.ContextVar(
     "onelamp_request_id", default=None
@@ -87,12 +95,36 @@ class TextFormatter(logging.Formatter):
         return redact(super().format(record))
 
 
+def resolve_format(fmt: str, stream: TextIO | None = None) -> str:
+    """``auto`` becomes ``text`` on a terminal and ``json`` otherwise; the others stay."""
+    if fmt != "auto":
+        return fmt
+    stream = sys.stderr if stream is None else stream
+    try:
+        return "text" if stream.isatty() else "json"
+    except (AttributeError, ValueError):  # a replaced or closed stream is not a terminal
+        return "json"
+
+
+def configure_logging(fmt: str, level: str) -> str:
+    """Route every logger through one redacting handler on stderr; returns the format used.
+
+    Called once at start-up, before the migrations run: Alembic (configured without an ini
+    file, so it installs no handler of its own) then logs through the root logger too.
+    """
+    resolved = resolve_format(fmt)
+    logging.config.dictConfig(uvicorn_log_config(resolved, level))
+    return resolved
+
+
 def uvicorn_log_config(fmt: str, level: str) -> dict[str, Any]:
     """A ``logging.config`` dict for uvicorn: every logger through one redacting formatter.
 
+    ``fmt`` may be ``auto`` (resolved against stderr here, in the process that serves).
     uvicorn's own access log is turned off (the service writes its own, with the route
     template and request id), so the dict keeps only its error logger.
     """
+    fmt = resolve_format(fmt)
     formatter = (
         {"()": "server.observability.logs.JsonFormatter"}
         if fmt == "json"
