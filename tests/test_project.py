@@ -58,7 +58,9 @@ def test_docker_files_parse_and_reference_existing_paths() -> None:
     entry = re.search(r"^ENTRYPOINT\s+(\[.*\])", dockerfile, flags=re.M)
     assert entry is not None
     assert yaml.safe_load(entry.group(1)) == ["onelamp", "serve"]
-    assert re.search(r"^RUN pip install .*-e '\.\[server\]'", dockerfile, flags=re.M)
+    # The lock, the wheel (not an editable checkout) and the server extra; tests/test_docker.py
+    # checks the stages in detail.
+    assert re.search(r"pip install -c constraints\.txt .*\.whl'\)\[server\]", dockerfile)
 
     compose = yaml.safe_load((ROOT / "docker" / "compose.yaml").read_text())
     api = compose["services"]["api"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sysconfig
 from collections.abc import Callable
 from pathlib import Path
 
@@ -9,7 +10,17 @@ from alembic import command
 from alembic.config import Config
 from sqlalchemy import Connection, Engine, text
 
-MIGRATIONS_DIR = Path(__file__).resolve().parents[2] / "migrations"
+
+def _migrations_dir() -> Path:
+    """The checkout's ``migrations/`` (source and editable installs), else the copy a wheel
+    installs as data files (pyproject's ``[tool.setuptools.data-files]``)."""
+    checkout = Path(__file__).resolve().parents[2] / "migrations"
+    if (checkout / "env.py").is_file():
+        return checkout
+    return Path(sysconfig.get_path("data")) / "share" / "onelamp" / "migrations"
+
+
+MIGRATIONS_DIR = _migrations_dir()
 # Replicas starting together must not migrate at the same time.
 _ADVISORY_LOCK_KEY = 0x0E1A_4D0E
 

@@ -74,6 +74,9 @@ def test_outage_serves_locate_from_cache_refuses_writes_and_recovers(
         r = c.get("/readyz")
         body = assert_problem(r, 503, "not-ready")
         assert body["database"] == "down"
+        # Still live: the image's HEALTHCHECK (docker/Dockerfile) must not restart every
+        # replica because the database is down.
+        assert c.get("/healthz").status_code == 200
         # Locate: answered from the cache, flagged.
         r = c.post("/v1/locate", json=locate_body(), headers=h)
         assert r.status_code == 200, r.text
