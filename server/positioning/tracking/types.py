@@ -1,8 +1,8 @@
 """Inputs, noise parameters and results of the tracking filter (plain frozen dataclasses).
 
 State vector (index constants below): camera optical centre ``x, y, z`` (world, metres), the
-phone's yaw ``psi`` (rad, the ``R_wc`` yaw of docs/conventions.md#orientation, which is also the walking
-direction of a phone held in front of the walker, up to the offset ``delta``), the gyro's bias
+phone's yaw ``psi`` (rad, the ``R_wc`` yaw of docs/conventions.md#orientation, which is also the
+walking direction of a phone held in front of the walker, up to the offset ``delta``), the gyro's bias
 about the world vertical ``b_g`` (rad/s), the step length ``L`` (m) at the reference cadence and
 ``delta`` (rad), the walking direction minus the phone's yaw (how the hand holds the phone).
 """
@@ -83,7 +83,8 @@ class MotionNoise:
 class LampMeasurement:
     """One lamp seen in one frame, with the camera orientation the IMU reported for it.
 
-    ``yaw``, ``pitch`` and ``roll`` decompose the reported ``R_wc`` (docs/conventions.md#orientation, radians).
+    ``yaw``, ``pitch`` and ``roll`` decompose the reported ``R_wc``
+    (docs/conventions.md#orientation, radians).
     ``center_px`` is the measured (undistorted) blob/ellipse centre; ``mean_axis_px`` the mean of
     the ellipse's full axes when an outline was measured.
     """
