@@ -2,9 +2,9 @@
 
 State vector (index constants below): camera optical centre ``x, y, z`` (world, metres), the
 phone's yaw ``psi`` (rad, the ``R_wc`` yaw of docs/conventions.md#orientation, which is also the
-walking direction of a phone held in front of the walker, up to the offset ``delta``), the gyro's bias
-about the world vertical ``b_g`` (rad/s), the step length ``L`` (m) at the reference cadence and
-``delta`` (rad), the walking direction minus the phone's yaw (how the hand holds the phone).
+walking direction of a phone held in front of the walker, up to the offset ``delta``), the gyro's
+bias about the world vertical ``b_g`` (rad/s), the step length ``L`` (m) at the reference cadence
+and ``delta`` (rad), the walking direction minus the phone's yaw (how the hand holds the phone).
 """
 
 from __future__ import annotations
