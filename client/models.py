@@ -681,6 +681,9 @@ class LocateResponse(ResponseModel):
     mode: str
     level: LevelRef | None
     heading_deg: float | None
+    #: The heading as a compass bearing, clockwise from true north (W3C Geolocation's
+    #: ``heading``), when the building is georeferenced and the heading is known.
+    bearing_deg: float | None = None
     #: ``{"quaternion": [w, x, y, z]}`` when the chosen method determines the orientation.
     orientation: dict[str, list[float]] | None = None
     accuracy: Accuracy
