@@ -12,12 +12,14 @@ from fastapi.openapi.utils import get_openapi
 from sqlalchemy.orm.exc import StaleDataError
 
 from server.api import operations
+from server.api.audit import AuditMiddleware
 from server.api.concurrency import InFlightLimit
 from server.api.conditional import NotModifiedMiddleware
 from server.api.docs import install_docs, operation_id
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import (
+    audit,
     buildings,
     calibrations,
     camera_calibration,
@@ -160,9 +162,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             return ("application/json", "multipart/form-data")
         return ("application/json",)
 
-    # Innermost to outermost: Idempotency-Key (reads the bounded body), the body limit, the
-    # worker's bound on requests in flight (a slot is taken by the route once the body is
-    # in), the body's deadline, then request id + access log + metrics.
+    # Innermost to outermost: the audit log of writes (once answered), Idempotency-Key (reads
+    # the bounded body), the body limit, the worker's bound on requests in flight (a slot is
+    # taken by the route once the body is in), the body's deadline, then request id + access
+    # log + metrics.
+    app.add_middleware(AuditMiddleware)
     app.add_middleware(IdempotencyMiddleware)
     app.add_middleware(BodyLimitMiddleware, limit_for=body_limit, media_for=body_media)
     app.add_middleware(InFlightLimit, slots=app.state.request_slots)
@@ -188,7 +192,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # routes added to the app itself included.
     app.router.route_class = KeyFirstRoute
     install_docs(app)
-    for module in (health, buildings, lamps, cameras, calibrations, keys, locate, frames):
+    for module in (health, buildings, lamps, cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
     for module in (survey, camera_calibration, row_time):
         app.include_router(key_first(module.router))

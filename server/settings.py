@@ -147,6 +147,9 @@ class Settings(BaseSettings):
     idempotency_lease_s: int = Field(default=120, ge=1)
     # Fix log (opt-in per building): the default retention of a building that opts in.
     fix_log_default_retention_days: int = Field(default=30, ge=1, le=3650)
+    # Audit log of admin and survey writes: rows older than this are never listed and are
+    # purged as new rows arrive (the fix log's rule).
+    audit_retention_days: int = Field(default=365, ge=1, le=3650)
 
     @cached_property
     def resolved_database_url(self) -> str:

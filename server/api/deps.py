@@ -19,7 +19,7 @@ from server.api.ratelimit import (
     refuse_locked_out,
 )
 from server.api.ratelimit import enforce as enforce_rate_limit
-from server.errors import Forbidden, ServiceUnavailable, Unauthorized
+from server.errors import Forbidden, NotFound, ServiceUnavailable, Unauthorized
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
 from server.services.keys import (
@@ -190,12 +190,53 @@ async def get_principal(
 ApiKeyDep = Annotated[Principal, Depends(get_principal)]
 
 
+# Routes whose building is named in the body (or the frame's meta), not the path: each calls
+# :func:`reach_building` with it once the body is parsed.
+BODY_BUILDING_ROUTES = frozenset({"/v1/locate", "/v1/locate/frame", "/v1/calibrations"})
+# Set on the request's state by every scope check: what the audit log keys on
+# (server/api/audit.py).
+ROUTE_SCOPE = "route_scope"
+_READS = frozenset({"GET", "HEAD", "OPTIONS"})
+
+
+def reach_building(principal: Principal, building_id: str) -> None:
+    """Refuse a key limited to other buildings: 404, exactly as if the building did not exist,
+    so a building-scoped key cannot learn which other buildings there are."""
+    if not principal.reaches(building_id):
+        raise NotFound(f"Building '{building_id}' does not exist.")
+
+
+def enforce_reach(request: Request, scope: str, principal: Principal) -> None:
+    """The one tenant check of every scoped route (docs/api.md#building-scoped-keys).
+
+    A path's ``{building_id}`` outside the key's buildings is 404 (:func:`reach_building`).
+    A write by a building-scoped key to a route of no building (creating a building, camera
+    profiles and their calibrations, which every building shares) is 403. The routes of
+    :data:`BODY_BUILDING_ROUTES` check the body's building themselves; lists filter.
+    """
+    if principal.buildings is None:
+        return
+    building_id = request.path_params.get("building_id")
+    if building_id is not None:
+        reach_building(principal, str(building_id))
+        return
+    route = getattr(request.scope.get("route"), "path", "")
+    if request.method not in _READS and scope != "locate" and route not in BODY_BUILDING_ROUTES:
+        raise Forbidden(
+            "This key is limited to some buildings; creating buildings and changing what "
+            "every building shares (camera profiles) needs a key for every building."
+        )
+
+
 def require_scope(scope: str) -> Callable[..., Principal]:
-    """The route's scope check, then the key's rate limit for that scope (429)."""
+    """The route's scope check, its building reach, then the key's rate limit for that scope
+    (429)."""
 
     def _check(request: Request, principal: ApiKeyDep) -> Principal:
+        setattr(request.state, ROUTE_SCOPE, scope)
         if not principal.may(scope):
             raise Forbidden(f"This route needs the '{scope}' scope.")
+        enforce_reach(request, scope, principal)
         if principal.degraded and scope != "locate":
             raise ServiceUnavailable(
                 "The database is unavailable; nothing was written. Retry later.",

@@ -53,3 +53,23 @@ class Pong(BaseModel):
     # Requests each CPU pool of this worker runs at once (ONELAMP_CPU_CONCURRENCY): a client
     # that sends more at a time per worker meets 503 overloaded.
     cpu_pools: dict[str, int] = Field(default_factory=dict)
+
+
+class AuditOut(BaseModel):
+    """One admin or survey write (docs/api.md#audit-log)."""
+
+    created_at: datetime
+    key_id: str
+    key_name: str
+    method: str
+    route: str
+    path: str
+    building_id: str | None
+    resource_id: str | None
+    status: int
+    request_id: str
+
+
+class AuditPage(BaseModel):
+    items: list[AuditOut]
+    total: int

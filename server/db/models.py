@@ -217,6 +217,8 @@ class ApiKey(Base):
     secret_hash: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
     revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    # The building ids the key may touch (migration 0005); null: every building.
+    buildings: Mapped[list[str] | None] = mapped_column(JSON, nullable=True)
 
 
 class ChangeCounter(Base):
@@ -234,4 +236,9 @@ class ChangeCounter(Base):
 
 # Reliability and privacy tables (idempotency, fix log, building privacy), kept in their own
 # module; imported here so Base.metadata always holds them.
-from server.db.ops_models import BuildingPrivacy, FixRecord, IdempotencyRecord  # noqa: E402, F401
+from server.db.ops_models import (  # noqa: E402, F401
+    AuditRecord,
+    BuildingPrivacy,
+    FixRecord,
+    IdempotencyRecord,
+)

@@ -84,3 +84,23 @@ class FixRecord(Base):
     inputs: Mapped[dict[str, Any]] = mapped_column(JSON)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     lamp_db_version: Mapped[str | None] = mapped_column(String(40), nullable=True)
+
+
+class AuditRecord(Base):
+    """One admin or survey write (migration 0005): who, what, when, and how it ended."""
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), index=True)
+    key_id: Mapped[str] = mapped_column(String(64), index=True)
+    key_name: Mapped[str] = mapped_column(String(200))
+    method: Mapped[str] = mapped_column(String(8))
+    # The route template (``/v1/buildings/{building_id}/lamps/{lamp_id}``), and the path sent.
+    route: Mapped[str] = mapped_column(String(200))
+    path: Mapped[str] = mapped_column(String(500))
+    # No foreign key: the record outlives a deleted building.
+    building_id: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    resource_id: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    status: Mapped[int] = mapped_column(Integer)
+    request_id: Mapped[str] = mapped_column(String(64))

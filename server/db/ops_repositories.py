@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
@@ -11,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import Building
-from server.db.ops_models import BuildingPrivacy, FixRecord, IdempotencyRecord
+from server.db.ops_models import AuditRecord, BuildingPrivacy, FixRecord, IdempotencyRecord
 
 
 def _rowcount(result: Any) -> int:
@@ -140,10 +141,20 @@ class FixLogRepository:
         ).all()
         return rows, total
 
-    def delete_device(self, device_hash: str, building_pk: int | None = None) -> int:
+    def delete_device(
+        self,
+        device_hash: str,
+        building_pk: int | None = None,
+        *,
+        building_ids: Collection[str] | None = None,
+    ) -> int:
+        """Delete a device's rows: in one building, in the buildings named, or everywhere."""
         stmt = delete(FixRecord).where(FixRecord.device_hash == device_hash)
         if building_pk is not None:
             stmt = stmt.where(FixRecord.building_pk == building_pk)
+        if building_ids is not None:
+            pks = select(Building.id).where(Building.building_id.in_(sorted(building_ids)))
+            stmt = stmt.where(FixRecord.building_pk.in_(pks.scalar_subquery()))
         result = self.session.execute(stmt.execution_options(synchronize_session=False))
         return _rowcount(result)
 
@@ -154,6 +165,66 @@ class FixLogRepository:
             .execution_options(synchronize_session=False)
         )
         return _rowcount(result)
+
+
+@dataclass(frozen=True)
+class AuditFilter:
+    """What ``GET /v1/audit`` may narrow its answer to (None: no condition)."""
+
+    key_id: str | None = None
+    building_id: str | None = None
+    method: str | None = None
+    status: int | None = None
+    since: datetime | None = None
+    until: datetime | None = None
+
+
+class AuditRepository:
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def add(self, row: AuditRecord) -> AuditRecord:
+        self.session.add(row)
+        self.session.flush()
+        return row
+
+    def list(
+        self, where: AuditFilter, *, limit: int, offset: int
+    ) -> tuple[Sequence[AuditRecord], int]:
+        """Matching records, newest first, and how many match in all."""
+        cond = _audit_conditions(where)
+        total = self.session.scalar(select(func.count()).select_from(AuditRecord).where(*cond))
+        rows = self.session.scalars(
+            select(AuditRecord)
+            .where(*cond)
+            .order_by(AuditRecord.created_at.desc(), AuditRecord.id.desc())
+            .limit(limit)
+            .offset(offset)
+        ).all()
+        return rows, total or 0
+
+    def purge_before(self, cutoff: datetime) -> int:
+        result = self.session.execute(
+            delete(AuditRecord)
+            .where(AuditRecord.created_at < cutoff)
+            .execution_options(synchronize_session=False)
+        )
+        return _rowcount(result)
+
+
+def _audit_conditions(where: AuditFilter) -> list[Any]:
+    pairs = (
+        (where.key_id, AuditRecord.key_id),
+        (where.building_id, AuditRecord.building_id),
+        (where.method, AuditRecord.method),
+        (where.status, AuditRecord.status),
+    )
+    cond: list[Any] = [column == value for value, column in pairs if value is not None]
+    if where.since is not None:
+        cond.append(AuditRecord.created_at >= where.since)
+    if where.until is not None:
+        cond.append(AuditRecord.created_at < where.until)
+    return cond
 
 
 def building_pk_of(session: Session, building_id: str) -> int | None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import secrets
 import uuid
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import Any
 
 from sqlalchemy import bindparam, func, select, update
@@ -112,10 +112,14 @@ class BuildingRepository:
             camera = {c.key: getattr(row, c.key) for c in _LOCATE_CAMERA_COLUMNS}
         return row.building_pk, row.lamp_db_version, camera
 
-    def list(self, *, limit: int, offset: int) -> tuple[Sequence[Building], int]:
-        total = self.session.scalar(select(func.count()).select_from(Building)) or 0
+    def list(
+        self, *, limit: int, offset: int, only: Collection[str] | None = None
+    ) -> tuple[Sequence[Building], int]:
+        """A page of buildings by id; ``only``: just those ids (a building-scoped key's)."""
+        cond = [] if only is None else [Building.building_id.in_(sorted(only))]
+        total = self.session.scalar(select(func.count()).select_from(Building).where(*cond)) or 0
         rows = self.session.scalars(
-            select(Building).order_by(Building.building_id).limit(limit).offset(offset)
+            select(Building).where(*cond).order_by(Building.building_id).limit(limit).offset(offset)
         ).all()
         return rows, total
 
@@ -365,13 +369,16 @@ class CalibrationRepository:
         camera_id: str | None,
         limit: int,
         offset: int,
+        buildings: Collection[str] | None = None,
     ) -> tuple[Sequence[Calibration], int]:
+        """A page of calibrations, newest first; ``buildings``: only those buildings'."""
         stmt = select(Calibration).join(Lamp, Calibration.lamp_pk == Lamp.id)
         stmt = stmt.join(CameraProfile, Calibration.camera_pk == CameraProfile.id)
+        stmt = stmt.join(Building, Lamp.building_pk == Building.id)
         if building_id is not None:
-            stmt = stmt.join(Building, Lamp.building_pk == Building.id).where(
-                Building.building_id == building_id
-            )
+            stmt = stmt.where(Building.building_id == building_id)
+        if buildings is not None:
+            stmt = stmt.where(Building.building_id.in_(sorted(buildings)))
         if lamp_id is not None:
             stmt = stmt.where(Lamp.lamp_id == lamp_id)
         if camera_id is not None:

@@ -36,16 +36,28 @@ class Principal:
     # The locate inputs' change count read with the key (repositories.ChangeCounter); None
     # when not read from the database (the bootstrap admin key, a degraded key).
     locate_inputs_epoch: int | None = None
+    # The buildings the key may touch; None: every building (an unscoped or admin key).
+    buildings: frozenset[str] | None = None
 
     def may(self, scope: str) -> bool:
         return any(scope in GRANTS[s] for s in self.scopes)
+
+    def reaches(self, building_id: str) -> bool:
+        """Whether the key may touch building ``building_id`` (existing or not)."""
+        return self.buildings is None or building_id in self.buildings
 
 
 BOOTSTRAP = "bootstrap-admin"
 
 
-def issue_key(session: Session, name: str, scopes: list[str]) -> tuple[ApiKey, str]:
-    """Create a key; returns the row and the secret, which is never stored or shown again."""
+def issue_key(
+    session: Session, name: str, scopes: list[str], buildings: list[str] | None = None
+) -> tuple[ApiKey, str]:
+    """Create a key; returns the row and the secret, which is never stored or shown again.
+
+    ``buildings`` limits the key to those building ids (None: every building); an admin key
+    always has every building, so the caller refuses the two together.
+    """
     key_id = f"key_{secrets.token_hex(6)}"
     secret = f"{SECRET_PREFIX}.{key_id}.{secrets.token_urlsafe(32)}"
     row = ApiKey(
@@ -54,6 +66,7 @@ def issue_key(session: Session, name: str, scopes: list[str]) -> tuple[ApiKey, s
         scopes=sorted(set(scopes), key=SCOPES.index),
         secret_hash=hash_secret(secret),
         created_at=utcnow(),
+        buildings=None if buildings is None else sorted(set(buildings)),
     )
     ApiKeyRepository(session).add(row)
     return row, secret
@@ -137,7 +150,8 @@ def check_key(session: Session, secret: str, admin_key_hash: str | None) -> Prin
         if fallbacks is not None:
             fallbacks.keys.forget(digest)
         return KeyRefused.revoked
-    principal = Principal(row.key_id, row.name, frozenset(row.scopes))
+    reach = None if row.buildings is None or "admin" in row.scopes else frozenset(row.buildings)
+    principal = Principal(row.key_id, row.name, frozenset(row.scopes), buildings=reach)
     if fallbacks is not None:
         fallbacks.keys.confirm(digest, principal, revocations)
     return replace(principal, locate_inputs_epoch=epoch)

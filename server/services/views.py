@@ -170,6 +170,7 @@ def key_view(k: ApiKey) -> dict[str, Any]:
         "key_id": k.key_id,
         "name": k.name,
         "scopes": list(k.scopes),
+        "buildings": None if k.buildings is None else list(k.buildings),
         "created_at": k.created_at,
         "revoked_at": k.revoked_at,
     }

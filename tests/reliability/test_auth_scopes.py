@@ -18,9 +18,9 @@ from sqlalchemy import create_engine, text
 from server.api.operations import PUBLIC_PATHS
 from server.app import create_app
 from server.observability.logs import JsonFormatter
-from tests.api.bodies import make_lab
+from tests.api.bodies import LEVEL, REFERENCES, make_lab
 from tests.conftest import ADMIN_KEY
-from tests.reliability.helpers import app_client, migrate, new_key, settings_for
+from tests.reliability.helpers import app_client, locate_body, migrate, new_key, settings_for
 
 # What each scope's routes must refuse: a key holding only this other scope.
 WRONG_KEY_FOR = {"locate": "survey", "survey": "locate", "admin": "survey"}
@@ -182,3 +182,91 @@ def test_admin_key_and_secrets_never_reach_the_logs(url: str) -> None:
     access = [x for x in lines if x["logger"] == "onelamp.access"]
     assert access and all("request_id" in x and "http" in x for x in access)
     assert {x["http"]["route"] for x in access} >= {"/v1/ping", "/v1/boom"}
+
+
+def _other_building_request(route: Any, method: str) -> dict[str, Any]:
+    """A request to ``route`` that names building ``other``: in the path, else in the body
+    (the routes of ``BODY_BUILDING_ROUTES``), else none."""
+    path = re.sub(
+        r"\{(\w+)\}",
+        lambda m: {"ordinal": "0", "building_id": "other"}.get(m.group(1), "x"),
+        route.path,
+    )
+    kwargs: dict[str, Any] = {"url": path, "method": method}
+    if route.path == "/v1/locate":
+        kwargs["json"] = locate_body(building_id="other")
+    elif route.path == "/v1/locate/frame":
+        meta = {"building_id": "other", "camera_id": "vivo-y3"}
+        kwargs["files"] = {"image": ("f.png", b"\x89PNG\r\n\x1a\n", "image/png")}
+        kwargs["data"] = {"meta": json.dumps(meta)}
+    elif route.path == "/v1/calibrations" and method == "POST":
+        body = {"building_id": "other", "lamp_id": "L-017", "camera_id": "vivo-y3"}
+        kwargs["json"] = {**body, "references": REFERENCES}
+    elif method in ("POST", "PUT", "PATCH"):
+        kwargs["json"] = {}
+    return kwargs
+
+
+def test_a_building_scoped_key_reaches_no_route_of_another_building(url: str) -> None:
+    """The tenant walk: a key limited to ``lab`` gets 404 (as if ``other`` did not exist) on
+    every route of building ``other``, path or body; 403 on every write that no building owns
+    (they change what every building shares) and on the admin routes; and its reads of shared
+    resources still work."""
+    app = create_app(settings_for(url, rate_unauthenticated_burst=10_000))
+    with TestClient(app, raise_server_exceptions=False) as c:
+        c.headers["X-API-Key"] = ADMIN_KEY
+        make_lab(c)
+        assert (
+            c.post("/v1/buildings", json={"building_id": "other", "name": "O"}).status_code == 201
+        )
+        assert c.post("/v1/buildings/other/levels", json=LEVEL).status_code == 201
+        r = c.post("/v1/keys", json={"name": "contractor", "scopes": ["locate", "survey"],
+                                     "buildings": ["lab"]})  # fmt: skip
+        assert r.status_code == 201, r.text
+        assert r.json()["buildings"] == ["lab"]
+        h = {"X-API-Key": r.json()["secret"], "If-Match": "*"}
+        outcomes: dict[str, int] = {}
+        for route in _routes(app):
+            if not _is_api(route) or route.path in PUBLIC_PATHS:
+                continue
+            (scope,) = _scopes_of(route)
+            for method in sorted(route.methods):
+                req = _other_building_request(route, method)
+                r = c.request(headers=h, **req)
+                if r.status_code == 415:  # a multipart or CSV route: send no body
+                    r = c.request(method, req["url"], headers=h)
+                body_building = req.get("json", {}).get("building_id")
+                names_other = "{building_id}" in route.path or body_building == "other"
+                names_other = names_other or "files" in req
+                if scope == "admin":
+                    want = 403
+                elif names_other:
+                    want = 404
+                elif method in ("POST", "PUT", "PATCH", "DELETE") and scope == "survey":
+                    want = 403
+                else:
+                    assert r.status_code < 500, (method, req["url"], r.text)
+                    continue
+                assert r.status_code == want, (method, req["url"], r.text)
+                problem = r.json()
+                assert problem["type"] == ("/problems/not-found" if want == 404 else
+                                           "/problems/forbidden"), problem  # fmt: skip
+                if want == 404:
+                    assert "other" in problem["detail"]
+                outcomes[f"{method} {route.path}"] = want
+        assert sum(1 for v in outcomes.values() if v == 404) >= 25
+        assert "POST /v1/locate" in outcomes and "POST /v1/locate/frame" in outcomes
+        assert outcomes["POST /v1/calibrations"] == 404
+        assert outcomes["POST /v1/cameras"] == 403 and outcomes["POST /v1/buildings"] == 403
+        # Another building is answered exactly as one that does not exist.
+        other = c.get("/v1/buildings/other", headers=h).json()
+        ghost = c.get("/v1/buildings/ghost", headers=h).json()
+        assert other["detail"].replace("other", "?") == ghost["detail"].replace("ghost", "?")
+        # Its own building, and the shared camera profiles, it may read and change.
+        assert c.get("/v1/buildings/lab", headers=h).status_code == 200
+        assert c.get("/v1/cameras/vivo-y3", headers=h).status_code == 200
+        r = c.patch("/v1/buildings/lab", json={"name": "Lab 2"}, headers=h)
+        assert r.status_code == 200, r.text
+        listed = c.get("/v1/buildings", headers=h).json()
+        assert [b["building_id"] for b in listed["items"]] == ["lab"] and listed["total"] == 1
+        assert c.get("/v1/buildings").json()["total"] == 2  # the admin key sees both

@@ -43,8 +43,11 @@ def create_building(
 
 
 @router.get("", response_model=schemas.Page[schemas.BuildingOut], responses=responses(*AUTH))
-def list_buildings(session: SessionDep, _: SurveyKey, paging: PagingDep) -> dict:
-    rows, total = BuildingRepository(session).list(limit=paging.limit, offset=paging.offset)
+def list_buildings(session: SessionDep, principal: SurveyKey, paging: PagingDep) -> dict:
+    # A building-scoped key sees its own buildings only.
+    rows, total = BuildingRepository(session).list(
+        limit=paging.limit, offset=paging.offset, only=principal.buildings
+    )
     return {"items": [building_view(b) for b in rows], "total": total}
 
 

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, status
 
 from server.api import schemas
-from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
 from server.db.repositories import CalibrationRepository, ReferenceRepository
 from server.errors import (
@@ -84,7 +84,10 @@ def list_references(
     responses=responses(*AUTH),
     summary="Chen et al.'s optical-centre and scale calibration from three references",
 )
-def create_calibration(body: schemas.CalibrationCreate, session: SessionDep, _: SurveyKey) -> dict:
+def create_calibration(
+    body: schemas.CalibrationCreate, session: SessionDep, principal: SurveyKey
+) -> dict:
+    reach_building(principal, body.building_id)
     cal, building = calibration.calibrate(session, body)
     return calibration_view(cal, building.building_id)
 
@@ -96,13 +99,16 @@ def create_calibration(body: schemas.CalibrationCreate, session: SessionDep, _: 
 )
 def list_calibrations(
     session: SessionDep,
-    _: SurveyKey,
+    principal: SurveyKey,
     paging: PagingDep,
     building_id: Annotated[str | None, Query(max_length=64)] = None,
     lamp_id: Annotated[str | None, Query(max_length=64)] = None,
     camera_id: Annotated[str | None, Query(max_length=64)] = None,
 ) -> dict:
+    if building_id is not None:
+        reach_building(principal, building_id)
     rows, total = CalibrationRepository(session).list(
+        buildings=principal.buildings,
         building_id=building_id,
         lamp_id=lamp_id,
         camera_id=camera_id,

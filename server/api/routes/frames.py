@@ -9,7 +9,7 @@ from fastapi import APIRouter, Depends, Request, Response
 
 from server.api import schemas
 from server.api.bodies import parse_part
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
+from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
@@ -66,6 +66,7 @@ def locate_frame(
     device_id: DeviceIdHeader = None,
 ) -> Response:
     body = parse_part(upload.text("meta"), schemas.FrameMeta)
+    reach_building(principal, body.building_id)
     data = upload.file("image").file.read(settings.max_image_bytes + 1)
     if len(data) > settings.max_image_bytes:
         raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")

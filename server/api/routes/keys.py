@@ -23,7 +23,7 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed)
     responses=responses(*AUTH),
 )
 def create_key(body: schemas.KeyCreate, session: SessionDep, _: AdminKey) -> dict:
-    row, secret = issue_key(session, body.name, list(body.scopes))
+    row, secret = issue_key(session, body.name, list(body.scopes), body.buildings)
     return {**key_view(row), "secret": secret}
 
 

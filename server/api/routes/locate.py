@@ -8,7 +8,7 @@ from fastapi import APIRouter, Request, Response
 
 from server.api import schemas
 from server.api.concurrency import cpu_bound
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
+from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.errors import (
     AmbiguousLamp,
@@ -54,6 +54,7 @@ def locate(
     principal: LocateKey,
     device_id: DeviceIdHeader = None,
 ) -> Response:
+    reach_building(principal, body.building_id)
     # Outcome metrics, the stale-lamp-db flag and the opt-in fix log (server/api/observe.py).
     with FixObserver(request, body, principal, device_id, path="features") as fix:
         result = locate_service.locate(

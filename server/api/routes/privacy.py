@@ -147,6 +147,9 @@ def list_fixes(
     description="The device is the `X-Device-ID` an app sent with its locate requests. "
     "Answers how many rows were deleted (0 when there were none).",
 )
-def erase_device(device_id: DeviceId, session: SessionDep, _: LocateKey) -> dict:
-    deleted = FixLogRepository(session).delete_device(fixlog.device_hash(device_id))
+def erase_device(device_id: DeviceId, session: SessionDep, principal: LocateKey) -> dict:
+    # A building-scoped key erases the device's rows in its own buildings only.
+    deleted = FixLogRepository(session).delete_device(
+        fixlog.device_hash(device_id), building_ids=principal.buildings
+    )
     return {"device_id": device_id, "deleted": deleted}
