@@ -2735,6 +2735,136 @@ paths:
                 $ref: '#/components/schemas/Problem'
           headers:
             Retry-After: *id001
+  /v1/audit:
+    get:
+      tags:
+      - keys
+      summary: 'Admin and survey writes: who, what, when (newest first)'
+      description: Records older than `ONELAMP_AUDIT_RETENTION_DAYS` are never listed. `since` is inclusive,
+        `until` exclusive.
+      operationId: listAudit
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: key_id
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Key Id
+      - name: building_id
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Building Id
+      - name: method
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - POST
+            - PUT
+            - PATCH
+            - DELETE
+            type: string
+          - type: 'null'
+          title: Method
+      - name: status
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: integer
+            maximum: 599
+            minimum: 100
+          - type: 'null'
+          title: Status
+      - name: since
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Since
+      - name: until
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Until
+      - name: limit
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 1000
+          minimum: 1
+          default: 100
+          title: Limit
+      - name: offset
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 10000000
+          minimum: 0
+          default: 0
+          title: Offset
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/AuditPage'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
   /v1/locate:
     post:
       tags:
@@ -4158,6 +4288,72 @@ components:
       required:
       - horizontal_m
       title: AccuracyOut
+    AuditOut:
+      properties:
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+        key_id:
+          type: string
+          title: Key Id
+        key_name:
+          type: string
+          title: Key Name
+        method:
+          type: string
+          title: Method
+        route:
+          type: string
+          title: Route
+        path:
+          type: string
+          title: Path
+        building_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Building Id
+        resource_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Resource Id
+        status:
+          type: integer
+          title: Status
+        request_id:
+          type: string
+          title: Request Id
+      type: object
+      required:
+      - created_at
+      - key_id
+      - key_name
+      - method
+      - route
+      - path
+      - building_id
+      - resource_id
+      - status
+      - request_id
+      title: AuditOut
+      description: One admin or survey write (docs/api.md#audit-log).
+    AuditPage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/AuditOut'
+          type: array
+          title: Items
+        total:
+          type: integer
+          title: Total
+      type: object
+      required:
+      - items
+      - total
+      title: AuditPage
     Beacon:
       properties:
         offset_m:
@@ -5475,6 +5671,18 @@ components:
           maxItems: 3
           minItems: 1
           title: Scopes
+        buildings:
+          anyOf:
+          - items:
+              type: string
+              pattern: ^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$
+            type: array
+            maxItems: 100
+            minItems: 1
+          - type: 'null'
+          title: Buildings
+          description: 'The building ids the key may touch (docs/api.md#building-scoped-keys); absent
+            or null: every building. Not allowed with the admin scope, which always reaches every building.'
       additionalProperties: false
       type: object
       required:
@@ -5494,6 +5702,13 @@ components:
             type: string
           type: array
           title: Scopes
+        buildings:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Buildings
         created_at:
           type: string
           format: date-time
@@ -5529,6 +5744,13 @@ components:
             type: string
           type: array
           title: Scopes
+        buildings:
+          anyOf:
+          - items:
+              type: string
+            type: array
+          - type: 'null'
+          title: Buildings
         created_at:
           type: string
           format: date-time
