@@ -442,10 +442,20 @@ class Endpoints:
     # --- keys ---------------------------------------------------------------------------------
 
     def create_key(
-        self, name: str, scopes: Sequence[str], *, idempotency_key: str | None = None
+        self,
+        name: str,
+        scopes: Sequence[str],
+        *,
+        buildings: Sequence[str] | None = None,
+        idempotency_key: str | None = None,
     ) -> CreatedKey:
-        """Issue an API key (scope ``admin``); the returned ``secret`` is shown only this once."""
-        body = {"name": name, "scopes": list(scopes)}
+        """Issue an API key (scope ``admin``); the returned ``secret`` is shown only this once.
+
+        ``buildings`` limits the key to those building ids (default: every building).
+        """
+        body: dict[str, object] = {"name": name, "scopes": list(scopes)}
+        if buildings is not None:
+            body["buildings"] = list(buildings)
         call = Call(
             "POST", "/v1/keys", parse_model(CreatedKey), json=body, idempotency_key=idempotency_key
         )

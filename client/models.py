@@ -370,6 +370,8 @@ class ApiKey(ResponseModel):
     key_id: str
     name: str
     scopes: list[str] = Field(default_factory=list)
+    # The building ids the key may touch; None: every building.
+    buildings: list[str] | None = None
     created_at: datetime | None = None
     revoked_at: datetime | None = None
 
