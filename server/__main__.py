@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from server.admin_key import ENV_VAR as ADMIN_ENV_VAR
-from server.admin_key import resolve_admin_key
+from server.admin_key import WeakAdminKey, resolve_admin_key
 from server.native import export_blas_threads
 from server.settings import Settings
 
@@ -52,7 +52,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     if args.data_dir:
         os.environ["ONELAMP_DATA_DIR"] = args.data_dir
-    _announce_admin_key(Settings().data_dir)
+    try:
+        _announce_admin_key(Settings().data_dir)
+    except WeakAdminKey as exc:
+        # Refused before anything listens: a clear line, not a traceback.
+        print(f"onelamp serve: {exc}", file=sys.stderr, flush=True)
+        return 2
     settings = Settings()
     # Before _prepare imports numpy; uvicorn's worker processes inherit the environment.
     export_blas_threads(settings.blas_threads)
@@ -103,7 +108,11 @@ def _announce_admin_key(data_dir: Path) -> None:
 def cmd_admin_key(args: argparse.Namespace) -> int:
     if args.data_dir:
         os.environ["ONELAMP_DATA_DIR"] = args.data_dir
-    print(resolve_admin_key(Settings().data_dir).secret)
+    try:
+        print(resolve_admin_key(Settings().data_dir).secret)
+    except WeakAdminKey as exc:
+        print(f"onelamp admin-key: {exc}", file=sys.stderr, flush=True)
+        return 2
     return 0
 
 

@@ -3,9 +3,11 @@ the data directory (``admin-key``, readable by its owner only), so it survives a
 
 from __future__ import annotations
 
+import math
 import os
 import secrets
 import stat
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -13,6 +15,53 @@ from typing import Literal
 ENV_VAR = "ONELAMP_ADMIN_KEY"
 FILE_NAME = "admin-key"
 PREFIX = "olk-admin-"
+#: The shortest admin key accepted, and the least character entropy it may have (Shannon's,
+#: in bits per character, of the key's own characters): a random key of 32 hex digits scores
+#: 3.7 on average and above 2.7 in 300 000 draws; a key of two or three characters far less.
+MIN_LENGTH = 32
+MIN_BITS_PER_CHAR = 2.5
+
+
+class WeakAdminKey(ValueError):
+    """``ONELAMP_ADMIN_KEY`` is too short or too predictable to guard the admin routes."""
+
+
+def bits_per_char(secret: str) -> float:
+    """The Shannon entropy of ``secret``'s character frequencies, in bits per character."""
+    counts = Counter(secret)
+    n = len(secret)
+    return -sum(c / n * math.log2(c / n) for c in counts.values()) if n else 0.0
+
+
+def weakness(secret: str) -> str | None:
+    """Why ``secret`` is too weak for an admin key, or None when it is strong enough.
+
+    Length at least :data:`MIN_LENGTH`, at least :data:`MIN_BITS_PER_CHAR` of character
+    entropy, and not a shorter text repeated (``abcd`` × 8 scores 2 bits but ``0123…`` × 2
+    scores 4). A simple screen against typed passwords, not a proof of randomness.
+    """
+    if len(secret) < MIN_LENGTH:
+        return f"it has {len(secret)} characters; at least {MIN_LENGTH} are needed"
+    if secret in (secret + secret)[1:-1]:
+        return "it is a shorter text repeated"
+    bits = bits_per_char(secret)
+    if bits < MIN_BITS_PER_CHAR:
+        return (
+            f"its characters carry {bits:.1f} bits each; at least {MIN_BITS_PER_CHAR:.1f} "
+            "are needed (too few distinct characters)"
+        )
+    return None
+
+
+def check_strength(secret: str) -> None:
+    """Raise :class:`WeakAdminKey` with a message saying why and what to do."""
+    reason = weakness(secret)
+    if reason is not None:
+        raise WeakAdminKey(
+            f"{ENV_VAR} is too weak: {reason}. Use a random key, e.g. "
+            f"`python -c 'import secrets; print(secrets.token_urlsafe(32))'`, or unset it to "
+            "let the server generate one."
+        )
 
 
 @dataclass(frozen=True)
@@ -74,10 +123,17 @@ def _create(path: Path) -> str | None:
 
 
 def existing_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> AdminKey | None:
-    """The environment's admin key, else the stored one, else None (nothing is written)."""
+    """The environment's admin key, else the stored one, else None (nothing is written).
+
+    Raises
+    ------
+    WeakAdminKey
+        When ``ONELAMP_ADMIN_KEY`` is set to a weak key (:func:`weakness`).
+    """
     env = os.environ if environ is None else environ
     given = env.get(ENV_VAR, "").strip()
     if given:
+        check_strength(given)
         return AdminKey(given, "environment")
     path = key_path(data_dir)
     stored = _read(path)

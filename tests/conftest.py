@@ -22,7 +22,7 @@ from server.db.session import make_engine
 POSTGRES_URL = os.environ.get(
     "ONELAMP_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 )
-ADMIN_KEY = "test-admin-key-0123456789"
+ADMIN_KEY = "test-admin-key-0123456789-abcdefghijkl"
 _pg_ok: bool | None = None
 
 

@@ -23,7 +23,21 @@ DOCS = ROOT / "docs"
 # What is searched: the packages, tests, scripts and migrations, and the top-level texts.
 TREES = ("server", "client", "tests", "scripts", "migrations", "docs", "docker", ".ci")
 TOP_FILES = ("README.md", "openapi.yaml", "pyproject.toml")
-SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".sh", ".txt", ".cfg", ".ini", ".js", ".html", ".css", ""}
+SUFFIXES = {
+    ".py",
+    ".md",
+    ".yaml",
+    ".yml",
+    ".toml",
+    ".sh",
+    ".txt",
+    ".cfg",
+    ".ini",
+    ".js",
+    ".html",
+    ".css",
+    "",
+}
 SKIP_PARTS = {"__pycache__", ".venv", "node_modules", ".mypy_cache", ".ruff_cache"}
 
 # ``docs/<page>.md`` or ``docs/<page>.md#<anchor>``, not part of a longer path or URL.

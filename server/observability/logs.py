@@ -39,8 +39,9 @@ _STANDARD = set(logging.LogRecord("x", logging.INFO, "x", 0, "x", None, None).__
 
 
 def register_secret(secret: str | None) -> None:
-    """Never let ``secret`` appear in a log line (the admin key, at app creation)."""
-    if secret and len(secret) >= 8:
+    """Never let ``secret`` appear in a log line (the admin key, at app creation), however
+    short it is: a weak key refused at start-up may still reach an embedded app."""
+    if secret:
         with _secrets_lock:
             _secrets.add(secret)
 

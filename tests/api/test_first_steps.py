@@ -39,8 +39,10 @@ def test_admin_key_is_generated_once_with_owner_only_permissions(tmp_path: Path)
     assert resolve_admin_key(tmp_path / "data", environ={}).secret == first.secret
     assert stat.S_IMODE(first.path.stat().st_mode) == 0o600
     # ONELAMP_ADMIN_KEY overrides the stored key (and leaves it alone).
-    chosen = resolve_admin_key(tmp_path / "data", environ={"ONELAMP_ADMIN_KEY": "mine-0123456789"})
-    assert (chosen.source, chosen.secret) == ("environment", "mine-0123456789")
+    chosen = resolve_admin_key(
+        tmp_path / "data", environ={"ONELAMP_ADMIN_KEY": "mine-0123456789-abcdefghijklmnopqr"}
+    )
+    assert (chosen.source, chosen.secret) == ("environment", "mine-0123456789-abcdefghijklmnopqr")
     assert first.path.read_text().strip() == first.secret
 
 
@@ -71,12 +73,12 @@ def test_admin_key_command_prints_the_stored_key(tmp_path: Path, command: list[s
     assert done.stdout.strip() == stored
     overridden = subprocess.run(
         [*command, "--data-dir", str(tmp_path / "data")],
-        env={**env, "ONELAMP_ADMIN_KEY": "mine-0123456789"},
+        env={**env, "ONELAMP_ADMIN_KEY": "mine-0123456789-abcdefghijklmnopqr"},
         capture_output=True,
         text=True,
         timeout=60,
     )
-    assert overridden.stdout.strip() == "mine-0123456789"
+    assert overridden.stdout.strip() == "mine-0123456789-abcdefghijklmnopqr"
 
 
 # --------------------------------------------------------------------------- 401s

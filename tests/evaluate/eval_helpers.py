@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-ADMIN_KEY = "eval-test-admin-key-0123456789"
+ADMIN_KEY = "eval-test-admin-key-0123456789-abcdefgh"
 
 LAMP = (0.5, 0.5, 2.0)
 DIAMETER_M = 0.14

@@ -18,7 +18,7 @@ from tests.api.bodies import assert_problem, make_lab
 from tests.reliability.helpers import app_client, locate_body, migrate
 
 ROOT = Path(__file__).resolve().parents[2]
-ADMIN = "obs-admin-key-abcdefghijklmnop"
+ADMIN = "obs-admin-key-abcdefghijklmnop-0123"
 
 
 @pytest.fixture
