@@ -34,7 +34,7 @@ class IdempotencyRecord(Base):
     # The verified key's id (never its secret), so keys never share records.
     principal: Mapped[str] = mapped_column(String(64))
     idem_key: Mapped[str] = mapped_column(String(255))
-    # SHA-256 of method, path, query, content type and body.
+    # SHA-256 of method, path, query, media type and body (a JSON body canonicalised).
     request_hash: Mapped[str] = mapped_column(String(64))
     method: Mapped[str] = mapped_column(String(8))
     path: Mapped[str] = mapped_column(String(500))

@@ -26,6 +26,7 @@ attempt ever commits. Failed attempts (non-2xx) release the reservation: they wr
 from __future__ import annotations
 
 import hashlib
+import json
 import secrets
 import threading
 import time
@@ -54,12 +55,32 @@ def valid_key(value: str) -> bool:
     return 0 < len(value) <= MAX_KEY_LENGTH and all(32 <= ord(c) <= 126 for c in value)
 
 
+def _is_json(media_type: str) -> bool:
+    return media_type == "application/json" or media_type.endswith("+json")
+
+
+def canonical_body(media_type: str, body: bytes) -> bytes:
+    """The body as the request means it: a JSON body parsed and written back with sorted keys
+    and no whitespace, so the same JSON with its keys in another order or spaced otherwise is
+    the same request. A body that does not parse (or nests too deep) is taken byte for byte:
+    the route refuses it anyway, and a retry sends the same bytes."""
+    if not _is_json(media_type):
+        return body
+    try:
+        doc = json.loads(body)
+        return json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode()
+    except (ValueError, RecursionError):
+        return body
+
+
 def request_hash(method: str, path: str, query: str, content_type: str, body: bytes) -> str:
+    """The request's fingerprint: method, path, query, media type and canonical body."""
+    media_type = content_type.split(";")[0].strip().lower()
     h = hashlib.sha256()
-    for part in (method.upper(), path, query, content_type.split(";")[0].strip().lower()):
+    for part in (method.upper(), path, query, media_type):
         h.update(part.encode("utf-8", "surrogateescape"))
         h.update(b"\0")
-    h.update(body)
+    h.update(canonical_body(media_type, body))
     return h.hexdigest()
 
 

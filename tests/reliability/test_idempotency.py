@@ -206,3 +206,28 @@ def test_invalid_idempotency_key_is_refused(url: str) -> None:
         assert (
             c.post("/v1/locate", json={}, headers={"Idempotency-Key": "x" * 300}).status_code == 422
         )
+
+
+def test_the_same_json_reordered_or_respaced_is_the_same_request(url: str) -> None:
+    with app_client(url) as c:
+        h = {"Idempotency-Key": "create-lab-canon", "Content-Type": "application/json"}
+        first = c.post("/v1/buildings", content=b'{"building_id":"lab","name":"Lab"}', headers=h)
+        assert first.status_code == 201, first.text
+        for same in (b'{ "name" : "Lab",\n  "building_id": "lab" }', b'{"name":"Lab","building_id":"lab"}'):  # fmt: skip
+            again = c.post("/v1/buildings", content=same, headers=h)
+            assert again.status_code == 201, again.text
+            assert again.headers["Idempotent-Replayed"] == "true"
+        # A changed value is another request; so is the same JSON under another media type.
+        other = c.post("/v1/buildings", content=b'{"name":"Lab ","building_id":"lab"}', headers=h)
+        assert_problem(other, 422, "idempotency-key-reused")
+        assert c.get("/v1/buildings").json()["total"] == 1
+
+
+def test_canonical_body_keeps_bytes_it_cannot_parse() -> None:
+    assert svc.canonical_body("application/json", b'{"b": [1, 2], "a": "\xc3\xa9"}') == (
+        '{"a":"\u00e9","b":[1,2]}'.encode()
+    )
+    for raw in (b"{not json", b"\xff\xfe", b"[" * 100_000, b'"\\ud800"'):
+        assert svc.canonical_body("application/json", raw) == raw
+    assert svc.canonical_body("text/csv", b'{"b":1, "a":2}') == b'{"b":1, "a":2}'
+    assert svc.canonical_body("application/geo+json", b'{"b":1, "a":2}') == b'{"a":2,"b":1}'
