@@ -105,3 +105,33 @@ def test_camera_put_race(url: str, monkeypatch) -> None:
         monkeypatch.undo()
         winner = next(r for r in results if r.status_code == 200)
         assert c.get("/v1/cameras/vivo-y3").json()["fx"] == winner.json()["fx"]
+
+
+def test_racing_if_match_star_writes_one_wins_one_gets_412(url: str, monkeypatch) -> None:
+    """``If-Match: *`` skips the ETag comparison, not the version check at write time: of two
+    ``*`` writes that race, one lands and the other is 412 with nothing written, as
+    docs/api.md#etags-and-if-match states (a client retries it, with ``*`` again)."""
+    with app_client(url) as c:
+        make_lab(c)
+        _both_past_the_check(monkeypatch, lamp_routes)
+
+        def patch(power: float) -> Any:
+            return c.patch(
+                "/v1/buildings/lab/lamps/L-017",
+                json={"optical_power_w": power},
+                headers={"If-Match": "*"},
+            )
+
+        with ThreadPoolExecutor(2) as pool:
+            results = list(pool.map(patch, (31.0, 32.0)))
+        assert sorted(r.status_code for r in results) == [200, 412], [r.text for r in results]
+        winner = next(r for r in results if r.status_code == 200)
+        loser = next(r for r in results if r.status_code == 412)
+        assert loser.json()["type"] == "/problems/precondition-failed"
+        monkeypatch.undo()
+        now = c.get("/v1/buildings/lab/lamps/L-017")
+        assert now.json()["optical_power_w"] == winner.json()["optical_power_w"]
+        assert now.headers["ETag"] == winner.headers["ETag"]
+        # Retried with '*' once the race is over, the loser's change lands.
+        retry = patch(33.0)
+        assert retry.status_code == 200 and retry.json()["optical_power_w"] == 33.0
