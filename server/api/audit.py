@@ -71,12 +71,14 @@ def _created_id(seen: _Seen) -> str | None:
 
 
 def resource_id(scope: Scope, seen: _Seen) -> str | None:
-    """The resource written: the path's innermost id other than the building's, else the id a
-    create answered with, else None (the building itself is ``building_id``)."""
+    """The resource written: the one a create answered with (a reference under its lamp), else
+    the path's innermost id other than the building's, else None (the building itself is
+    ``building_id``)."""
+    created = _created_id(seen) if seen.status == 201 else None
+    if created is not None:
+        return created
     params = {k: v for k, v in scope.get("path_params", {}).items() if k != "building_id"}
-    if params:
-        return str(list(params.values())[-1])
-    return _created_id(seen)
+    return str(list(params.values())[-1]) if params else None
 
 
 def building_of(scope: Scope, seen: _Seen) -> str | None:

@@ -130,19 +130,23 @@ def test_audit_log_records_admin_and_survey_writes_only(client: TestClient) -> N
     assert_problem(client.delete("/v1/buildings/other", headers=h), 404)
     client.get("/v1/buildings/lab/lamps", headers=h)  # a read: not audited
     client.post("/v1/locate", json={}, headers=h)  # a locate: not audited
+    ref = client.post("/v1/buildings/lab/lamps/L-017/references",
+                      json={**REFERENCES[0], "camera_id": "vivo-y3"}, headers=h)  # fmt: skip
+    assert ref.status_code == 201, ref.text
     client.post("/v1/buildings/lab/levels", json={**LEVEL, "ordinal": 1})
 
     page = client.get("/v1/audit").json()
     mine = [e for e in page["items"] if e["key_id"] == key_id]
     assert [(e["method"], e["status"], e["building_id"], e["resource_id"]) for e in mine] == [
+        ("POST", 201, "lab", str(ref.json()["reference_id"])),
         ("DELETE", 404, "other", None),
         ("PATCH", 412, "lab", "L-017"),
         ("PATCH", 200, "lab", "L-017"),
     ]
     assert all(e["key_name"] == "contractor" for e in mine)
-    assert mine[0]["route"] == "/v1/buildings/{building_id}"
-    assert mine[1]["route"] == "/v1/buildings/{building_id}/lamps/{lamp_id}"
-    assert mine[1]["path"] == "/v1/buildings/lab/lamps/L-017" and mine[1]["request_id"]
+    assert mine[1]["route"] == "/v1/buildings/{building_id}"
+    assert mine[2]["route"] == "/v1/buildings/{building_id}/lamps/{lamp_id}"
+    assert mine[2]["path"] == "/v1/buildings/lab/lamps/L-017" and mine[2]["request_id"]
     newest = page["items"][0]
     assert (newest["key_id"], newest["route"], newest["resource_id"]) == (
         "bootstrap-admin",
