@@ -415,6 +415,17 @@ def test_key_secret_and_list(fake, onelamp) -> None:
     assert keys[0].revoked_at is None and keys[1].revoked_at is not None
 
 
+def test_a_building_scoped_key_sends_its_buildings(fake, onelamp) -> None:
+    fake.reply(201, {**CREATED_KEY, "buildings": ["lab"]})
+    created = onelamp.create_key("contractor", ["survey"], buildings=["lab"])
+    assert created.buildings == ["lab"]
+    sent = json.loads(fake.last.content)
+    assert sent == {"name": "contractor", "scopes": ["survey"], "buildings": ["lab"]}
+    fake.reply(201, CREATED_KEY)
+    assert onelamp.create_key("app", ["locate"]).buildings is None
+    assert "buildings" not in json.loads(fake.last.content)
+
+
 def test_iterators_walk_every_page(fake, onelamp) -> None:
     lamps = [{**LAMP, "lamp_id": f"L-{i}"} for i in range(5)]
     fake.reply(200, page(*lamps[:2], total=5)).reply(200, page(*lamps[2:4], total=5))
