@@ -26,7 +26,7 @@ from tests.api.features import observation, orientation
 # Each starts uvicorn (and the README demo installs nothing but migrates and seeds): seconds.
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[2]
-ADMIN = "e2e-admin-key-abcdefghijklmnop"
+ADMIN = "e2e-admin-key-abcdefghijklmnop-0123"
 
 
 def _free_port() -> int:
