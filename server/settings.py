@@ -150,6 +150,9 @@ class Settings(BaseSettings):
     fix_log_default_retention_days: int = Field(default=30, ge=1, le=3650)
     # Tracks (/v1/tracks): a track no epoch has reached for this long is gone (404) and purged.
     track_idle_expiry_s: int = Field(default=3600, ge=60, le=30 * 86_400)
+    # Audit log of admin and survey writes: rows older than this are never listed and are
+    # purged as new rows arrive (the fix log's rule).
+    audit_retention_days: int = Field(default=365, ge=1, le=3650)
 
     @cached_property
     def resolved_database_url(self) -> str:
