@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Response
 
 from server.api.concurrency import cpu_bound
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep
+from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.errors import (
     Forbidden,
     NotFound,
@@ -38,6 +38,8 @@ def open_track(
     cache: LampCacheDep,
     principal: LocateKey,
 ) -> schemas.TrackOut:
+    # The building is named in the body: the tenant check of docs/api.md#building-scoped-keys.
+    reach_building(principal, body.building_id)
     return service.open_track(session, cache, settings, body, principal.key_id)
 
 

@@ -204,3 +204,18 @@ def test_audit_records_past_the_retention_are_never_listed_and_are_purged(
             rows = conn.execute(text("SELECT method FROM audit_log")).scalars().all()
         engine.dispose()
         assert rows == ["PATCH"]
+
+
+def test_a_scoped_locate_key_opens_tracks_only_in_its_buildings(client: TestClient) -> None:
+    _, secret = _scoped(client, "locate", buildings=["lab"])
+    body = {"camera_id": "cam", "device_id": "phone-1"}
+    other = client.post(
+        "/v1/tracks", json={**body, "building_id": "other"}, headers={"X-API-Key": secret}
+    )
+    # Exactly as if the building did not exist (a scoped key learns no other building).
+    assert other.status_code == 404, other.text
+    missing = client.post(
+        "/v1/tracks", json={**body, "building_id": "nowhere"}, headers={"X-API-Key": secret}
+    )
+    assert missing.status_code == 404
+    assert other.json()["detail"].replace("other", "nowhere") == missing.json()["detail"]
