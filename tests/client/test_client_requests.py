@@ -173,6 +173,12 @@ class Case:
     headers: dict[str, str] = field(default_factory=dict)
 
 
+TRACK_ID = "0123456789abcdef0123456789abcdef"
+TRACK = {"track_id": TRACK_ID, "sequence": 0}
+EPOCH = {"sequence": 1, "steps": [{"t": 0.5, "heading_deg": 90.0}]}
+# Routes of resources without versions: no If-Match.
+UNVERSIONED = ("revoke_key", "delete_track")
+
 CASES: dict[str, Case] = {
     "create_building": Case(
         lambda c: c.create_building("lab", "Lab", georeference=GEOREFERENCE),
@@ -302,6 +308,21 @@ CASES: dict[str, Case] = {
         lambda c: c.locate(LOCATE_BODY), "POST", "/v1/locate", (200, FIX), LocateResponse,
         body=LOCATE_BODY,
     ),
+    # Tracks answer plain JSON objects (docs/tracking.md): the client hands them on as dicts.
+    "create_track": Case(
+        lambda c: c.create_track("lab", "cam-1", device_id="phone-1"), "POST", "/v1/tracks",
+        (201, TRACK), dict, body={"building_id": "lab", "camera_id": "cam-1", "device_id": "phone-1"},
+    ),
+    "post_track_epoch": Case(
+        lambda c: c.post_track_epoch(TRACK_ID, EPOCH), "POST", f"/v1/tracks/{TRACK_ID}/epochs",
+        (200, TRACK), dict, body=EPOCH,
+    ),
+    "get_track": Case(
+        lambda c: c.get_track(TRACK_ID), "GET", f"/v1/tracks/{TRACK_ID}", (200, TRACK), dict
+    ),
+    "delete_track": Case(
+        lambda c: c.delete_track(TRACK_ID), "DELETE", f"/v1/tracks/{TRACK_ID}", (204, None), None
+    ),
     "check_survey": Case(
         lambda c: c.check_survey("lab", receiver_height_m=1.2), "GET", "/v1/buildings/lab/survey:check",
         (200, SURVEY_CHECK), SurveyCheck, params={"receiver_height_m": "1.2"},
@@ -350,7 +371,7 @@ def test_request_shape_and_answer(name: str, fake, onelamp: OneLampClient) -> No
     assert request.headers["X-API-Key"] == "sk-test"
     for header, value in case.headers.items():
         assert request.headers[header] == value
-    if case.method in ("PUT", "PATCH", "DELETE") and not name.startswith("revoke"):
+    if case.method in ("PUT", "PATCH", "DELETE") and name not in UNVERSIONED:
         assert "If-Match" in request.headers
     assert "Idempotency-Key" not in request.headers
     if case.body is None:
