@@ -21,9 +21,7 @@ from hypothesis import HealthCheck, given, seed, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from tests.api.bodies import CAMERA, REFERENCES, make_lab
-from tests.fuzz.test_locate_properties import locate_bodies
-from tests.reliability.helpers import app_client, migrate
+from tests.fuzz.test_locate_properties import calibrated_lab, locate_bodies
 
 
 class _Errors(logging.Handler):
@@ -46,39 +44,31 @@ def main(n: int, rng_seed: int) -> int:
     statuses: collections.Counter[int] = collections.Counter()
     kinds: collections.Counter[str] = collections.Counter()
     examples: dict[str, dict[str, Any]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        url = f"sqlite:///{tmp}/onelamp.sqlite3"
-        migrate(url)
-        with app_client(url, rate_limit_enabled=False, max_observations=64) as c:
-            make_lab(c)
-            cal = {
-                "building_id": "lab",
-                "lamp_id": "L-017",
-                "camera_id": CAMERA["camera_id"],
-                "references": REFERENCES,
-            }
-            assert c.post("/v1/calibrations", json=cal).status_code == 201
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        calibrated_lab(f"sqlite:///{tmp}/onelamp.sqlite3") as c,
+    ):
 
-            @seed(rng_seed)
-            @settings(
-                max_examples=n,
-                deadline=None,
-                database=None,
-                suppress_health_check=list(HealthCheck),
-            )
-            @given(body=locate_bodies())
-            def run(body: dict[str, Any]) -> None:
-                handler.last = None
-                r = c.post("/v1/locate", json=body)
-                statuses[r.status_code] += 1
-                if r.status_code >= 500:
-                    kind = handler.last or f"{r.status_code} {r.text[:80]}"
-                    kinds[kind] += 1
-                    examples.setdefault(kind, body)
+        @seed(rng_seed)
+        @settings(
+            max_examples=n,
+            deadline=None,
+            database=None,
+            suppress_health_check=list(HealthCheck),
+        )
+        @given(body=locate_bodies())
+        def run(body: dict[str, Any]) -> None:
+            handler.last = None
+            r = c.post("/v1/locate", json=body)
+            statuses[r.status_code] += 1
+            if r.status_code >= 500:
+                kind = handler.last or f"{r.status_code} {r.text[:80]}"
+                kinds[kind] += 1
+                examples.setdefault(kind, body)
 
-            t0 = time.perf_counter()
-            run()
-            took = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run()
+        took = time.perf_counter() - t0
     total = sum(statuses.values())
     print(f"{total} bodies in {took:.0f} s; statuses: {dict(sorted(statuses.items()))}")
     for kind, count in kinds.most_common():

@@ -15,6 +15,7 @@ reproduces). The 10,000-body run of the issue's target::
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Iterator
@@ -182,9 +183,10 @@ def locate_bodies(draw: st.DrawFn) -> dict[str, Any]:
     return body
 
 
-@pytest.fixture(scope="module")
-def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
-    url = f"sqlite:///{tmp_path_factory.mktemp('props') / 'onelamp.sqlite3'}"
+@contextlib.contextmanager
+def calibrated_lab(url: str) -> Iterator[TestClient]:
+    """The lab building on a fresh database at ``url``, its ITF lamp Chen-calibrated, without
+    rate limits (the sweep sends thousands of bodies)."""
     migrate(url)
     with app_client(url, rate_limit_enabled=False, max_observations=64) as c:
         make_lab(c)
@@ -195,6 +197,12 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
             "references": REFERENCES,
         }
         assert c.post("/v1/calibrations", json=cal).status_code == 201
+        yield c
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    with calibrated_lab(f"sqlite:///{tmp_path_factory.mktemp('props') / 'onelamp.sqlite3'}") as c:
         yield c
 
 
