@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from server.positioning.layout import rigid_rivals
 from server.positioning.multi import multi_lamp
 from server.positioning.projection import project_points
 from server.positioning.types import CameraIntrinsics, InputSigmas, Observation, PoseEstimate
@@ -41,6 +42,7 @@ from server.services.cache import BuildingSnapshot, CachedLamp
 __all__ = [
     "MAX_COMPLETIONS",
     "OPTION_WINDOW",
+    "RIVAL_MARGIN",
     "Association",
     "Candidate",
     "Detection",
@@ -57,6 +59,10 @@ MAX_COMPLETIONS = 16
 #: half the detection's minor axis (lamps are many diameters apart) and three times the
 #: core fit's worst centre residual.
 GATE_MIN_PX = 8.0
+#: Nats by which the signals must prefer one assignment over another that the layout's
+#: symmetry makes fit exactly as well (one :data:`OPTION_WINDOW`: three identification
+#: margins).
+RIVAL_MARGIN = OPTION_WINDOW
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,9 @@ class Detection:
     evidence: float
     size_px: float
     reason: str | None = None
+    #: What a lamp outside ``candidates`` costs at least: its signal was less plausible than
+    #: every one scored (or than the runner-up a confident reading left out).
+    unlisted_cost: float = OPTION_WINDOW
 
 
 @dataclass(frozen=True)
@@ -128,19 +137,20 @@ def candidates(
     snap: BuildingSnapshot,
     hypotheses: Sequence[tuple[Mapping[str, object], float]],
     level: int | None = None,
+    window: float = OPTION_WINDOW,
 ) -> tuple[Candidate, ...]:
     """The lamps of the building whose signal is one of the plausible hypotheses.
 
     ``hypotheses`` are ``(registered signal, log-likelihood)``, best first; those within
-    :data:`OPTION_WINDOW` of the best are kept. ``level`` restricts to one level when it
-    leaves any lamp.
+    ``window`` nats of the best are kept (:data:`OPTION_WINDOW` by default). ``level``
+    restricts to one level when it leaves any lamp.
     """
     if not hypotheses:
         return ()
     top = hypotheses[0][1]
     out: list[Candidate] = []
     for signal, ll in hypotheses:
-        if top - ll > OPTION_WINDOW:
+        if top - ll > window:
             break
         lamps = [lamp for lamp in snap.lamps.values() if _lamp_matches(lamp, signal)]
         if level is not None and any(lamp.level_ordinal == level for lamp in lamps):
@@ -176,13 +186,14 @@ def _predicted(est: PoseEstimate, lamp: CachedLamp, camera: CameraIntrinsics) ->
     return project_points(lamp.model.position, est.position, est.R_wc, camera)
 
 
-def _core(detections: Sequence[Detection], imu: bool) -> tuple[dict[int, str], dict[int, str]]:
+def _core(detections: Sequence[Detection], scene: _Scene) -> tuple[dict[int, str], dict[int, str]]:
     """Confident detections naming exactly one lamp; the rest, with why.
 
     Two confident detections of one lamp (the lamp and its reflection, or a halo split off)
     both wait for the pose, which tells which one sits where the lamp is -- the brighter
     image is not always the direct one. Only when the other lamps cannot make a pose with
-    a lamp to spare does the stronger one enter the core.
+    a lamp to spare does one of them enter the core: the one whose fit with the others is
+    most consistent (:func:`_settle_contests`).
     """
     chosen: dict[int, str] = {}
     pending: dict[int, str] = {}
@@ -201,14 +212,38 @@ def _core(detections: Sequence[Detection], imu: bool) -> tuple[dict[int, str], d
     contested = {lamp_id: dets for lamp_id, dets in claims.items() if len(dets) > 1}
     # Deferring needs a pose with redundancy to judge by (one lamp more than the minimum:
     # an exact P3P fit has several roots and cannot check anything).
-    take_strongest = not _enough(len(chosen) - 1, imu)
+    if contested and not _enough(len(chosen) - 1, scene.imu):
+        chosen = _settle_contests(chosen, contested, scene)
     for lamp_id, dets in contested.items():
-        for k, det in enumerate(dets):
-            if take_strongest and k == 0:
-                chosen[det.index] = lamp_id
-            else:
+        for det in dets:
+            if det.index not in chosen:
                 pending[det.index] = f"duplicate-of:{lamp_id}"
     return chosen, pending
+
+
+def _settle_contests(
+    chosen: Mapping[int, str], contested: Mapping[str, Sequence[Detection]], scene: _Scene
+) -> dict[int, str]:
+    """One detection for each lamp that several confident detections claim: of the
+    combinations (strongest first, at most :data:`MAX_COMPLETIONS`), the one whose fit with
+    the uncontested lamps keeps a degree of freedom and has the lowest chi-square, the
+    consistent ones first; the strongest of each when no fit can judge."""
+    lamps = list(contested)
+    combos = itertools.islice(itertools.product(*(contested[k] for k in lamps)), MAX_COMPLETIONS)
+    best: tuple[tuple[bool, float], dict[int, str]] | None = None
+    for combo in combos:
+        trial = {**chosen, **{det.index: lamp for det, lamp in zip(combo, lamps, strict=True)}}
+        if not _enough(len(trial) - 1, scene.imu):
+            break  # every combination has as many lamps: none leaves a degree of freedom
+        est, rejected = _solve(trial, scene)
+        if not est.ok:
+            continue
+        key = (not rejected and _consistent(est), -est.diagnostics.get("chi2", math.inf))
+        if best is None or key > best[0]:
+            best = (key, trial)
+    if best is not None:
+        return best[1]
+    return {**chosen, **{dets[0].index: lamp for lamp, dets in contested.items()}}
 
 
 def _complete(
@@ -236,6 +271,9 @@ def _complete(
         if len(trial) == len(chosen) or not _enough(len(trial), scene.imu):
             continue
         est, rejected = _solve(trial, scene)
+        exact = est.diagnostics.get("dof", 0.0) < 1.0
+        if exact and _consistent(est) and not rejected:
+            trial, est, rejected = _corroborate(trial, est, scene)
         if not _consistent(est) or rejected or est.diagnostics.get("dof", 0.0) < 1.0:
             # An exact fit (no degree of freedom left) agrees with any lamp it is given: it
             # cannot tell a detection's true lamp from a wrong one, so it confirms nothing.
@@ -243,14 +281,65 @@ def _complete(
         cost = sum(
             next(c.cost for c in by_index[i].candidates if c.lamp_id == lamp)
             for i, lamp in trial.items()
-            if i in uncertain
+            if i not in chosen
         )
         key = (len(trial), -cost - est.diagnostics.get("chi2", 0.0))
         if best is None or key > best[0]:
             best = (key, trial, est)
     if best is None:
         return chosen, None
-    return best[1], best[2]
+    return _unrivalled(chosen, best[1], best[2], scene)
+
+
+def _signal_cost(det: Detection, lamp_id: str) -> float:
+    """Nats by which ``lamp_id`` is less likely than the detection's best reading; a lamp
+    outside its plausible set counts as the least it could cost (``unlisted_cost``)."""
+    return next((c.cost for c in det.candidates if c.lamp_id == lamp_id), det.unlisted_cost)
+
+
+def _unrivalled(
+    chosen: dict[int, str], trial: dict[int, str], est: PoseEstimate, scene: _Scene
+) -> tuple[dict[int, str], PoseEstimate | None]:
+    """A completion, unless the layout's symmetry lets other lamps fit as well.
+
+    A grid turned or shifted onto itself (:func:`server.positioning.layout.rigid_rivals`)
+    puts other lamps exactly where the completion's are: the fit cannot tell them apart, so
+    the signals must, by :data:`RIVAL_MARGIN`. The likeliest assignment wins when they do
+    (refitted if it is a rival); when they do not, only the confident core is kept.
+    """
+    ids = list(scene.snap.lamps)
+    layout = np.array([scene.snap.lamps[k].model.position for k in ids])
+    seen = np.array([scene.snap.lamps[k].model.position for k in trial.values()])
+    options = [trial] + [
+        dict(zip(trial, (ids[j] for j in images), strict=True))
+        for images in rigid_rivals(seen, layout)
+    ]
+    costs = [sum(_signal_cost(scene.by_index[i], lamp) for i, lamp in o.items()) for o in options]
+    order = np.argsort(costs, kind="stable")
+    if len(order) > 1 and costs[order[1]] - costs[order[0]] < RIVAL_MARGIN:
+        return chosen, None
+    if order[0] == 0:
+        return trial, est
+    winner = options[int(order[0])]
+    est, rejected = _solve(winner, scene)
+    return (winner, est) if _consistent(est) and not rejected else (chosen, None)
+
+
+def _corroborate(
+    trial: dict[int, str], est: PoseEstimate, scene: _Scene
+) -> tuple[dict[int, str], PoseEstimate, list[int]]:
+    """An exact fit's lamps and every other detection its pose puts on a plausible lamp, fitted
+    again: a detection where the pose predicts one of its lamps is the redundancy the exact
+    fit lacked (a wrong trial lamp predicts the others' images elsewhere)."""
+    others = {i: "" for i in scene.by_index if i not in trial}
+    grown = dict(trial)
+    for _, i, lamp_id in _matches(others, set(trial.values()), est, scene, 0.0):
+        if i not in grown and lamp_id not in grown.values():
+            grown[i] = lamp_id
+    if len(grown) == len(trial):
+        return trial, est, []
+    est, rejected = _solve(grown, scene)
+    return grown, est, rejected
 
 
 def _consistent(est: PoseEstimate) -> bool:
@@ -277,26 +366,41 @@ def _leave_one_out(
     return (first, []) if best is None else (best[1], [best[2]])
 
 
-def _verify(
-    pending: Mapping[int, str], chosen: dict[int, str], est: PoseEstimate, scene: _Scene
-) -> tuple[dict[int, str], dict[int, str]]:
-    """Give each pending detection the plausible lamp its position shows, if any."""
-    residual = _residual_px(est, len(chosen))
-    unassigned: dict[int, str] = {}
-    for i in sorted(pending, key=lambda i: -scene.by_index[i].evidence):
+def _matches(
+    pending: Mapping[int, str], taken: set[str], est: PoseEstimate, scene: _Scene, residual: float
+) -> list[tuple[float, int, str]]:
+    """Every (distance, detection, lamp) pair of a pending detection and a plausible lamp not
+    taken whose predicted image centre lies within the detection's gate, nearest first."""
+    pairs: list[tuple[float, int, str]] = []
+    for i in pending:
         det = scene.by_index[i]
         gate = _gate_px(det, residual)
-        best: tuple[float, str] | None = None
         for cand in det.candidates:
-            if cand.lamp_id in chosen.values():
+            if cand.lamp_id in taken:
                 continue
             uv = _predicted(est, scene.snap.lamps[cand.lamp_id], scene.camera)
             dist = float(np.hypot(*(uv - det.observation.center_px)))
-            if math.isfinite(dist) and dist <= gate and (best is None or dist < best[0]):
-                best = (dist, cand.lamp_id)
-        if best is not None:
-            chosen[i] = best[1]
-        else:
+            if math.isfinite(dist) and dist <= gate:
+                pairs.append((dist, i, cand.lamp_id))
+    return sorted(pairs)
+
+
+def _verify(
+    pending: Mapping[int, str], chosen: dict[int, str], est: PoseEstimate, scene: _Scene
+) -> tuple[dict[int, str], dict[int, str]]:
+    """Give each pending detection the plausible lamp its position shows, if any.
+
+    Nearest pairs first, over all pending detections at once: a lamp and its reflection may
+    both name it, and the one nearer the lamp's predicted image is the lamp (the brighter or
+    better-read one need not be).
+    """
+    residual = _residual_px(est, len(chosen))
+    for _, i, lamp_id in _matches(pending, set(chosen.values()), est, scene, residual):
+        if i not in chosen and lamp_id not in chosen.values():
+            chosen[i] = lamp_id
+    unassigned: dict[int, str] = {}
+    for i in pending:
+        if i not in chosen:
             reason = pending[i]
             keep = reason.startswith("duplicate-of:") or reason == "inconsistent-with-pose"
             unassigned[i] = reason if keep else "not-on-a-lamp"
@@ -330,7 +434,7 @@ def associate(
     Association
     """
     scene = _Scene({d.index: d for d in detections}, snap, camera, R_wc, sigmas)
-    chosen, pending = _core(detections, scene.imu)
+    chosen, pending = _core(detections, scene)
     flags: list[str] = []
     est: PoseEstimate | None = None
     if _enough(len(chosen), scene.imu):

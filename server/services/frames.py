@@ -33,7 +33,13 @@ from server.positioning.projection import undistort_observation
 from server.positioning.types import CameraIntrinsics, Ellipse, Observation
 from server.services import admin
 from server.services import locate as locate_service
-from server.services.association import Association, Detection, associate, candidates
+from server.services.association import (
+    OPTION_WINDOW,
+    Association,
+    Detection,
+    associate,
+    candidates,
+)
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.convert import camera_intrinsics
 from server.services.identify import Tolerances, load_for_locate, signal_disagrees
@@ -175,11 +181,16 @@ def _detection(
     return Detection(
         index=index,
         observation=observation,
-        candidates=candidates(snap, hypotheses, level),
+        # An unsure reading keeps every signal it was scored against (all that its reading
+        # could be): short windows overstate their margins, and geometry decides.
+        candidates=candidates(
+            snap, hypotheses, level, OPTION_WINDOW if identity.identified else math.inf
+        ),
         confident=identity.identified,
         evidence=float(lamp.decode_score) * min(margin, 50.0),
         size_px=float(size),
         reason=identity.reason,
+        unlisted_cost=max([OPTION_WINDOW] + [hypotheses[0][1] - ll for _, ll in hypotheses[1:]]),
     )
 
 

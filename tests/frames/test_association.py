@@ -204,3 +204,66 @@ def test_a_reflection_of_a_lamp_out_of_view_is_left_out_by_the_pose(geometry: st
     assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
     assert dict(out.unassigned) == {len(lamps): "inconsistent-with-pose"}
     assert "detection-rejected-by-pose:far6000" in out.flags
+
+
+def test_of_two_claimants_the_one_that_fits_is_the_lamp_not_the_brighter() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 9)
+    dets = _truthful(snap, uv, lamps)[:4]  # f2000, f2500, f3000 and f3500: no lamp to spare
+    # f3500 is claimed twice: its reflection (the brighter reading) 80 px beside it.
+    dets.append(_detection(4, uv["f3500"] + [80.0, -30.0], [("f3500", 0.0)], True, score=0.99))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 2: "f3000", 3: "f3500"}
+    assert dict(out.unassigned) == {4: "duplicate-of:f3500"}
+
+
+def test_a_pending_lamp_goes_to_the_detection_nearest_its_image() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 10)
+    dets = _truthful(snap, uv, lamps)
+    # Two unsure detections both read f4000: its faint image where the pose puts it, and
+    # a stronger blob 15 px off, inside the gate. Nearest first, not strongest first.
+    faint = _detection(4, uv["f4000"], [("f4000", 0.0)], False, score=0.2)
+    strong = _detection(5, uv["f4000"] + [12.0, 9.0], [("f4000", 0.0)], False, score=0.99)
+    out = _solve([*dets[:4], faint, strong], snap)
+    assert dict(out.assigned)[4] == "f4000"
+    assert dict(out.unassigned) == {5: "not-on-a-lamp"}
+
+
+GRID = [  # a 3 x 3 ceiling, 1 m apart: turned by 90 degrees it falls onto itself
+    (f"g{i}{j}", (i - 1.0, j - 1.0, 2.5), 2000.0 + 250.0 * (3 * i + j))
+    for i in range(3)
+    for j in range(3)
+]
+
+
+def _grid_view(seed: int):
+    """The four lamps of one grid square, seen from below its centre: every detection
+    unsure, as short windows leave them."""
+    all_lamps = {lid: _lamp(lid, xyz, hz) for lid, xyz, hz in GRID}
+    snap = BuildingSnapshot(1, "grid", "1", all_lamps, {}, {0: "G"})
+    rng = np.random.default_rng(seed)
+    C = np.array([0.5 + rng.uniform(-0.1, 0.1), 0.5 + rng.uniform(-0.1, 0.1), 0.8])
+    seen = ["g11", "g21", "g22", "g12"]
+    turned = ["g21", "g22", "g12", "g11"]  # the same square turned by 90 degrees
+    xyz = {lid: np.array(p) for lid, p, _ in GRID}
+    uv = [project_points(xyz[lid], C, np.eye(3), CAMERA) + rng.normal(0, 0.3, 2) for lid in seen]
+    return snap, uv, seen, turned
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_grid_that_turns_onto_itself_lets_unsure_signals_name_no_lamp(seed: int) -> None:
+    snap, uv, seen, turned = _grid_view(seed)
+    # Each reading barely prefers its true lamp over the lamp the turned square puts there:
+    # the fit is as good either way, so nothing is named.
+    dets = [_detection(i, uv[i], [(seen[i], 0.0), (turned[i], 0.5)], False) for i in range(4)]
+    out = _solve(dets, snap)
+    assert out.assigned == () and out.pose is None
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_unsure_signals_that_rule_out_the_turned_grid_name_every_lamp(seed: int) -> None:
+    snap, uv, seen, _ = _grid_view(seed)
+    # The readings are unsure only between their lamp and lamps out of view.
+    dets = [_detection(i, uv[i], [(seen[i], 0.0), ("g00", 1.0)], False) for i in range(4)]
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == dict(enumerate(seen))
+    assert out.pose is not None and out.pose.ok
