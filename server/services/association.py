@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +63,10 @@ GATE_MIN_PX = 8.0
 #: symmetry makes fit exactly as well (one :data:`OPTION_WINDOW`: three identification
 #: margins).
 RIVAL_MARGIN = OPTION_WINDOW
+#: A lamp a pose predicts farther than this share of the frame's short side inside its edges
+#: should have been detected, within the same distance of its predicted image
+#: (:func:`_unseen`).
+UNSEEN_MARGIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -172,7 +176,11 @@ def _solve(chosen: Mapping[int, str], scene: _Scene) -> tuple[PoseEstimate, list
 
 
 def _residual_px(est: PoseEstimate, n: int) -> float:
-    values = [est.diagnostics.get(f"lamp{k}.residual_px", math.nan) for k in range(n)]
+    """The worst centre residual of the lamps the fit kept (a rejected lamp's is no measure
+    of how well the pose predicts)."""
+    diag = est.diagnostics
+    kept = [k for k in range(n) if diag.get(f"lamp{k}.outlier") != 1.0]
+    values = [diag.get(f"lamp{k}.residual_px", math.nan) for k in kept]
     finite = [v for v in values if math.isfinite(v)]
     return max(finite) if finite else 0.0
 
@@ -224,26 +232,68 @@ def _core(detections: Sequence[Detection], scene: _Scene) -> tuple[dict[int, str
 def _settle_contests(
     chosen: Mapping[int, str], contested: Mapping[str, Sequence[Detection]], scene: _Scene
 ) -> dict[int, str]:
-    """One detection for each lamp that several confident detections claim: of the
-    combinations (strongest first, at most :data:`MAX_COMPLETIONS`), the one whose fit with
-    the uncontested lamps keeps a degree of freedom and has the lowest chi-square, the
-    consistent ones first; the strongest of each when no fit can judge."""
+    """One detection for each lamp that several confident detections claim.
+
+    Of the combinations (strongest first, at most :data:`MAX_COMPLETIONS`) whose fit with
+    the uncontested lamps is consistent: one that keeps a degree of freedom, with the fewest
+    lamps predicted in view where nothing was seen (:func:`_unseen`), then the lowest
+    chi-square. With no degree of freedom to spare, an exact fit is taken only when it alone
+    sees nothing missing; otherwise none of the claimants: the brighter one is as often the
+    reflection, and an exact fit on it states a centimetre radius on a wrong pose. When no
+    combination makes a consistent pose at all, the strongest claimants enter, and the pose
+    (or the lack of one) judges them later as any other core lamp.
+    """
     lamps = list(contested)
     combos = itertools.islice(itertools.product(*(contested[k] for k in lamps)), MAX_COMPLETIONS)
-    best: tuple[tuple[bool, float], dict[int, str]] | None = None
+    fits: list[tuple[bool, int, float, dict[int, str]]] = []
     for combo in combos:
         trial = {**chosen, **{det.index: lamp for det, lamp in zip(combo, lamps, strict=True)}}
-        if not _enough(len(trial) - 1, scene.imu):
-            break  # every combination has as many lamps: none leaves a degree of freedom
+        if not _enough(len(trial), scene.imu):
+            break  # every combination has as many lamps: none makes a pose
         est, rejected = _solve(trial, scene)
-        if not est.ok:
+        if rejected or not _consistent(est):
             continue
-        key = (not rejected and _consistent(est), -est.diagnostics.get("chi2", math.inf))
-        if best is None or key > best[0]:
-            best = (key, trial)
-    if best is not None:
-        return best[1]
-    return {**chosen, **{dets[0].index: lamp for lamp, dets in contested.items()}}
+        spare = est.diagnostics.get("dof", 0.0) >= 1.0
+        chi2 = est.diagnostics.get("chi2", math.inf)
+        fits.append((spare, -_unseen(est, trial.values(), scene), -chi2, trial))
+    fits.sort(key=lambda f: f[:3], reverse=True)
+    if not fits:
+        return {**chosen, **{dets[0].index: lamp for lamp, dets in contested.items()}}
+    spare, unseen, _, trial = fits[0]
+    exact_tie = len(fits) > 1 and fits[1][1] == unseen
+    if spare or (unseen == 0 and not exact_tie):
+        return trial
+    return dict(chosen)
+
+
+def _unseen(est: PoseEstimate, used: Iterable[str], scene: _Scene) -> int:
+    """Lamps a pose shows well inside the frame where no detection is: on the levels of the
+    lamps it was fitted to, and no farther than half as far again as the farthest of them
+    (farther ones may be hidden by walls or too small to find). A wrong pose of a grid of
+    lamps predicts lamps where the frame shows none."""
+    assert est.position is not None and est.R_wc is not None
+    lamps = scene.snap.lamps
+    fitted = [lamps[k] for k in used]
+    levels = {lamp.level_ordinal for lamp in fitted}
+    reach = 1.5 * max(float(np.linalg.norm(lamp.model.position - est.position)) for lamp in fitted)
+    others = [
+        lamp.model.position
+        for lamp in lamps.values()
+        if lamp.lamp_id not in {f.lamp_id for f in fitted}
+        and lamp.level_ordinal in levels
+        and float(np.linalg.norm(lamp.model.position - est.position)) <= reach
+    ]
+    if not others:
+        return 0
+    cam = scene.camera
+    uv = project_points(np.array(others), est.position, est.R_wc, cam)
+    margin = UNSEEN_MARGIN * min(cam.width, cam.height)
+    with np.errstate(invalid="ignore"):
+        inside = (uv[:, 0] > margin) & (uv[:, 0] < cam.width - margin)
+        inside &= (uv[:, 1] > margin) & (uv[:, 1] < cam.height - margin)
+    centres = np.array([d.observation.center_px for d in scene.by_index.values()])
+    near = np.linalg.norm(uv[inside][:, None, :] - centres[None, :, :], axis=-1) <= margin
+    return int(np.sum(~near.any(axis=1)))
 
 
 def _complete(

@@ -267,3 +267,32 @@ def test_unsure_signals_that_rule_out_the_turned_grid_name_every_lamp(seed: int)
     out = _solve(dets, snap)
     assert dict(out.assigned) == dict(enumerate(seen))
     assert out.pose is not None and out.pose.ok
+
+
+def test_a_lamp_the_pose_rejected_does_not_widen_the_gate_it_is_judged_by() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 11)
+    # A confident reading of f4000 150 px from f4000's image (its reflection; the lamp
+    # itself went unseen), first in the frame: the fit rejects it, and its own residual
+    # must not let it back in.
+    dets = [_detection(0, uv["f4000"] + [120.0, 90.0], [("f4000", 0.0)], True)]
+    for i, (lid, _, _) in enumerate(lamps[:4], start=1):
+        dets.append(_detection(i, uv[lid], [(lid, 0.0)], True))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {1: "f2000", 2: "f2500", 3: "f3000", 4: "f3500"}
+    assert dict(out.unassigned) == {0: "inconsistent-with-pose"}
+
+
+@pytest.mark.parametrize("seed", [12, 13])
+def test_with_no_lamp_to_spare_the_claimant_whose_pose_misses_no_lamp_wins(seed: int) -> None:
+    snap, uv, lamps = _scene("level-under-rig", seed)
+    dets = _truthful(snap, uv, lamps)[:2]  # f2000 and f2500
+    # f3000 and its brighter reflection; f3500 and f4000 are seen but unread. Three lamps
+    # fit any claimant exactly, but only the true one's pose puts f3500 and f4000 where
+    # the frame shows blobs.
+    dets.append(_detection(2, uv["f3000"] + [90.0, 140.0], [("f3000", 0.0)], True, score=0.99))
+    dets.append(_detection(3, uv["f3000"], [("f3000", 0.0)], True, score=0.8))
+    for i, lid in enumerate(["f3500", "f4000"], start=4):
+        dets.append(_detection(i, uv[lid], [], False))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 3: "f3000"}
+    assert dict(out.unassigned)[2] == "duplicate-of:f3000"
