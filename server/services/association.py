@@ -16,10 +16,15 @@ positions must all be seen from one camera pose. The rule, in order:
    -- among those whose fit keeps a degree of freedom: an exact fit (three lamps without
    the IMU) agrees with a wrong lamp as readily as with the right one, so it confirms no
    unsure identity.
+   An exact fit finds its redundancy in the frame (:func:`_corroborate`), and a completion
+   of unsure readings must beat the assignments the layout's symmetry makes fit as well
+   (:func:`_unrivalled`).
 3. **Verification.** Every other detection -- not identified, a duplicate, a lamp whose
-   signal several lamps share, a lamp the fit rejected -- is given the plausible lamp whose
-   predicted image (from that pose) is nearest its centre, when within the gate
-   (:func:`_gate_px`) and not taken; otherwise it is reported, never sent to the solver.
+   signal several lamps share, a lamp the fit rejected -- is given the lamp whose predicted
+   image (from that pose) is nearest its centre, when within the gate (:func:`_gate_px`)
+   and not taken, nearest pairs first (:func:`_matches`: a plausible lamp for a confident
+   reading, any lamp for an unsure one); otherwise it is reported, never sent to the
+   solver.
 
 Nothing here speaks HTTP: :func:`associate` returns an :class:`Association`.
 """
@@ -194,6 +199,16 @@ def _predicted(est: PoseEstimate, lamp: CachedLamp, camera: CameraIntrinsics) ->
     return project_points(lamp.model.position, est.position, est.R_wc, camera)
 
 
+def _predicted_many(
+    est: PoseEstimate, lamps: Sequence[CachedLamp], camera: CameraIntrinsics
+) -> np.ndarray:
+    assert est.position is not None and est.R_wc is not None
+    if not lamps:
+        return np.empty((0, 2))
+    points = np.array([lamp.model.position for lamp in lamps])
+    return project_points(points, est.position, est.R_wc, camera)
+
+
 def _core(detections: Sequence[Detection], scene: _Scene) -> tuple[dict[int, str], dict[int, str]]:
     """Confident detections naming exactly one lamp; the rest, with why.
 
@@ -328,11 +343,7 @@ def _complete(
             # An exact fit (no degree of freedom left) agrees with any lamp it is given: it
             # cannot tell a detection's true lamp from a wrong one, so it confirms nothing.
             continue
-        cost = sum(
-            next(c.cost for c in by_index[i].candidates if c.lamp_id == lamp)
-            for i, lamp in trial.items()
-            if i not in chosen
-        )
+        cost = sum(_signal_cost(by_index[i], lamp) for i, lamp in trial.items() if i not in chosen)
         key = (len(trial), -cost - est.diagnostics.get("chi2", 0.0))
         if best is None or key > best[0]:
             best = (key, trial, est)
@@ -419,19 +430,34 @@ def _leave_one_out(
 def _matches(
     pending: Mapping[int, str], taken: set[str], est: PoseEstimate, scene: _Scene, residual: float
 ) -> list[tuple[float, int, str]]:
-    """Every (distance, detection, lamp) pair of a pending detection and a plausible lamp not
-    taken whose predicted image centre lies within the detection's gate, nearest first."""
+    """Every (distance, detection, lamp) pair of a pending detection and a lamp it may show,
+    not taken, whose predicted image centre lies within the detection's gate, nearest first.
+
+    A confident reading may show only its plausible lamps (one the pose rejected keeps
+    its word). An unsure one -- a short window, no stripes, a misread -- may show any lamp
+    on the pose's levels: its reading is no evidence against one, and a detection where
+    the pose predicts a lamp is that lamp (lamps are many diameters apart).
+    """
+    lamps = scene.snap.lamps
+    levels = {lamps[k].level_ordinal for k in taken}
+    anywhere = [k for k, lamp in lamps.items() if lamp.level_ordinal in levels and k not in taken]
+    uv = dict(
+        zip(anywhere, _predicted_many(est, [lamps[k] for k in anywhere], scene.camera), strict=True)
+    )
     pairs: list[tuple[float, int, str]] = []
     for i in pending:
         det = scene.by_index[i]
         gate = _gate_px(det, residual)
-        for cand in det.candidates:
-            if cand.lamp_id in taken:
+        options = [c.lamp_id for c in det.candidates] if det.confident else anywhere
+        for lamp_id in options:
+            if lamp_id in taken:
                 continue
-            uv = _predicted(est, scene.snap.lamps[cand.lamp_id], scene.camera)
-            dist = float(np.hypot(*(uv - det.observation.center_px)))
+            at = uv.get(lamp_id)
+            if at is None:
+                at = _predicted(est, lamps[lamp_id], scene.camera)
+            dist = float(np.hypot(*(at - det.observation.center_px)))
             if math.isfinite(dist) and dist <= gate:
-                pairs.append((dist, i, cand.lamp_id))
+                pairs.append((dist, i, lamp_id))
     return sorted(pairs)
 
 

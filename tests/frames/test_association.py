@@ -288,11 +288,36 @@ def test_with_no_lamp_to_spare_the_claimant_whose_pose_misses_no_lamp_wins(seed:
     dets = _truthful(snap, uv, lamps)[:2]  # f2000 and f2500
     # f3000 and its brighter reflection; f3500 and f4000 are seen but unread. Three lamps
     # fit any claimant exactly, but only the true one's pose puts f3500 and f4000 where
-    # the frame shows blobs.
+    # the frame shows blobs (which that pose then names).
     dets.append(_detection(2, uv["f3000"] + [90.0, 140.0], [("f3000", 0.0)], True, score=0.99))
     dets.append(_detection(3, uv["f3000"], [("f3000", 0.0)], True, score=0.8))
     for i, lid in enumerate(["f3500", "f4000"], start=4):
         dets.append(_detection(i, uv[lid], [], False))
     out = _solve(dets, snap)
-    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 3: "f3000"}
-    assert dict(out.unassigned)[2] == "duplicate-of:f3000"
+    assert dict(out.assigned) == {0: "f2000", 1: "f2500", 3: "f3000", 4: "f3500", 5: "f4000"}
+    assert dict(out.unassigned) == {2: "duplicate-of:f3000"}
+
+
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+def test_an_unread_blob_where_the_pose_puts_a_lamp_is_that_lamp(geometry: str) -> None:
+    snap, uv, lamps = _scene(geometry, 14)
+    dets = _truthful(snap, uv, lamps)
+    last, _, _ = lamps[-1]
+    # The last lamp's stripes were unreadable (no signal scored at all), and a second
+    # unread blob lies where no lamp is: the pose names the first, not the second.
+    dets[-1] = _detection(len(lamps) - 1, uv[last], [], False)
+    spot = np.mean([uv[lid] for lid, _, _ in lamps], axis=0) + np.array([500.0, 300.0])
+    dets.append(_detection(len(lamps), spot, [], False))
+    out = _solve(dets, snap)
+    assert dict(out.assigned) == {i: lid for i, (lid, _, _) in enumerate(lamps)}
+    assert dict(out.unassigned) == {len(lamps): "not-on-a-lamp"}
+
+
+def test_a_confident_reading_of_another_lamp_is_not_renamed_by_the_pose() -> None:
+    snap, uv, lamps = _scene("level-under-rig", 15)
+    dets = _truthful(snap, uv, lamps)[:4]
+    # Where f4000 is, a confident reading of far6000: the pose does not overrule it.
+    dets.append(_detection(4, uv["f4000"], [("far6000", 0.0)], True))
+    out = _solve(dets, snap)
+    assert "f4000" not in dict(out.assigned).values()
+    assert 4 in dict(out.unassigned)
