@@ -146,9 +146,17 @@ def _pwm_identity(
         reason = "unregistered-signal"
     elif margin < MARGIN_MIN or _reading_disagrees(out, reading, row_time_sigma):
         reason = "ambiguous"
-    elif rows / hypotheses[0].fit.period_rows < MIN_IDENTIFYING_PERIODS:
+    elif _periods_in_view(rows, hypotheses[0].fit.period_rows, reading) < MIN_IDENTIFYING_PERIODS:
         reason = "short-window"
     return Identity(out, margin, unregistered_gain, r2, reason)
+
+
+def _periods_in_view(rows: int, best_period_rows: float, reading: PwmSignal | None) -> float:
+    """Periods the window holds by the best hypothesis and by the free reading, the fewer:
+    texture inside a lamp (LED chips) can make a faster signal fit a short window better
+    than the slower true one, and then only the reading shows how little was in view."""
+    by_best = rows / best_period_rows
+    return by_best if reading is None else min(by_best, reading.n_periods)
 
 
 def _reading_disagrees(

@@ -9,8 +9,10 @@ import pytest
 
 from server.vision.pipeline import (
     HYPOTHESES_SCORED,
+    MIN_IDENTIFYING_PERIODS,
     MODEL_FIT_BELOW_PERIODS,
     SignalHypothesis,
+    _periods_in_view,
     _reading_disagrees,
     _signals_to_score,
 )
@@ -82,3 +84,20 @@ def test_the_only_registered_signal_is_refused_far_from_a_trustworthy_reading(pe
     # A reading as far off as its own error allows still agrees.
     near = 2000.0 * math.exp(0.03 + 0.25 / periods)
     assert not _reading_disagrees(_hypotheses(2000.0), _reading(near, periods), 0.01)
+
+
+@pytest.mark.parametrize(
+    "read_hz, best_hz, periods_read, short",
+    [
+        (3104.0, 4250.0, 1.65, True),  # LED chips made a faster signal fit 53 rows better
+        (4200.0, 4250.0, 2.2, False),  # both show more than two periods
+        (4250.0, 2000.0, 2.2, True),  # the best itself shows about one period
+    ],
+)
+def test_a_window_holds_the_periods_both_the_best_and_the_reading_show(
+    read_hz: float, best_hz: float, periods_read: float, short: bool
+) -> None:
+    reading = _reading(read_hz, periods_read)
+    rows = round(periods_read * reading.period_rows)
+    best_period_rows = 1.0 / (best_hz * ROW_TIME_S)
+    assert (_periods_in_view(rows, best_period_rows, reading) < MIN_IDENTIFYING_PERIODS) is short
