@@ -3,48 +3,55 @@
 Ceilings are laid out on grids. Turning or shifting a grid by one of its own symmetries maps
 lamps onto lamps, and a camera moved by the same motion sees the moved lamps exactly where it
 saw the first ones: every pixel agrees, and the fit's chi-square cannot choose between them.
-Only the lamps' signals can (docs/algorithms.md#identification). :func:`rigid_rivals` finds
-those other assignments, so that association can compare their signal evidence before it
-trusts geometry to name a lamp whose reading was unsure.
+Lamps in one plane allow more: a copy of them scaled by ``s`` in that plane (a grid square and
+the diamond through its neighbours' centres, ``s = sqrt(2)``) looks the same from a camera
+``s`` times as far below, when only their centres are measured. Only the lamps' signals (or
+their outlines' size) can choose. :func:`rigid_rivals` finds those other assignments, so that
+association can compare their signal evidence before it trusts geometry to name a lamp whose
+reading was unsure.
 
-The motions sought are the camera's: turns about the vertical and horizontal shifts (a
-camera image is never mirrored, and the ceiling's height is fixed).
+The motions sought are the camera's: turns about the vertical, horizontal shifts and, for
+lamps at one height, a change of scale within :data:`SCALES` (a camera image is never
+mirrored).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-__all__ = ["rigid_rivals"]
+__all__ = ["SCALES", "rigid_rivals"]
 
-
-def _turn(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
+#: Scales of a coplanar copy considered: a camera at half to twice its distance from the
+#: ceiling (farther is below the floor or out of reach of the lamps' light).
+SCALES = (0.5, 2.0)
 
 
 def _anchor_pair(seen: np.ndarray) -> tuple[int, int]:
-    """The two seen lamps furthest apart horizontally: the best-conditioned turn."""
+    """The two seen lamps furthest apart horizontally: the best-conditioned motion."""
     d = np.linalg.norm(seen[:, None, :2] - seen[None, :, :2], axis=-1)
     i, j = np.unravel_index(int(np.argmax(d)), d.shape)
     return int(i), int(j)
 
 
-def _images(
-    seen: np.ndarray, layout: np.ndarray, turn: np.ndarray, shift: np.ndarray, tol: float
-) -> np.ndarray | None:
-    """Index of the layout lamp each seen lamp moves onto, or None when one lands on none."""
-    moved = seen[:, :2] @ turn.T + shift
-    d = np.linalg.norm(moved[:, None, :] - layout[None, :, :2], axis=-1)
-    d[np.abs(seen[:, None, 2] - layout[None, :, 2]) > tol] = np.inf
-    nearest = np.argmin(d, axis=1)
-    if not np.all(d[np.arange(len(seen)), nearest] <= tol):
-        return None
-    return nearest
+def _pairs(
+    layout: np.ndarray, tree: cKDTree, span: float, scales: tuple[float, float], tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Layout lamp pairs (c, d) whose horizontal distance is ``span`` times a scale in range."""
+    lo, hi = scales[0] * span - tol, scales[1] * span + tol
+    cs: list[int] = []
+    ds: list[int] = []
+    for c, near in enumerate(tree.query_ball_point(layout[:, :2], hi)):
+        for d in near:
+            if d != c and np.hypot(*(layout[d, :2] - layout[c, :2])) >= lo:
+                cs.append(c)
+                ds.append(d)
+    return np.asarray(cs, dtype=int), np.asarray(ds, dtype=int)
 
 
 def rigid_rivals(seen: np.ndarray, layout: np.ndarray, tol: float = 0.05) -> list[np.ndarray]:
-    """Other sets of layout lamps that a turned and shifted camera would see as ``seen``.
+    """Other sets of layout lamps that a turned, shifted (and, for lamps at one height,
+    farther or nearer) camera would see exactly as ``seen``.
 
     Parameters
     ----------
@@ -65,24 +72,41 @@ def rigid_rivals(seen: np.ndarray, layout: np.ndarray, tol: float = 0.05) -> lis
     """
     seen = np.asarray(seen, dtype=float)
     layout = np.asarray(layout, dtype=float)
-    if len(seen) < 2:
+    if len(seen) < 2 or len(layout) < 2:
         return []
     a, b = _anchor_pair(seen)
     ab = seen[b, :2] - seen[a, :2]
     span = float(np.hypot(*ab))
-    pair = np.linalg.norm(layout[:, None, :2] - layout[None, :, :2], axis=-1)
-    same_height = (np.abs(layout[:, None, 2] - seen[a, 2]) <= tol) & (
-        np.abs(layout[None, :, 2] - seen[b, 2]) <= tol
+    coplanar = float(np.ptp(seen[:, 2])) <= tol
+    tree = cKDTree(layout[:, :2])
+    c, d = _pairs(layout, tree, span, SCALES if coplanar else (1.0, 1.0), tol)
+    if c.size == 0:
+        return []
+    cd = layout[d, :2] - layout[c, :2]
+    scale = np.hypot(cd[:, 0], cd[:, 1]) / span
+    theta = np.arctan2(cd[:, 1], cd[:, 0]) - np.arctan2(ab[1], ab[0])
+    cos, sin = scale * np.cos(theta), scale * np.sin(theta)
+    rel = seen[None, :, :2] - seen[a, :2]  # (1, k, 2) about the anchor
+    moved = (
+        np.stack(
+            [
+                cos[:, None] * rel[..., 0] - sin[:, None] * rel[..., 1],
+                sin[:, None] * rel[..., 0] + cos[:, None] * rel[..., 1],
+            ],
+            axis=-1,
+        )
+        + layout[c, None, :2]
     )
+    dist, images = tree.query(moved.reshape(-1, 2))
+    dist, images = dist.reshape(moved.shape[:2]), images.reshape(moved.shape[:2])
+    # Heights move with the camera only as a whole: each image lamp at its seen lamp's height
+    # (shifted by the anchor's for a rigid motion; a scaled copy keeps its one height).
+    dz = layout[images, 2] - seen[None, :, 2]
+    dz -= dz[:, [a]]
+    ok = np.all(dist <= tol, axis=1) & np.all(np.abs(dz) <= tol, axis=1)
     rivals: dict[tuple[int, ...], np.ndarray] = {}
-    for c, d in zip(*np.nonzero(same_height & (np.abs(pair - span) <= tol)), strict=True):
-        cd = layout[d, :2] - layout[c, :2]
-        turn = _turn(float(np.arctan2(cd[1], cd[0]) - np.arctan2(ab[1], ab[0])))
-        shift = layout[c, :2] - turn @ seen[a, :2]
-        images = _images(seen, layout, turn, shift, tol)
-        moved = images is not None and len(set(images.tolist())) == len(seen)
-        if moved and images is not None:
-            rivals[tuple(images.tolist())] = images
-    itself = _images(seen, layout, np.eye(2), np.zeros(2), tol)
-    same = () if itself is None else tuple(itself.tolist())
-    return [r for key, r in rivals.items() if key != same]
+    for row in images[ok]:
+        if len(set(row.tolist())) == len(seen):
+            rivals.setdefault(tuple(row.tolist()), row)
+    own = tuple(tree.query(seen[:, :2])[1].tolist())
+    return [r for key, r in rivals.items() if key != own]

@@ -41,7 +41,12 @@ import numpy as np
 from server.positioning.layout import rigid_rivals
 from server.positioning.multi import multi_lamp
 from server.positioning.projection import project_points
-from server.positioning.types import CameraIntrinsics, InputSigmas, Observation, PoseEstimate
+from server.positioning.types import (
+    CameraIntrinsics,
+    InputSigmas,
+    Observation,
+    PoseEstimate,
+)
 from server.services.cache import BuildingSnapshot, CachedLamp
 
 __all__ = [
@@ -343,6 +348,8 @@ def _complete(
             # An exact fit (no degree of freedom left) agrees with any lamp it is given: it
             # cannot tell a detection's true lamp from a wrong one, so it confirms nothing.
             continue
+        if not all(_checked(i, trial, scene) for i in trial if i not in chosen):
+            continue
         cost = sum(_signal_cost(by_index[i], lamp) for i, lamp in trial.items() if i not in chosen)
         key = (len(trial), -cost - est.diagnostics.get("chi2", 0.0))
         if best is None or key > best[0]:
@@ -401,6 +408,22 @@ def _corroborate(
         return trial, est, []
     est, rejected = _solve(grown, scene)
     return grown, est, rejected
+
+
+def _checked(i: int, trial: Mapping[int, str], scene: _Scene) -> bool:
+    """Whether the other lamps of a trial pin a pose that detection ``i`` is checked against:
+    enough of them, and without the IMU not in a line (a line of lamps leaves the turn about
+    it free, and some turn puts any lamp on the detection)."""
+    rest = [scene.snap.lamps[lamp].model.position for k, lamp in trial.items() if k != i]
+    return _enough(len(rest), scene.imu) and (scene.imu or not _in_a_line(rest))
+
+
+def _in_a_line(positions: Sequence[np.ndarray], ratio: float = 0.1) -> bool:
+    """Whether lamps lie nearly on one line: their spread across it is under ``ratio`` of
+    their spread along it."""
+    pts = np.asarray(positions, dtype=float)
+    sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    return bool(sv[0] <= 0.0 or sv[1] < ratio * sv[0])
 
 
 def _consistent(est: PoseEstimate) -> bool:

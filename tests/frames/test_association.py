@@ -321,3 +321,24 @@ def test_a_confident_reading_of_another_lamp_is_not_renamed_by_the_pose() -> Non
     out = _solve(dets, snap)
     assert "f4000" not in dict(out.assigned).values()
     assert 4 in dict(out.unassigned)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_lamp_checked_only_by_a_line_of_lamps_is_not_named(seed: int) -> None:
+    all_lamps = {lid: _lamp(lid, xyz, hz) for lid, xyz, hz in GRID}
+    snap = BuildingSnapshot(1, "grid", "1", all_lamps, {}, {0: "G"})
+    rng = np.random.default_rng(seed)
+    C = np.array([0.2 + rng.uniform(-0.1, 0.1), -0.3 + rng.uniform(-0.1, 0.1), 0.9])
+    R = _look_at(C, np.array([-0.5, 0.0, 2.5]))
+    xyz = {lid: np.array(p) for lid, p, _ in GRID}
+    uv = {lid: project_points(xyz[lid], C, R, CAMERA) + rng.normal(0, 0.3, 2) for lid in xyz}
+    # g00, g01 and g02 lie in a line; g11 beside it is read unsure, and only that line could
+    # check it: without the IMU the turn about the line is free.
+    dets = [
+        _detection(0, uv["g00"], [("g00", 0.0)], True),
+        _detection(1, uv["g02"], [("g02", 0.0)], True),
+        _detection(2, uv["g01"], [("g01", 0.0), ("g10", 0.5)], False),
+        _detection(3, uv["g11"], [("g11", 0.0), ("g21", 0.5)], False),
+    ]
+    out = _solve(dets, snap)
+    assert 3 not in dict(out.assigned)
