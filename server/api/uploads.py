@@ -12,6 +12,7 @@ resolves the key first and only then parses the body, closing its files after th
 # No ``from __future__ import annotations``: the dependency built by upload_after() is
 # annotated with the key alias it is given, which FastAPI must see as an object.
 
+import io
 import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import aclosing, asynccontextmanager
@@ -86,6 +87,16 @@ class Upload:
     def files(self, name: str) -> list[UploadFile]:
         return list(self.parts[name])
 
+    def data(self, name: str, limit: int) -> bytes:
+        """File part ``name``'s bytes; more than ``limit`` bytes means it is past the limit
+        (a spooled part is read no further). A part held in memory is handed over without a
+        copy: ``BytesIO.getvalue`` shares its buffer, which the body limit bounds."""
+        f = self.file(name).file
+        if isinstance(f, _MemoryFile):
+            return f.getvalue()
+        f.seek(0)
+        return f.read(limit + 1)
+
 
 def _invalid(name: str, detail: str, msg: str, type_: str) -> ValidationFailed:
     return ValidationFailed(detail, errors=[{"loc": ["body", name], "msg": msg, "type": type_}])
@@ -148,16 +159,41 @@ class _MemoryBudget:
 _memory = _MemoryBudget()
 
 
+class _MemoryFile(io.BytesIO):
+    """A file part held in memory. Starlette's ``UploadFile`` writes to a file directly (not
+    through a threadpool) when the file's ``_rolled`` says it is still in memory, as a
+    ``SpooledTemporaryFile`` under its size says."""
+
+    _rolled = False
+
+
 class _Parser(MultiPartParser):
-    """Starlette's parser with its files kept in memory up to ``spool_max_size`` bytes.
+    """Starlette's parser with its file parts in memory (``in_memory``), or spooled as
+    Starlette spools them.
 
     Starlette rolls a file part over 1 MB to a temporary file, and from then on hands every
     chunk of the body (~64 KB) to a threadpool thread to write it: a 12 MP frame took ~50
-    thread round trips and a disk write before the route read it back."""
+    thread round trips and a disk write before the route read it back. In memory, the part is
+    a :class:`_MemoryFile`, whose bytes the route takes without copying them
+    (:meth:`Upload.data`)."""
 
-    def __init__(self, *args: Any, spool_max_size: int, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, in_memory: bool, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.spool_max_size = spool_max_size
+        self.in_memory = in_memory
+
+    def on_headers_finished(self) -> None:
+        super().on_headers_finished()
+        part = self._current_part.file
+        if self.in_memory and part is not None:
+            # The spooled file Starlette just made is empty: swap it for one in memory.
+            self._files_to_close_on_error.pop().close()
+            memory = _MemoryFile()
+            self._files_to_close_on_error.append(memory)  # type: ignore[arg-type]
+            # A new UploadFile: the old one took the spooled file's 1 MB as its own bound
+            # and would write past it through the threadpool.
+            self._current_part.file = UploadFile(
+                file=memory, size=0, filename=part.filename, headers=part.headers
+            )
 
 
 def _declared_length(request: Request) -> int | None:
@@ -194,7 +230,7 @@ async def parse_upload(
                 max_files=settings.max_calibration_images + 1,
                 max_fields=len(parts) + 4,
                 max_part_size=settings.max_json_bytes,
-                spool_max_size=held or MultiPartParser.spool_max_size,
+                in_memory=held > 0,
             )
             try:
                 form = await parser.parse()

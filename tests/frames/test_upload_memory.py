@@ -77,3 +77,57 @@ def test_past_the_budget_a_body_is_spooled_to_disk(url: str, spooled: list) -> N
         assert r.status_code == 404, r.text
     assert any(f._rolled for f in spooled)
     assert uploads._memory.held == 0
+
+
+def test_an_image_part_in_memory_reaches_the_route_without_a_copy(
+    spooled: list, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No write goes through a thread, no temporary file is written, and the bytes handed on
+    are the in-memory file's own buffer."""
+    import asyncio
+
+    import starlette.datastructures
+    from starlette.datastructures import Headers
+
+    threaded: list[Any] = []
+    real_run = starlette.datastructures.run_in_threadpool
+
+    async def recording_run(func: Any, *args: Any) -> Any:
+        threaded.append(func)
+        return await real_run(func, *args)
+
+    monkeypatch.setattr(starlette.datastructures, "run_in_threadpool", recording_run)
+
+    frame = _frame()
+    boundary = "b0undary"
+    body = (
+        (
+            f'--{boundary}\r\nContent-Disposition: form-data; name="image"; filename="f.jpg"\r\n'
+            "Content-Type: image/jpeg\r\n\r\n"
+        ).encode()
+        + frame
+        + f"\r\n--{boundary}--\r\n".encode()
+    )
+
+    async def chunks() -> Any:
+        for i in range(0, len(body), 65536):
+            yield body[i : i + 65536]
+
+    async def parse(in_memory: bool) -> tuple[Any, uploads.Upload]:
+        headers = Headers({"content-type": f"multipart/form-data; boundary={boundary}"})
+        parser = uploads._Parser(headers, chunks(), in_memory=in_memory, max_part_size=10**6)
+        form = await parser.parse()
+        return form, uploads.Upload({"image": form.getlist("image")})
+
+    form, upload = asyncio.run(parse(in_memory=True))
+    part = upload.file("image").file
+    data = upload.data("image", len(frame))
+    assert data == frame
+    assert data is part.getvalue()  # the buffer itself, not a copy of it
+    assert not any(f._rolled for f in spooled)
+    assert not threaded
+    form, upload = asyncio.run(parse(in_memory=False))
+    assert upload.data("image", len(frame)) == frame
+    assert any(f._rolled for f in spooled)
+    assert threaded  # past 1 MB Starlette writes through the threadpool
+    asyncio.run(form.close())
