@@ -77,6 +77,9 @@ _LOCATE_CAMERA_COLUMNS = (
     CameraProfile.cy,
     CameraProfile.distortion,
     CameraProfile.photodiode,
+    CameraProfile.rolling_axis,
+    CameraProfile.row_time_s,
+    CameraProfile.exposure_s,
 )
 # Built once, so SQLAlchemy computes its cache key once; executed as Core on the session's
 # connection, as the ORM's per-statement work costs several times the query's own here.

@@ -14,11 +14,11 @@ import time
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from server.positioning.types import ChenCalibration, Lamp, RssModel
+from server.positioning.types import CameraIntrinsics, ChenCalibration, Lamp, RssModel
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,17 @@ class BuildingSnapshot:
     # (lamp_id, camera_id) -> newest Chen calibration
     calibrations: Mapping[tuple[str, str], ChenCalibration] = field(default_factory=dict)
     levels: Mapping[int, str] = field(default_factory=dict)
+
+
+class StoredCamera(NamedTuple):
+    """A stored camera profile as the locate paths read it: the intrinsics, and the rolling
+    shutter's fields that the frame path reads its stripes with."""
+
+    intrinsics: CameraIntrinsics
+    camera_id: str
+    rolling_axis: str
+    row_time_s: float | None
+    exposure_s: float | None
 
 
 # What the locate path reads of a building besides its lamps: its pk, its lamp_db_version and

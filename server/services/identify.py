@@ -14,9 +14,8 @@ from sqlalchemy.orm import Session
 from server.api import schemas
 from server.db.repositories import BuildingRepository, CalibrationRepository, LampRepository
 from server.errors import AmbiguousLamp, NotFound, UnknownLamp
-from server.positioning.types import CameraIntrinsics
 from server.services import resilience
-from server.services.cache import BuildingSnapshot, CachedLamp, LampCache
+from server.services.cache import BuildingSnapshot, CachedLamp, LampCache, StoredCamera
 from server.services.convert import calibration_from_record, camera_intrinsics, lamp_from_record
 from server.services.views import modulation_view
 
@@ -27,7 +26,7 @@ def load_for_locate(
     building_id: str,
     camera_id: str | None,
     locate_inputs_epoch: int | None = None,
-) -> tuple[BuildingSnapshot, tuple[CameraIntrinsics, str] | None]:
+) -> tuple[BuildingSnapshot, StoredCamera | None]:
     """The building's lamps and camera profile ``camera_id`` (None: none wanted), in one
     round trip that also reads the building's ``lamp_db_version``.
 
@@ -65,7 +64,15 @@ def load_for_locate(
     if camera_id is not None:
         if camera_columns is None:
             raise NotFound(f"Camera profile '{camera_id}' does not exist.")
-        camera = resilience.confirm_camera(camera_id, camera_intrinsics(**camera_columns))
+        camera = resilience.confirm_camera(
+            StoredCamera(
+                camera_intrinsics(**camera_columns),
+                camera_id,
+                camera_columns["rolling_axis"],
+                camera_columns["row_time_s"],
+                camera_columns["exposure_s"],
+            )
+        )
     snap = cache.get(building_id, version)
     if snap is None:
         snap = _read_snapshot(session, cache, building_id, building_pk, version)

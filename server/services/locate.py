@@ -30,7 +30,7 @@ from server.positioning.types import (
     PoseEstimate,
 )
 from server.services import georef, solvers
-from server.services.cache import BuildingSnapshot, CachedLamp, LampCache
+from server.services.cache import BuildingSnapshot, CachedLamp, LampCache, StoredCamera
 from server.services.convert import camera_intrinsics
 from server.services.identify import Tolerances, identify, load_for_locate, signal_disagrees
 from server.settings import Settings
@@ -109,13 +109,13 @@ def observation_model(obs: schemas.ObservationIn) -> Observation:
 
 
 def _camera(
-    body: schemas.LocateCommon, stored: tuple[CameraIntrinsics, str] | None
+    body: schemas.LocateCommon, stored: StoredCamera | None
 ) -> tuple[CameraIntrinsics, str | None]:
     if body.camera is not None:
         cam = body.camera
         return camera_intrinsics(**cam.model_dump(mode="json")), cam.camera_id
     assert stored is not None  # the body names a stored profile (schemas.LocateCommon)
-    return stored
+    return stored.intrinsics, stored.camera_id
 
 
 def _position(p: np.ndarray, building_id: str) -> dict[str, Any]:

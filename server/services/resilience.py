@@ -35,7 +35,7 @@ from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from sqlalchemy.orm import Session
 
-from server.positioning.types import CameraIntrinsics
+from server.services.cache import StoredCamera
 
 STALE_FLAG = "stale-lamp-db"
 
@@ -177,19 +177,18 @@ class Fallbacks:
     def __init__(self, grace_s: float) -> None:
         self.grace_s = grace_s
         self.keys = ConfirmedKeys()
-        self.cameras: LastKnownGood[str, tuple[CameraIntrinsics, str]] = LastKnownGood()
+        self.cameras: LastKnownGood[str, StoredCamera] = LastKnownGood()
 
 
-def confirm_camera(camera_id: str, camera: CameraIntrinsics) -> tuple[CameraIntrinsics, str]:
-    """Remember a camera profile just read from the database; returns ``(camera, camera_id)``."""
-    value = (camera, camera_id)
+def confirm_camera(camera: StoredCamera) -> StoredCamera:
+    """Remember a camera profile just read from the database; returns it."""
     fb = current()
     if fb is not None:
-        fb.cameras.confirm(camera_id, value)
-    return value
+        fb.cameras.confirm(camera.camera_id, camera)
+    return camera
 
 
-def recent_camera(camera_id: str) -> tuple[CameraIntrinsics, str] | None:
+def recent_camera(camera_id: str) -> StoredCamera | None:
     """Through an outage: the camera profile as last confirmed within the grace, or None."""
     fb = current()
     return fb.cameras.recent(camera_id, fb.grace_s) if fb is not None else None

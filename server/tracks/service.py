@@ -80,7 +80,7 @@ def _context(
     if cam is None:
         raise NotFound(f"Camera profile '{camera_id}' does not exist.")
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
-    return _Context(snap=snap, camera=cam[0], tolerances=tol)
+    return _Context(snap=snap, camera=cam.intrinsics, tolerances=tol)
 
 
 def _position(p: np.ndarray, building_id: str) -> schemas.Position:
