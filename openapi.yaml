@@ -2987,6 +2987,14 @@ paths:
           title: X-Device-Id
         description: Optional pseudonymous id of the app installation, for the building's fix log and
           its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
+      - name: X-Frame-Meta
+        in: header
+        required: false
+        description: 'FrameMeta as JSON (UTF-8, one line, at most 8192 characters): required when the
+          body is the frame itself (image/jpeg, image/png, image/webp), refused with a multipart body.'
+        schema:
+          type: string
+          maxLength: 8192
       responses:
         '200':
           description: Successful Response
@@ -3062,6 +3070,18 @@ paths:
       requestBody:
         required: true
         content:
+          image/jpeg:
+            schema:
+              type: string
+              format: binary
+          image/png:
+            schema:
+              type: string
+              format: binary
+          image/webp:
+            schema:
+              type: string
+              format: binary
           multipart/form-data:
             schema:
               type: object

@@ -32,6 +32,7 @@ from server.api.routes import (
     row_time,
     survey,
 )
+from server.api.routes.frames import FRAME_MEDIA_TYPES
 from server.api.routing import KeyFirstRoute, key_first
 from server.api.slow_clients import BodyDeadline
 from server.console import router as console_router
@@ -159,7 +160,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             return ("application/json", "text/csv", "application/geo+json")
         if path.endswith(":calibrate"):
             return ("multipart/form-data",)
-        if path.endswith("/locate/frame") or path.endswith("/references"):
+        if path.endswith("/locate/frame"):
+            # The frame as the whole body, or multipart (server/api/routes/frames.py).
+            return ("multipart/form-data", *FRAME_MEDIA_TYPES)
+        if path.endswith("/references"):
             return ("application/json", "multipart/form-data")
         return ("application/json",)
 

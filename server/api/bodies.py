@@ -71,15 +71,17 @@ def require_media(request: Request, *allowed: str) -> str:
 ModelT = TypeVar("ModelT", bound=BaseModel)
 
 
-def parse_part(raw: str, model: type[ModelT], part: str = "meta") -> ModelT:
-    """A multipart form field holding JSON, validated as ``model``; errors are located under
-    ``["body", part, ...]`` like a JSON body's."""
+def parse_part(
+    raw: str, model: type[ModelT], part: str = "meta", *, source: str = "body"
+) -> ModelT:
+    """A multipart form field (or, with ``source="header"``, a header) holding JSON, validated
+    as ``model``; errors are located under ``[source, part, ...]`` like a JSON body's."""
     try:
         return model.model_validate_json(raw)
     except ValidationError as exc:
         errors = [
             {
-                "loc": ["body", part, *[p for p in e["loc"] if isinstance(p, str | int)]],
+                "loc": [source, part, *[p for p in e["loc"] if isinstance(p, str | int)]],
                 "msg": e["msg"],
                 "type": e["type"],
             }

@@ -31,10 +31,9 @@ from server.errors import (
 )
 from server.positioning.projection import undistort_observation
 from server.positioning.types import CameraIntrinsics, Ellipse, Observation
-from server.services import admin
 from server.services import locate as locate_service
 from server.services.association import Association, Detection, associate, candidates
-from server.services.cache import BuildingSnapshot, LampCache
+from server.services.cache import BuildingSnapshot, LampCache, StoredCamera
 from server.services.convert import camera_intrinsics
 from server.services.identify import Tolerances, load_for_locate, signal_disagrees
 from server.settings import Settings
@@ -63,16 +62,21 @@ class CameraProfile:
     exposure_s: float | None
 
 
-def resolve_camera(session: Session, meta: schemas.FrameMeta) -> CameraProfile:
-    src: Any = (
-        meta.camera if meta.camera is not None else admin.get_camera(session, meta.camera_id or "")
-    )
+def resolve_camera(meta: schemas.FrameMeta, stored: StoredCamera | None) -> CameraProfile:
+    """The inline profile's fields, or the stored profile's as read with the building (from
+    the cache when the locate inputs have not changed), never a read of its own."""
+    if meta.camera is not None:
+        cam = meta.camera
+        return CameraProfile(
+            cam.width, cam.height, cam.rolling_axis, cam.row_time_s, cam.exposure_s
+        )
+    assert stored is not None  # FrameMeta names a stored profile when it has no inline one
     return CameraProfile(
-        width=src.width,
-        height=src.height,
-        rolling_axis=src.rolling_axis,
-        row_time_s=src.row_time_s,
-        exposure_s=src.exposure_s,
+        width=stored.intrinsics.width,
+        height=stored.intrinsics.height,
+        rolling_axis=stored.rolling_axis,
+        row_time_s=stored.row_time_s,
+        exposure_s=stored.exposure_s,
     )
 
 
@@ -201,13 +205,11 @@ def _unidentified(
     }
 
 
-def _frame_camera(
-    meta: schemas.FrameMeta, stored: tuple[CameraIntrinsics, str] | None
-) -> CameraIntrinsics:
+def _frame_camera(meta: schemas.FrameMeta, stored: StoredCamera | None) -> CameraIntrinsics:
     if meta.camera is not None:
         return camera_intrinsics(**meta.camera.model_dump(mode="json"))
     assert stored is not None  # FrameMeta names a stored profile when it has no inline one
-    return stored[0]
+    return stored.intrinsics
 
 
 def _associate(
@@ -271,10 +273,15 @@ def locate_frame(
     *,
     request_id: str,
     started: float,
+    locate_inputs_epoch: int | None = None,
 ) -> dict[str, Any]:
-    snap, stored = load_for_locate(session, cache, meta.building_id, meta.camera_id)
+    """Locate from one encoded frame; ``locate_inputs_epoch`` as for /v1/locate (the building
+    and camera reads are skipped while it holds, :func:`load_for_locate`)."""
+    snap, stored = load_for_locate(
+        session, cache, meta.building_id, meta.camera_id, locate_inputs_epoch
+    )
     intrinsics = _frame_camera(meta, stored)
-    camera = resolve_camera(session, meta)
+    camera = resolve_camera(meta, stored)
     if camera.row_time_s is None:
         raise ValidationFailed(
             "The camera profile has no row_time_s; without it the stripes cannot be decoded."
@@ -354,6 +361,7 @@ def locate_frame(
         started=started,
         extra_timing={"decode": decode_ms, "vision": vision_ms},
         features=request_body,
+        locate_inputs_epoch=locate_inputs_epoch,
     )
     out["quality_flags"] = [*flags, *out["quality_flags"]]
     out["unidentified"] = unidentified

@@ -157,3 +157,107 @@ def test_frame_route_needs_the_locate_scope(client) -> None:
         data={"meta": "{}"},
     )
     assert_problem(r, 401)
+
+
+def _post_body(client, data: bytes, meta: dict | str | None, ctype: str = "image/jpeg", **headers):
+    """The frame as the whole body, its meta in the X-Frame-Meta header."""
+    if meta is not None:
+        headers["X-Frame-Meta"] = meta if isinstance(meta, str) else json.dumps(meta)
+    return client.post("/v1/locate/frame", content=data, headers={"Content-Type": ctype, **headers})
+
+
+def _same_answer(out: dict) -> dict:
+    return {k: v for k, v in out.items() if k not in ("request_id", "timing_ms")}
+
+
+def test_a_frame_sent_as_the_body_gets_the_multipart_answer(client, chen_dataset: Path) -> None:
+    _setup(client, chen_dataset)
+    for line in _lines(chen_dataset)[:2]:
+        jpeg = (chen_dataset / line["file"]).read_bytes()
+        meta = {**line["meta"], "algorithm": "all"}
+        parts = _post_frame(client, jpeg, meta)
+        body = _post_body(client, jpeg, meta)
+        assert parts.status_code == body.status_code == 200, (parts.text, body.text)
+        assert _same_answer(body.json()) == _same_answer(parts.json())
+        assert body.json()["timing_ms"]["upload"] >= 0
+    # PNG too, as multipart takes it; the meta header may carry UTF-8.
+    line = _lines(chen_dataset)[0]
+    png = cv2.imencode(".png", cv2.imread(str(chen_dataset / line["file"]), 0))[1].tobytes()
+    meta = json.dumps(line["meta"], ensure_ascii=False)
+    r = _post_body(client, png, meta.encode().decode("latin-1"), "image/png")
+    assert r.status_code == 200, r.text
+    assert _same_answer(r.json()) == _same_answer(_post_frame(client, png, line["meta"]).json())
+
+
+def test_bad_whole_body_frames_get_the_multipart_problems(client, chen_dataset: Path) -> None:
+    _setup(client, chen_dataset)
+    line = _lines(chen_dataset)[0]
+    meta = line["meta"]
+    jpeg = (chen_dataset / line["file"]).read_bytes()
+    # Wrong media type: refused before the body is read; bytes that are no image: as multipart.
+    assert_problem(_post_body(client, jpeg, meta, "image/gif"), 415)
+    assert_problem(_post_body(client, jpeg, meta, "application/octet-stream"), 415)
+    assert_problem(_post_body(client, b"hello, not an image", meta), 415)
+    assert_problem(_post_body(client, jpeg[: len(jpeg) // 2], meta), 422, "undecodable-frame")
+    assert_problem(_post_body(client, _png_header(20000, 20000), meta, "image/png"), 413)
+    # Bad meta: missing, not JSON, not a FrameMeta, too long, or sent twice.
+    for bad in (None, "{", json.dumps({**meta, "observations": []}), "x" * 9000):
+        r = _post_body(client, jpeg, bad)
+        assert_problem(r, 422, "validation-error")
+        assert r.json()["errors"][0]["loc"][:2] == ["header", "X-Frame-Meta"], r.json()
+    twice = client.post(
+        "/v1/locate/frame",
+        files={"image": ("f.jpg", jpeg, "image/jpeg")},
+        data={"meta": json.dumps(meta)},
+        headers={"X-Frame-Meta": json.dumps(meta)},
+    )
+    assert_problem(twice, 422, "validation-error")
+    assert_problem(_post_body(client, jpeg, {**meta, "building_id": "nope"}), 404)
+
+
+def test_a_whole_body_frame_past_the_image_limit_is_413(app_settings, chen_dataset: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    from server.app import create_app
+    from tests.conftest import ADMIN_KEY
+
+    line = _lines(chen_dataset)[0]
+    jpeg = (chen_dataset / line["file"]).read_bytes()
+    small = app_settings.model_copy(update={"max_image_bytes": len(jpeg) - 1})
+    with TestClient(create_app(small), raise_server_exceptions=False) as c:
+        c.headers["X-API-Key"] = ADMIN_KEY
+        _setup(c, chen_dataset)
+        # Within the body limit (image + JSON limit), past the image's own.
+        assert_problem(_post_body(c, jpeg, line["meta"]), 413)
+        assert_problem(_post_frame(c, jpeg, line["meta"]), 413)
+        # Past the body limit: refused from the declared length, before it is read.
+        assert_problem(_post_body(c, jpeg + b"\0" * small.max_json_bytes, line["meta"]), 413)
+
+
+def test_a_frame_reads_building_and_camera_from_the_cache_as_locate_does(
+    client, chen_dataset: Path
+) -> None:
+    from tests.reliability.helpers import new_key
+    from tests.reliability.test_locate_reads import statements
+
+    _setup(client, chen_dataset)
+    _, key = new_key(client, "locate")
+    line = _lines(chen_dataset)[0]
+    jpeg = (chen_dataset / line["file"]).read_bytes()
+    meta = json.dumps(line["meta"])
+    assert _post_body(client, jpeg, meta, **{"X-API-Key": key}).status_code == 200
+    whole = {"Content-Type": "image/jpeg", "X-Frame-Meta": meta, "X-API-Key": key}
+    for kwargs in (
+        {"content": jpeg, "headers": whole},
+        {
+            "files": {"image": ("f.jpg", jpeg)},
+            "data": {"meta": meta},
+            "headers": {"X-API-Key": key},
+        },
+    ):
+        with statements(client) as sql:
+            r = client.post("/v1/locate/frame", **kwargs)
+        assert r.status_code == 200, r.text
+        # Only the key's own read: no building, camera profile or lamp rows.
+        touched = ("camera_profiles", "lamp_db_version", "FROM lamps")
+        assert not [s for s in sql if any(t in s for t in touched)], sql

@@ -1,17 +1,26 @@
-"""``POST /v1/locate/frame`` (scope ``locate``): multipart ``image`` + ``meta``."""
+"""``POST /v1/locate/frame`` (scope ``locate``): the frame as the whole body, its meta in the
+``X-Frame-Meta`` header, or a multipart ``image`` + ``meta`` (docs/api.md#frame-uploads)."""
 
 from __future__ import annotations
 
 import time
-from typing import Annotated
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request, Response
 
 from server.api import schemas
-from server.api.bodies import parse_part
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.bodies import media_type, parse_part
+from server.api.deps import (
+    LampCacheDep,
+    LocateKey,
+    SessionDep,
+    SettingsDep,
+    reach_building,
+)
 from server.api.observe import DeviceIdHeader, FixObserver
-from server.api.uploads import Part, Upload, openapi_body, upload_after
+from server.api.uploads import Part, form_schema, parse_upload
 from server.errors import (
     AmbiguousLamp,
     Forbidden,
@@ -34,7 +43,112 @@ FRAME_PARTS = (
     Part("image", "The camera frame: JPEG, PNG or WebP", file=True),
     Part("meta", "FrameMeta as JSON: the locate request without observations"),
 )
-FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
+#: Media types of a frame sent as the whole body; its bytes decide the format, as a part's do.
+FRAME_MEDIA_TYPES = ("image/jpeg", "image/png", "image/webp")
+#: The header that carries the meta of a frame sent as the whole body.
+META_HEADER = "X-Frame-Meta"
+#: Longest meta header, in characters: well within the 16 KB the HTTP servers allow for all
+#: headers together, and room for an inline camera profile.
+META_HEADER_MAX = 8192
+
+
+def _openapi_body() -> dict[str, Any]:
+    """Both forms of the body, and the meta header (which only the whole-body form reads)."""
+    binary = {"schema": {"type": "string", "format": "binary"}}
+    return {
+        "requestBody": {
+            "required": True,
+            "content": {
+                **{media: binary for media in FRAME_MEDIA_TYPES},
+                "multipart/form-data": {"schema": form_schema(FRAME_PARTS)},
+            },
+        },
+        "parameters": [
+            {
+                "name": META_HEADER,
+                "in": "header",
+                "required": False,
+                "description": "FrameMeta as JSON (UTF-8, one line, at most "
+                f"{META_HEADER_MAX} characters): required when the body is the frame itself "
+                f"({', '.join(FRAME_MEDIA_TYPES)}), refused with a multipart body.",
+                "schema": {"type": "string", "maxLength": META_HEADER_MAX},
+            }
+        ],
+    }
+
+
+@dataclass(frozen=True)
+class FrameInput:
+    """The frame's encoded bytes and its meta's JSON text, however they were sent."""
+
+    image: bytes
+    meta: str
+    where: str  # the meta's place in error locations: "meta" (part) or the header's name
+
+
+def _header_meta(request: Request) -> str:
+    raw = request.headers.get(META_HEADER)
+    loc = ["header", META_HEADER]
+    if raw is None:
+        raise ValidationFailed(
+            f"A frame sent as the body needs its meta in the {META_HEADER} header.",
+            errors=[{"loc": loc, "msg": "missing", "type": "missing"}],
+        )
+    if len(raw) > META_HEADER_MAX:
+        raise ValidationFailed(
+            f"The {META_HEADER} header is longer than {META_HEADER_MAX} characters.",
+            errors=[{"loc": loc, "msg": "too long", "type": "string_too_long"}],
+        )
+    try:
+        # HTTP header values arrive as bytes, decoded by Starlette as Latin-1.
+        return raw.encode("latin-1").decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValidationFailed(
+            f"The {META_HEADER} header is not UTF-8.",
+            errors=[{"loc": loc, "msg": "not UTF-8", "type": "value_error"}],
+        ) from None
+
+
+async def read_frame(
+    request: Request, settings: SettingsDep, _: LocateKey
+) -> AsyncIterator[FrameInput]:
+    """The frame, once the key has accepted the caller (server/api/uploads.py says why).
+
+    A whole-body frame was read by the route before this runs (server/api/routing.py), within
+    the body limit and deadline; a multipart one is parsed here, in memory within the worker's
+    budget."""
+    media = media_type(request)
+    if media in FRAME_MEDIA_TYPES:
+        meta = _header_meta(request)
+        image = await request.body()
+        request.state.upload_parsed = time.perf_counter()
+        yield FrameInput(image, meta, META_HEADER)
+        return
+    if media == "multipart/form-data" and META_HEADER.lower() in request.headers:
+        raise ValidationFailed(
+            f"A multipart frame carries its meta in the 'meta' part; drop the {META_HEADER} "
+            "header.",
+            errors=[
+                {
+                    "loc": ["header", META_HEADER],
+                    "msg": "not with multipart",
+                    "type": "extra_forbidden",
+                }
+            ],
+        )
+    if media != "multipart/form-data":
+        raise UnsupportedMediaType(
+            f"Content-Type '{media or 'none'}' is not accepted here; send the frame as the "
+            f"body ({', '.join(FRAME_MEDIA_TYPES)}, meta in {META_HEADER}) or as "
+            "multipart/form-data (image + meta)."
+        )
+    async with parse_upload(request, settings, FRAME_PARTS) as upload:
+        yield FrameInput(
+            upload.data("image", settings.max_image_bytes), upload.text("meta"), "meta"
+        )
+
+
+FrameDep = Annotated[FrameInput, Depends(read_frame)]
 
 
 @router.post(
@@ -54,7 +168,7 @@ FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
         locate_service.NoFix,
     ),
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
-    openapi_extra=openapi_body(*FRAME_PARTS),
+    openapi_extra=_openapi_body(),
 )
 def locate_frame(
     request: Request,
@@ -62,13 +176,13 @@ def locate_frame(
     settings: SettingsDep,
     cache: LampCacheDep,
     principal: LocateKey,
-    upload: FrameUpload,
+    frame: FrameDep,
     device_id: DeviceIdHeader = None,
 ) -> Response:
-    body = parse_part(upload.text("meta"), schemas.FrameMeta)
+    source = "body" if frame.where == "meta" else "header"
+    body = parse_part(frame.meta, schemas.FrameMeta, frame.where, source=source)
     reach_building(principal, body.building_id)
-    data = upload.file("image").file.read(settings.max_image_bytes + 1)
-    if len(data) > settings.max_image_bytes:
+    if len(frame.image) > settings.max_image_bytes:
         raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")
     # A bounded pool per worker, taken once the upload is in (a slow upload must not hold
     # it): past it the frame is refused with 503 + Retry-After rather than queued. Then the
@@ -84,11 +198,12 @@ def locate_frame(
             cache,
             settings,
             body,
-            data,
+            frame.image,
             request_id=request.state.request_id,
             started=started,
+            locate_inputs_epoch=principal.locate_inputs_epoch,
         )
-        # The body's reception and multipart parsing, up to the route (part of total).
+        # The body's reception and parsing, up to the route (part of total).
         parsed = getattr(request.state, "upload_parsed", None)
         if parsed is not None:
             result["timing_ms"]["upload"] = (parsed - started) * 1e3
