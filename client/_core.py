@@ -298,6 +298,39 @@ def image_part(
     return filename, data, content_type
 
 
+#: Media types the server takes as a whole-body frame (docs/api.md#frame-uploads).
+FRAME_BODY_TYPES = frozenset({"image/jpeg", "image/png", "image/webp"})
+
+
+def frame_call(
+    path_: str,
+    parse: Callable[[httpx.Response], T],
+    image: bytes | Path,
+    meta: Any,
+    *,
+    content_type: str | None,
+    filename: str | None,
+    multipart: bool = False,
+) -> Call[T]:
+    """A frame upload: the image as the whole body and its meta in ``X-Frame-Meta`` (the
+    server parses no envelope), or multipart when asked or when the image's type is not one
+    the body form takes (the server then judges the bytes, as a part's are judged)."""
+    name, data, kind = image_part(image, content_type, filename)
+    if multipart or kind not in FRAME_BODY_TYPES:
+        return multipart_call(path_, parse, data, meta, content_type=kind, filename=name)
+    return Call(
+        "POST",
+        path_,
+        parse,
+        content=data,
+        headers={
+            "Content-Type": kind,
+            # ASCII JSON: a header value is Latin-1 on the wire.
+            "X-Frame-Meta": json.dumps(as_body(meta), allow_nan=False, separators=(",", ":")),
+        },
+    )
+
+
 def multipart_call(
     path_: str,
     parse: Callable[[httpx.Response], T],

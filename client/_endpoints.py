@@ -30,6 +30,7 @@ from client._core import (
     ResourceT,
     as_body,
     field_of,
+    frame_call,
     image_part,
     multipart_call,
     parse_json,
@@ -488,8 +489,9 @@ class Endpoints:
         *,
         content_type: str | None = None,
         filename: str | None = None,
+        multipart: bool = False,
     ) -> LocateResponse:
-        """Position from a camera frame (``POST /v1/locate/frame``, multipart).
+        """Position from a camera frame (``POST /v1/locate/frame``; docs/api.md#frame-uploads).
 
         Parameters
         ----------
@@ -497,17 +499,23 @@ class Endpoints:
             JPEG, PNG or WebP bytes, or a path to such a file.
         meta
             The locate body without ``observations`` (plus optional ``rss``, ``lamp_hint``,
-            ``rolling_axis``); sent as the JSON text of the ``meta`` part.
+            ``rolling_axis``); sent as JSON in the ``X-Frame-Meta`` header, or as the
+            ``meta`` part of a multipart upload.
         content_type
             The image's media type; by default sniffed from its bytes, then its file name.
+        multipart
+            Send a multipart ``image`` + ``meta`` body. By default the image is the whole body
+            (cheaper for the server: no envelope to parse); an image whose type is not JPEG,
+            PNG or WebP goes multipart whatever this says, and the server judges its bytes.
         """
-        call = multipart_call(
+        call = frame_call(
             "/v1/locate/frame",
             parse_model(LocateResponse),
             image,
             meta,
             content_type=content_type,
             filename=filename,
+            multipart=multipart,
         )
         return self._run(call)
 

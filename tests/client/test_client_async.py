@@ -40,6 +40,10 @@ def test_async_get_list_iterate_and_close(
     asyncio.run(scenario())
     assert fake.requests[0].headers["X-API-Key"] == "sk-test"
     assert fake.requests[-1].url.path == "/v1/locate/frame"
+    # The async client sends the frame as the body too.
+    assert fake.requests[-1].headers["Content-Type"] == "image/png"
+    assert fake.requests[-1].content == b"\x89PNG\r\n\x1a\n"
+    assert fake.requests[-1].headers["X-Frame-Meta"] == '{"building_id":"lab"}'
 
 
 def test_async_errors_and_retries(fake, async_onelamp: AsyncOneLampClient, pwm_lamp) -> None:

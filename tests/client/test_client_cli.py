@@ -192,7 +192,10 @@ def test_locate_with_an_image_uses_the_frame_endpoint(run, fake, tmp_path: Path)
     result = run("locate", str(meta), "--image", str(frame))
     assert result.exit_code == 0, result.output
     assert fake.last.url.path == "/v1/locate/frame"
-    assert fake.last.headers["Content-Type"].startswith("multipart/form-data")
+    # The client's default: the frame as the body, the meta in its header.
+    assert fake.last.headers["Content-Type"] == "image/jpeg"
+    assert fake.last.content == b"\xff\xd8\xff\xe0"
+    assert json.loads(fake.last.headers["X-Frame-Meta"]) == {"building_id": "lab", "camera_id": "c"}
 
 
 def test_locate_rejects_a_file_that_is_not_json(run, tmp_path: Path) -> None:

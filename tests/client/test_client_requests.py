@@ -556,34 +556,54 @@ PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 16
 WEBP = b"RIFF\x10\x00\x00\x00WEBPVP8 " + b"\x00" * 8
 
 
+FRAME_META = {
+    "building_id": "lab",
+    "camera_id": "vivo-y3",
+    "algorithm": "auto",
+    "rss": 1.2e-6,
+    "lamp_hint": "L-017",
+}
+
+
 @pytest.mark.parametrize(
-    ("image", "expected_type"),
-    [
-        (JPEG, "image/jpeg"),
-        (PNG, "image/png"),
-        (WEBP, "image/webp"),
-        (b"????", "application/octet-stream"),
-    ],
+    ("image", "expected_type"), [(JPEG, "image/jpeg"), (PNG, "image/png"), (WEBP, "image/webp")]
 )
-def test_locate_frame_sends_image_and_meta_parts(fake, onelamp, image, expected_type) -> None:
+def test_locate_frame_sends_the_image_as_the_body(fake, onelamp, image, expected_type) -> None:
     fake.reply(200, FIX)
     meta = FrameMeta(building_id="lab", camera_id="vivo-y3", rss=1.2e-6, lamp_hint="L-017")
     fix = onelamp.locate_frame(image, meta)
     assert isinstance(fix, LocateResponse)
     request = fake.last
     assert (request.method, request.url.path) == ("POST", "/v1/locate/frame")
+    assert request.headers["Content-Type"] == expected_type
+    assert request.content == image
+    assert json.loads(request.headers["X-Frame-Meta"]) == FRAME_META
+
+
+@pytest.mark.parametrize(
+    ("image", "expected_type", "multipart"),
+    [
+        (JPEG, "image/jpeg", True),
+        (PNG, "image/png", True),
+        (b"????", "application/octet-stream", False),  # no body form for it: multipart
+    ],
+)
+def test_locate_frame_sends_image_and_meta_parts(
+    fake, onelamp, image, expected_type, multipart
+) -> None:
+    fake.reply(200, FIX)
+    meta = FrameMeta(building_id="lab", camera_id="vivo-y3", rss=1.2e-6, lamp_hint="L-017")
+    fix = onelamp.locate_frame(image, meta, multipart=multipart)
+    assert isinstance(fix, LocateResponse)
+    request = fake.last
+    assert (request.method, request.url.path) == ("POST", "/v1/locate/frame")
     assert request.headers["Content-Type"].startswith("multipart/form-data; boundary=")
+    assert "X-Frame-Meta" not in request.headers
     parts = multipart_parts(request)
     assert set(parts) == {"image", "meta"}
     assert parts["image"].get_content_type() == expected_type
     assert parts["image"].get_payload(decode=True) == image
-    assert json.loads(parts["meta"].get_content()) == {
-        "building_id": "lab",
-        "camera_id": "vivo-y3",
-        "algorithm": "auto",
-        "rss": 1.2e-6,
-        "lamp_hint": "L-017",
-    }
+    assert json.loads(parts["meta"].get_content()) == FRAME_META
 
 
 def test_locate_frame_from_a_path_uses_its_name_and_an_explicit_type(
@@ -593,6 +613,8 @@ def test_locate_frame_from_a_path_uses_its_name_and_an_explicit_type(
     frame.write_bytes(b"not really a png")
     fake.reply(200, FIX)
     onelamp.locate_frame(frame, {"building_id": "lab", "camera_id": "vivo-y3"})
+    assert fake.last.headers["Content-Type"] == "image/png"
+    onelamp.locate_frame(frame, {"building_id": "lab", "camera_id": "vivo-y3"}, multipart=True)
     image = multipart_parts(fake.last)["image"]
     assert image.get_filename() == "000123.png" and image.get_content_type() == "image/png"
 

@@ -110,8 +110,12 @@ def test_locate_and_locate_frame_are_retried(fake, onelamp) -> None:
     fake.problem(503, None).reply(200, FIX)
     onelamp.locate_frame(b"\xff\xd8\xff", {"building_id": "lab", "camera_id": "c"})
     assert [r.url.path for r in fake.requests] == ["/v1/locate"] * 2 + ["/v1/locate/frame"] * 2
-    # The buffered multipart body is sent again identically.
-    assert fake.requests[2].content == fake.requests[3].content
+    # The buffered body is sent again identically, whole-body or multipart.
+    assert fake.requests[2].content == fake.requests[3].content == b"\xff\xd8\xff"
+    assert fake.requests[3].headers["X-Frame-Meta"] == fake.requests[2].headers["X-Frame-Meta"]
+    fake.problem(503, None).reply(200, FIX)
+    onelamp.locate_frame(b"\xff\xd8\xff", {"building_id": "lab", "camera_id": "c"}, multipart=True)
+    assert fake.requests[4].content == fake.requests[5].content
 
 
 def test_patch_is_not_retried(fake, onelamp) -> None:
