@@ -28,8 +28,11 @@ Frame sets (``--sets``):
 Rendered frames are kept in ``--data`` (default: a temporary folder) and reused by later runs
 with the same folder, seed and count, so before/after runs see the same bytes.
 
-Each frame is also sent once per round with a meta the route refuses (422) once the body is
-parsed: the server CPU and wall of the upload's reception and parsing alone.
+Each frame is sent in each of ``--transports`` (default both, interleaved in every round):
+``body``, the frame as the whole request body with its meta in ``X-Frame-Meta``, and
+``multipart``, an ``image`` + ``meta`` form (docs/api.md#frame-uploads). Each is also sent once
+per round with a meta the route refuses (422) once the body is read: the server CPU and wall
+of the upload's reception and parsing alone.
 
 Printed: per frame set, the medians of server CPU and wall per request, each divided by the
 decode's (CPU by CPU, wall by wall; median over the set's frames of the per-frame ratios),
@@ -71,6 +74,7 @@ from tests.realdata import data_set  # noqa: E402
 
 ADMIN = "bench-endpoint-admin-key-0123456789abcdef"
 SETS = ("real", "chen2024", "building", "multi", "cheng2024")
+TRANSPORTS = ("body", "multipart")
 STAGES = ("upload", "decode", "vision", "solve", "other", "outside")
 
 
@@ -82,6 +86,8 @@ class Upload:
     name: str
     data: bytes
     meta: dict[str, Any]
+    transport: str = "multipart"  # or "body": the frame as the whole body (X-Frame-Meta)
+    failed: bool = False
     dec_cpu: list[float] = field(default_factory=list)
     dec_wall: list[float] = field(default_factory=list)
     srv_cpu: list[float] = field(default_factory=list)  # threads' schedstat, per request
@@ -295,57 +301,76 @@ def rendered_uploads(
 # ----------------------------------------------------------------------------- measuring
 
 
-def measure(client: httpx.Client, pid: int, up: Upload, repeat: int) -> None:
-    buf = np.frombuffer(up.data, np.uint8)
-    meta = json.dumps(up.meta)
+def send(client: httpx.Client, up: Upload, meta: str) -> httpx.Response:
+    """One upload of the frame, in the upload's transport (docs/api.md#frame-uploads)."""
+    if up.transport == "body":
+        ctype = "image/png" if up.data.startswith(b"\x89PNG") else "image/jpeg"
+        return client.post(
+            "/v1/locate/frame",
+            content=up.data,
+            headers={"Content-Type": ctype, "X-Frame-Meta": meta},
+        )
+    return client.post(
+        "/v1/locate/frame",
+        files={"image": ("frame.jpg", up.data, "image/jpeg")},
+        data={"meta": meta},
+    )
+
+
+def measure(client: httpx.Client, pid: int, ups: list[Upload], repeat: int) -> None:
+    """``repeat`` rounds (after a warm-up) of the decode floor, then each of ``ups`` (the same
+    frame in each transport), interleaved."""
+    buf = np.frombuffer(ups[0].data, np.uint8)
     for i in range(repeat + 1):  # the first is a warm-up
         w0, c0 = time.perf_counter(), time.thread_time()
         cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
-        dec_wall, dec_cpu = time.perf_counter() - w0, time.thread_time() - c0
-        before, proc_before = thread_cpu_ns(pid), process_cpu_s(pid)
-        t0 = time.perf_counter()
-        r = client.post(
-            "/v1/locate/frame",
-            files={"image": ("frame.jpg", up.data, "image/jpeg")},
-            data={"meta": meta},
-        )
-        wall = time.perf_counter() - t0
-        after, proc_after = thread_cpu_ns(pid), process_cpu_s(pid)
-        if r.status_code != 200:
-            up.answer = f"{r.status_code} {r.json().get('title', r.text[:80])}"
-            return
-        body = r.json()
-        up.answer = f"{body['algorithm']}, {len(body['lamps'])} lamp(s)"
-        if i == 0:
-            continue
-        up.dec_cpu.append(dec_cpu)
-        up.dec_wall.append(dec_wall)
-        up.wall.append(wall)
-        up.srv_cpu.append(sum(ns - before.get(k, 0) for k, ns in after.items()) / 1e9)
-        up.proc_cpu.append(proc_after - proc_before)
-        t = body["timing_ms"]
-        known = sum(t.get(k, 0.0) for k in ("upload", "decode", "vision", "solve"))
-        parts = {
-            "upload": t.get("upload", float("nan")),
-            "decode": t["decode"],
-            "vision": t["vision"],
-            "solve": t["solve"],
-            "other": t["total"] - known,
-            "outside": wall * 1e3 - t["total"],
-        }
-        for k, v in parts.items():
-            up.stages.setdefault(k, []).append(v)
-        # The upload alone: received and parsed, then refused on its meta.
-        before, t0 = thread_cpu_ns(pid), time.perf_counter()
-        r = client.post(
-            "/v1/locate/frame",
-            files={"image": ("frame.jpg", up.data, "image/jpeg")},
-            data={"meta": "{}"},
-        )
-        up.up_wall.append(time.perf_counter() - t0)
-        after = thread_cpu_ns(pid)
-        assert r.status_code == 422, r.text
-        up.up_cpu.append(sum(ns - before.get(k, 0) for k, ns in after.items()) / 1e9)
+        dec = (time.thread_time() - c0, time.perf_counter() - w0)
+        for up in ups:
+            if not up.failed:
+                _request(client, pid, up, warm_up=i == 0, dec=dec)
+
+
+def _request(
+    client: httpx.Client, pid: int, up: Upload, *, warm_up: bool, dec: tuple[float, float]
+) -> None:
+    """One located request and one refused on its meta (the upload alone), measured."""
+    before, proc_before = thread_cpu_ns(pid), process_cpu_s(pid)
+    t0 = time.perf_counter()
+    r = send(client, up, json.dumps(up.meta))
+    wall = time.perf_counter() - t0
+    after, proc_after = thread_cpu_ns(pid), process_cpu_s(pid)
+    if r.status_code != 200:
+        up.answer = f"{r.status_code} {r.json().get('title', r.text[:80])}"
+        up.failed = True
+        return
+    body = r.json()
+    up.answer = f"{body['algorithm']}, {len(body['lamps'])} lamp(s)"
+    if warm_up:
+        return
+    up.dec_cpu.append(dec[0])
+    up.dec_wall.append(dec[1])
+    up.wall.append(wall)
+    up.srv_cpu.append(sum(ns - before.get(k, 0) for k, ns in after.items()) / 1e9)
+    up.proc_cpu.append(proc_after - proc_before)
+    t = body["timing_ms"]
+    known = sum(t.get(k, 0.0) for k in ("upload", "decode", "vision", "solve"))
+    parts = {
+        "upload": t.get("upload", float("nan")),
+        "decode": t["decode"],
+        "vision": t["vision"],
+        "solve": t["solve"],
+        "other": t["total"] - known,
+        "outside": wall * 1e3 - t["total"],
+    }
+    for k, v in parts.items():
+        up.stages.setdefault(k, []).append(v)
+    # The upload alone: received and parsed, then refused on its meta.
+    before, t0 = thread_cpu_ns(pid), time.perf_counter()
+    r = send(client, up, "{}")
+    up.up_wall.append(time.perf_counter() - t0)
+    after = thread_cpu_ns(pid)
+    assert r.status_code == 422, r.text
+    up.up_cpu.append(sum(ns - before.get(k, 0) for k, ns in after.items()) / 1e9)
 
 
 def _med(xs: list[float]) -> float:
@@ -369,21 +394,22 @@ def report(uploads: list[Upload]) -> None:
     print(f"{'frame':30s} {'dec cpu':>7s} {'dec wall':>8s} {'srv stat':>8s} {'srv thr':>7s}"
           f" {'wall':>7s} {'cpu/dec':>7s} {'wall/dec':>8s}  answer")  # fmt: skip
     for u in uploads:
+        name = f"{u.name} {u.transport}"
         if not u.srv_cpu:
-            print(f"{u.name:30s} {'-':>7s}  {u.answer}")
+            print(f"{name:30s} {'-':>7s}  {u.answer}")
             continue
         dc, dw, st, w = (1e3 * _med(x) for x in (u.dec_cpu, u.dec_wall, u.srv_cpu, u.wall))
         sc = 1e3 * server_cpu(u)
-        print(f"{u.name:30s} {dc:7.1f} {dw:8.1f} {sc:8.1f} {st:7.1f} {w:7.1f} {sc / dc:7.2f}"
+        print(f"{name:30s} {dc:7.1f} {dw:8.1f} {sc:8.1f} {st:7.1f} {w:7.1f} {sc / dc:7.2f}"
               f" {w / dw:8.2f}  {u.answer}")  # fmt: skip
 
     print("\nPer frame set: ratios are medians over its frames of the per-frame ratios (server"
           " CPU / imdecode CPU, wall / imdecode wall); times and stages medians in ms")  # fmt: skip
     head = " ".join(f"{s:>7s}" for s in STAGES)
-    print(f"{'set':10s} {'n':>2s} {'cpu/dec':>7s} {'wall/dec':>8s} {'srv cpu':>8s} {'wall':>7s}"
+    print(f"{'set':20s} {'n':>2s} {'cpu/dec':>7s} {'wall/dec':>8s} {'srv cpu':>8s} {'wall':>7s}"
           f" {'imdec':>6s} | {head} | {'up cpu':>6s} {'up wall':>7s}")  # fmt: skip
-    for group in SETS:
-        us = [u for u in ok if u.group == group]
+    for group, transport in [(g, t) for g in SETS for t in TRANSPORTS]:
+        us = [u for u in ok if u.group == group and u.transport == transport]
         if not us:
             continue
         cpu_ratio = _med([server_cpu(u) / _med(u.dec_cpu) for u in us])
@@ -394,10 +420,10 @@ def report(uploads: list[Upload]) -> None:
         stages = " ".join(f"{_med([_med(u.stages[s]) for u in us]):7.1f}" for s in STAGES)
         upc = 1e3 * _med([_med(u.up_cpu) for u in us])
         upw = 1e3 * _med([_med(u.up_wall) for u in us])
-        print(f"{group:10s} {len(us):2d} {cpu_ratio:7.2f} {wall_ratio:8.2f} {sc:8.1f} {w:7.1f}"
+        print(f"{group + ' ' + transport:20s} {len(us):2d} {cpu_ratio:7.2f} {wall_ratio:8.2f} {sc:8.1f} {w:7.1f}"
               f" {d:6.1f} | {stages} | {upc:6.1f} {upw:7.1f}")  # fmt: skip
     print(
-        "stages: upload = reception + multipart parsing up to the route; other = total - upload"
+        "stages: upload = reception (+ multipart parsing) up to the route; other = total - upload"
         " - decode - vision - solve; outside = client wall - total (HTTP, serialisation, loopback);"
         " up cpu / up wall = server CPU and wall of the same upload refused on its meta (422) once"
         " parsed: reception and multipart parsing alone"
@@ -412,6 +438,11 @@ def main() -> int:
     ap.add_argument("--sets", default=",".join(SETS), help=f"comma-separated, of {SETS}")
     ap.add_argument("--data", type=Path, help="keep rendered frames here (reused)")
     ap.add_argument(
+        "--transports",
+        default=",".join(TRANSPORTS),
+        help=f"comma-separated, of {TRANSPORTS}: each frame is sent in each, interleaved",
+    )
+    ap.add_argument(
         "--server-env",
         action="append",
         default=[],
@@ -423,6 +454,9 @@ def main() -> int:
     unknown = set(sets) - set(SETS)
     if unknown:
         ap.error(f"unknown sets {sorted(unknown)}")
+    transports = [t for t in args.transports.split(",") if t]
+    if set(transports) - set(TRANSPORTS) or not transports:
+        ap.error(f"transports must be of {TRANSPORTS}")
     extra_env = dict(kv.split("=", 1) for kv in args.server_env)
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory(prefix="onelamp-bench-endpoint-") as tmp:
@@ -443,9 +477,11 @@ def main() -> int:
                 f" {len(uploads)} frames x {args.repeat} requests, concurrency 1"
             )
             cpu0 = thread_cpu_ns(pid)
-            for up in uploads:
-                measure(client, pid, up, args.repeat)
+            sent_as = [[replace(up, transport=t) for t in transports] for up in uploads]
+            for ups in sent_as:
+                measure(client, pid, ups, args.repeat)
             cpu1 = thread_cpu_ns(pid)
+            uploads = [up for ups in sent_as for up in ups]
             names = thread_names(pid)
         report(uploads)
         sent = len(uploads) * (args.repeat + 1)

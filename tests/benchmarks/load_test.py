@@ -36,7 +36,8 @@ What it does, all in one run against one server:
    13 MP JPEGs, seed ``--seed``) with the simulator, sets up that scenario's building, lamps,
    camera and calibration through the API (as ``onelamp eval --setup`` does), and runs a
    closed loop of ``POST /v1/locate/frame`` uploads, workers x 2 in flight (the frame pool),
-   reporting frames/s, p50/p95/p99 and the server's CPU per frame.
+   reporting frames/s, p50/p95/p99 and the server's CPU per frame: first multipart, then the
+   frame as the whole body (``frame path (body)``, docs/api.md#frame-uploads).
 
 Server CPU per request (all worker processes, from ``/proc``) is printed for every phase next
 to the throughput: with the generator on the same cores it is the steadier of the two ratios.
@@ -201,7 +202,14 @@ def _load_frames(manifest: Path) -> None:
 async def _send(client: httpx.AsyncClient, kind: str, key: str) -> tuple[int, float, bool]:
     started = time.perf_counter()
     try:
-        if kind == "frame":
+        if kind == "frame-body":
+            image, meta = _FRAMES[next(_frame_turn) % len(_FRAMES)]
+            r = await client.post(
+                "/v1/locate/frame",
+                content=image,
+                headers={"X-API-Key": key, "Content-Type": "image/jpeg", "X-Frame-Meta": meta},
+            )
+        elif kind == "frame":
             image, meta = _FRAMES[next(_frame_turn) % len(_FRAMES)]
             r = await client.post(
                 "/v1/locate/frame",
@@ -494,15 +502,16 @@ def report(results: list[dict], args: argparse.Namespace) -> dict:
           f"p50 <= {srv.get('p50_le')} ms, p99 <= {srv.get('p99_le')} ms")  # fmt: skip
     print(f"recovery at 0.5x: share answered 200 per second {rec['ok_share_per_second']} "
           f"(first second {first_second})")  # fmt: skip
-    frame = next((r for r in results if r["name"] == "frame path"), None)
-    if frame is not None:
-        lat = frame["latency_ms"]
-        cpu = frame.get("server_cpu_ms_per_request")
-        print(f"frame path ({args.frame_scenario} frames, {frame['concurrency']} uploads in flight): "
-              f"{frame['ok_per_s']:.1f} frames/s, p50/p95/p99 {_fmt(lat['p50']).strip()} / "
+    frames = [r for r in results if r["name"].startswith("frame path")]
+    frame = frames[0] if frames else None
+    for frame_phase in frames:
+        lat = frame_phase["latency_ms"]
+        cpu = frame_phase.get("server_cpu_ms_per_request")
+        print(f"{frame_phase['name']} ({args.frame_scenario} frames, {frame_phase['concurrency']} uploads in flight): "
+              f"{frame_phase['ok_per_s']:.1f} frames/s, p50/p95/p99 {_fmt(lat['p50']).strip()} / "
               f"{_fmt(lat['p95']).strip()} / {_fmt(lat['p99']).strip()} ms, "
               f"server CPU {'-' if cpu is None else f'{cpu:.1f}'} ms per frame, "
-              f"statuses {frame['statuses']}")  # fmt: skip
+              f"statuses {frame_phase['statuses']}")  # fmt: skip
     summary = {
         "feature_rps": feat_rps,
         "ping_rps": ping_rps,
@@ -533,11 +542,11 @@ def frame_phases(
     )
     check.raise_for_status()
     c = args.frame_concurrency or 2 * args.workers
-    step = {"kind": "frame", "mode": "closed", "concurrency": c, "frames": str(manifest)}
-    plan = [
-        {**step, "name": "warm-up", "duration": 3.0},
-        {**step, "name": "frame path", "duration": max(args.duration, 10.0)},
-    ]
+    step = {"mode": "closed", "concurrency": c, "frames": str(manifest)}
+    # Multipart as before, then the frame as the whole body (docs/api.md#frame-uploads).
+    plan = [{**step, "kind": "frame", "name": "warm-up", "duration": 3.0}]
+    for kind, name in (("frame", "frame path"), ("frame-body", "frame path (body)")):
+        plan.append({**step, "kind": kind, "name": name, "duration": max(args.duration, 10.0)})
     return run_plan(plan, base, key, server_pid)
 
 
