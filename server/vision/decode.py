@@ -28,12 +28,13 @@ measures it side by side), and the decode is most of the frame path's cost. Open
 PNG, WebP, DCT-scaled previews and EXIF rotation, which ``simplejpeg`` does not offer, and as
 the fallback for JPEG variants TurboJPEG refuses.
 
-Reduced-resolution decode (``reduce=2/4/8``) uses libjpeg's DCT scaling for JPEG: ``reduce=8``
-is about 40 ms on the same frames, since the entropy decoding, which no scaling avoids, is
-most of a decode. The frame pipeline needs full resolution inside the lamp ROIs, and a search
-on a strided sample of the full frame costs about 1 ms (see :mod:`.roi`), so a preview decode
-*plus* a full decode would cost more than the full decode alone; ``reduce`` is offered for
-callers that want a preview.
+Reduced-resolution decode (``reduce=2/4/8``) uses libjpeg's DCT scaling for JPEG: at 1/8 it
+costs about 0.66 of a full TurboJPEG decode on the same frames (33 ms against 50), since the
+entropy decoding, which no scaling avoids, is most of a decode. The frame pipeline needs full
+resolution inside the lamp ROIs, and a search on a strided sample of the full frame costs about
+2 ms (see :mod:`.roi`), so a preview decode *plus* a full decode, or even a cropped one, costs
+more than the full decode alone (docs/algorithms.md#region-of-interest-search gives the
+numbers); ``reduce`` is offered for callers that want a preview.
 """
 
 from __future__ import annotations
