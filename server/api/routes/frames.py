@@ -83,7 +83,9 @@ class FrameInput:
 
     image: bytes
     meta: str
-    where: str  # the meta's place in error locations: "meta" (part) or the header's name
+    # Where the meta came from, as its errors are located: ("body", "meta") for the part,
+    # ("header", META_HEADER) for the header.
+    loc: tuple[str, str]
 
 
 def _header_meta(request: Request) -> str:
@@ -122,7 +124,7 @@ async def read_frame(
         meta = _header_meta(request)
         image = await request.body()
         request.state.upload_parsed = time.perf_counter()
-        yield FrameInput(image, meta, META_HEADER)
+        yield FrameInput(image, meta, ("header", META_HEADER))
         return
     if media == "multipart/form-data" and META_HEADER.lower() in request.headers:
         raise ValidationFailed(
@@ -144,7 +146,7 @@ async def read_frame(
         )
     async with parse_upload(request, settings, FRAME_PARTS) as upload:
         yield FrameInput(
-            upload.data("image", settings.max_image_bytes), upload.text("meta"), "meta"
+            upload.data("image", settings.max_image_bytes), upload.text("meta"), ("body", "meta")
         )
 
 
@@ -179,8 +181,8 @@ def locate_frame(
     frame: FrameDep,
     device_id: DeviceIdHeader = None,
 ) -> Response:
-    source = "body" if frame.where == "meta" else "header"
-    body = parse_part(frame.meta, schemas.FrameMeta, frame.where, source=source)
+    source, part = frame.loc
+    body = parse_part(frame.meta, schemas.FrameMeta, part, source=source)
     reach_building(principal, body.building_id)
     if len(frame.image) > settings.max_image_bytes:
         raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")
