@@ -477,7 +477,11 @@ def main() -> int:
                 f" {len(uploads)} frames x {args.repeat} requests, concurrency 1"
             )
             cpu0 = thread_cpu_ns(pid)
-            sent_as = [[replace(up, transport=t) for t in transports] for up in uploads]
+            # Fresh measurement lists per transport (dataclasses.replace would share them).
+            sent_as = [
+                [Upload(up.group, up.name, up.data, up.meta, transport=t) for t in transports]
+                for up in uploads
+            ]
             for ups in sent_as:
                 measure(client, pid, ups, args.repeat)
             cpu1 = thread_cpu_ns(pid)
