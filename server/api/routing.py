@@ -52,11 +52,12 @@ def needs_key(dependant: Dependant) -> bool:
     return False
 
 
-def streams_multipart(route: APIRoute) -> bool:
-    """Whether the route documents a multipart body: an upload it parses itself, streaming
-    (server.api.uploads), rather than a body read whole before the route runs."""
+def streamed_media(route: APIRoute) -> frozenset[str]:
+    """The media types of the uploads the route reads itself, as they stream in
+    (server.api.uploads): those its documented body lists beside JSON (multipart, or an image
+    as the whole body), which are not read whole before the route runs."""
     body = (route.openapi_extra or {}).get("requestBody", {})
-    return "multipart/form-data" in body.get("content", {})
+    return frozenset(body.get("content", {})) - {"application/json"}
 
 
 class KeyFirstRoute(APIRoute):
@@ -75,7 +76,7 @@ class KeyFirstRoute(APIRoute):
         handler = super().get_route_handler()
         screens, pool_name = self.screens_key_first, self.cpu_pool
 
-        streams = streams_multipart(self)
+        streamed = streamed_media(self)
 
         async def guarded(request: Request) -> Response:
             # All raise the app's own errors (401, 429, 503), rendered as problem+json like any.
@@ -86,10 +87,10 @@ class KeyFirstRoute(APIRoute):
                 await authenticate_first(request, secret)
             else:
                 limit_public(request)
-            if not (streams and media_type(request) == "multipart/form-data"):
+            if media_type(request) not in streamed:
                 # The body first (Starlette keeps it for the handler), bounded in time by
                 # BodyDeadline; only then the worker's request slot: a slow body holds none.
-                # An upload takes its slot once parsed (server.api.uploads.parse_upload).
+                # An upload takes its slot once read (server.api.uploads: parse_upload, read_whole).
                 if has_body(request):
                     await request.body()
                 await admit(request.state)

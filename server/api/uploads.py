@@ -25,9 +25,9 @@ from starlette.exceptions import HTTPException
 from starlette.formparsers import MultiPartException, MultiPartParser
 
 from server.api.bodies import media_type
-from server.api.concurrency import admit
+from server.api.concurrency import Overloaded, admit
 from server.api.deps import SettingsDep
-from server.errors import UnsupportedMediaType, ValidationFailed
+from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.settings import Settings
 
 
@@ -247,6 +247,42 @@ async def parse_upload(
             # A file part the body cut short is in no form item, so form.close() misses it.
             for f in getattr(parser, "_files_to_close_on_error", ()):
                 f.close()
+    finally:
+        _memory.release(held)
+
+
+@asynccontextmanager
+async def read_whole(request: Request, settings: Settings, limit: int) -> AsyncIterator[bytes]:
+    """A body that is one file (a frame sent as the whole body), read in memory within this
+    process's ``max_upload_memory_bytes`` as multipart uploads are, and refused with 413 as
+    soon as it passes ``limit``. Held until the route is done with it.
+
+    A body without a declared length reserves ``limit``. One that does not fit what other
+    uploads leave of the budget is answered 503 with ``Retry-After``: unlike a multipart
+    part, it has no temporary file to go to (the route would only read it back whole)."""
+    declared = _declared_length(request)
+    size = declared if declared is not None else limit
+    held = _memory.reserve(size, settings.max_upload_memory_bytes)
+    if not held and size > 0:
+        raise Overloaded(
+            "This worker holds as many uploads in memory as it may; retry shortly.",
+            headers={"Retry-After": str(settings.overload_retry_after_s)},
+            retry_after_s=settings.overload_retry_after_s,
+        )
+    try:
+        chunks: list[bytes] = []
+        seen = 0
+        async with aclosing(request.stream()) as stream:
+            async for chunk in stream:
+                seen += len(chunk)
+                if seen > limit:
+                    raise PayloadTooLarge(f"The image exceeds {limit} bytes.")
+                chunks.append(chunk)
+        request.state.upload_parsed = time.perf_counter()
+        # Read outside the worker's request slots, as a multipart upload is: take one now.
+        await admit(request.state)
+        # One copy, as Starlette's Request.body() makes (a single chunk is not copied).
+        yield chunks[0] if len(chunks) == 1 else b"".join(chunks)
     finally:
         _memory.release(held)
 

@@ -131,3 +131,34 @@ def test_an_image_part_in_memory_reaches_the_route_without_a_copy(
     assert any(f._rolled for f in spooled)
     assert threaded  # past 1 MB Starlette writes through the threadpool
     asyncio.run(form.close())
+
+
+def _post_whole(client: Any, data: bytes, **headers: str) -> Any:
+    meta = '{"building_id": "none", "camera_id": "none"}'
+    return client.post(
+        "/v1/locate/frame",
+        content=data,
+        headers={"Content-Type": "image/jpeg", "X-Frame-Meta": meta, **headers},
+    )
+
+
+def test_a_whole_body_frame_is_held_within_the_budget(url: str, spooled: list) -> None:
+    frame = _frame()
+    with app_client(url) as client:
+        assert _post_whole(client, frame).status_code == 404  # read, then no such building
+        assert uploads._memory.held == 0
+        # Chunked (no length): the image limit is reserved, and given back.
+        chunked = client.post(
+            "/v1/locate/frame",
+            content=iter([frame[:1000], frame[1000:]]),
+            headers={"Content-Type": "image/jpeg", "X-Frame-Meta": '{"building_id": "none"}'},
+        )
+        assert chunked.status_code in (404, 422), chunked.text
+        assert uploads._memory.held == 0
+    assert not spooled  # never a temporary file
+    with app_client(url, max_upload_memory_bytes=1_000_000) as client:
+        r = _post_whole(client, frame)
+        assert r.status_code == 503, r.text
+        assert r.headers["Retry-After"]
+        assert r.json()["type"] == "/problems/overloaded"
+    assert uploads._memory.held == 0

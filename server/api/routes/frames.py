@@ -20,7 +20,7 @@ from server.api.deps import (
     reach_building,
 )
 from server.api.observe import DeviceIdHeader, FixObserver
-from server.api.uploads import Part, form_schema, parse_upload
+from server.api.uploads import Part, form_schema, parse_upload, read_whole
 from server.errors import (
     AmbiguousLamp,
     Forbidden,
@@ -116,15 +116,13 @@ async def read_frame(
 ) -> AsyncIterator[FrameInput]:
     """The frame, once the key has accepted the caller (server/api/uploads.py says why).
 
-    A whole-body frame was read by the route before this runs (server/api/routing.py), within
-    the body limit and deadline; a multipart one is parsed here, in memory within the worker's
-    budget."""
+    Either form is read here, as it streams in (server/api/routing.py leaves both to the
+    route), in memory within the worker's upload budget and the body deadline."""
     media = media_type(request)
     if media in FRAME_MEDIA_TYPES:
         meta = _header_meta(request)
-        image = await request.body()
-        request.state.upload_parsed = time.perf_counter()
-        yield FrameInput(image, meta, ("header", META_HEADER))
+        async with read_whole(request, settings, settings.max_image_bytes) as image:
+            yield FrameInput(image, meta, ("header", META_HEADER))
         return
     if media == "multipart/form-data" and META_HEADER.lower() in request.headers:
         raise ValidationFailed(
