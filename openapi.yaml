@@ -6659,6 +6659,11 @@ components:
           - type: number
           - type: 'null'
           title: Decode Score
+        decode_margin:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Decode Margin
       type: object
       required:
       - lamp_id
@@ -8561,6 +8566,11 @@ components:
           - type: number
           - type: 'null'
           title: Decode Score
+        decode_margin:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Decode Margin
         candidates:
           items:
             $ref: '#/components/schemas/LampCandidate'

@@ -700,6 +700,9 @@ class LampUsed(BaseModel):
     lamp_id: str
     center_px: list[float]
     decode_score: float | None = None
+    # Frame path: how much likelier the best reading is than the runner-up (nats); null on
+    # /v1/locate, or when no second registered signal competed.
+    decode_margin: float | None = None
 
 
 class LampCandidate(BaseModel):
@@ -720,6 +723,8 @@ class UnidentifiedLamp(BaseModel):
     reason: str
     signal: dict[str, Any] | None = None
     decode_score: float | None = None
+    # How much likelier the best reading is than the runner-up (nats); null as in LampUsed.
+    decode_margin: float | None = None
     candidates: list[LampCandidate] = Field(default_factory=list)
 
 

@@ -183,6 +183,14 @@ def _detection(
     )
 
 
+def _decode_margin(lamp: LampFeatures) -> float | None:
+    """How much likelier the detection's best reading is than the runner-up (nats), as the
+    identification rule weighs it (docs/algorithms.md#identification); None when nothing
+    was scored or no second registered signal competed (an unbounded margin)."""
+    margin = lamp.identity.margin
+    return round(float(margin), 3) if margin is not None and math.isfinite(margin) else None
+
+
 def _unidentified(
     lamp: LampFeatures, reason: str, snap: BuildingSnapshot, level: int | None
 ) -> dict[str, Any]:
@@ -194,6 +202,7 @@ def _unidentified(
         "reason": reason,
         "signal": _signal_echo(lamp),
         "decode_score": round(float(lamp.decode_score), 4),
+        "decode_margin": _decode_margin(lamp),
         "candidates": [
             {"lamp_id": c.lamp_id, "log_likelihood_below_best": round(c.cost, 2)}
             for c in plausible[:5]
@@ -356,6 +365,9 @@ def locate_frame(
         features=request_body,
     )
     out["quality_flags"] = [*flags, *out["quality_flags"]]
+    margins = {lamp_id: _decode_margin(found.lamps[i]) for i, lamp_id in association.assigned}
+    for used in out["lamps"]:
+        used["decode_margin"] = margins.get(used["lamp_id"])
     out["unidentified"] = unidentified
     return out
 

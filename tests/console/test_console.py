@@ -462,6 +462,8 @@ def test_the_frame_inspector_overlays_the_detection_and_places_the_fix(
     assert items.count() == 1 + len(body["unidentified"])
     first = items.nth(0).inner_text()
     assert "lamp L-017, identified" in first and "ITF 47" in first and "decode score" in first
+    # An ITF code has no competing reading: no margin, said so.
+    assert body["lamps"][0]["decode_margin"] is None and "margin: no runner-up" in first
 
     # The overlay's outline and centre sit on the lamp where the renderer put it.
     scale = float(tab.page.eval_on_selector("#frame-canvas", "c => c.dataset.scale"))
@@ -492,6 +494,51 @@ def test_the_frame_inspector_overlays_the_detection_and_places_the_fix(
     phone.shot("frame-phone")
     tab.assert_clean()
     phone.assert_clean()
+
+
+def test_the_inspector_shows_each_detection_s_decode_margin(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    # A PWM frame (cheng2024, 2000 Hz) in a building with a second lamp at 2400 Hz: the
+    # reading has a runner-up, and the margin over it is shown as the API states it.
+    simulate("cheng2024", tmp_path, seed=5, frames=True, limit=1)
+    sc = json.loads((tmp_path / "scenario.json").read_text())
+    line = json.loads((tmp_path / "truth.jsonl").read_text().splitlines()[0])
+    bid, cam = sc["building"]["building_id"], sc["camera"]
+    decoy = {
+        **sc["lamps"][0],
+        "lamp_id": "DECOY",
+        "position": {"x": 30.0, "y": 30.0, "z": 3.0},
+        "modulation": {"scheme": "pwm", "frequency_hz": 2400.0, "duty": 0.5},
+    }
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json=sc["building"]).status_code == 201
+        assert admin.post(f"/v1/buildings/{bid}/levels", json=sc["levels"][0]).status_code == 201
+        for lamp in [*sc["lamps"], decoy]:
+            assert admin.post(f"/v1/buildings/{bid}/lamps", json=lamp).status_code == 201
+        assert admin.post("/v1/cameras", json=cam).status_code == 201
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open(f"#/frame/{bid}")
+    p.wait_for_selector(f"#ff-camera option[value={cam['camera_id']}]", state="attached")
+    p.select_option("#ff-building", bid)
+    p.select_option("#ff-camera", cam["camera_id"])
+    for k, v in line["meta"]["orientation"]["euler_deg"].items():
+        p.fill(f"#ff-{k}", str(v))
+    p.set_input_files("#ff-image", str(tmp_path / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    body = answer.value.json()
+    assert answer.value.status == 200, body
+    margin = body["lamps"][0]["decode_margin"]
+    assert margin is not None and margin > 0, body["lamps"]
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    first = p.locator("#detections li").nth(0).inner_text()
+    assert "lamp L-1, identified" in first
+    assert f"margin {margin:.1f} nats over the runner-up" in first, first
+    tab.shot("frame-margin-desktop")
+    tab.assert_clean()
 
 
 # --------------------------------------------------------------------------- scale

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from client.sim.dataset import simulate
+from server.vision.pwm_model import MARGIN_MIN
 from tests.api.bodies import assert_problem
 
 FRAMES = 4
@@ -40,6 +41,8 @@ def _setup(client, root: Path) -> dict:
         assert r.status_code == 201, r.text
     assert client.post("/v1/cameras", json=sc["camera"]).status_code == 201
     cal = sc["calibration"]
+    if cal is None:  # a scenario without beacons has no Chen calibration
+        return sc
     body = {
         "building_id": sc["building"]["building_id"],
         "lamp_id": cal["lamp_id"],
@@ -157,3 +160,40 @@ def test_frame_route_needs_the_locate_scope(client) -> None:
         data={"meta": "{}"},
     )
     assert_problem(r, 401)
+
+
+def test_each_lamp_s_decode_margin_is_in_the_answer(client, tmp_path: Path) -> None:
+    # cheng2024's one lamp sends PWM 2000 Hz; a second lamp at 2400 Hz elsewhere gives its
+    # reading a runner-up, which the identified lamp beat by at least the identification
+    # margin (docs/algorithms.md#identification).
+    simulate("cheng2024", tmp_path, seed=5, frames=True, limit=1)
+    sc = _setup(client, tmp_path)
+    decoy = {
+        **sc["lamps"][0],
+        "lamp_id": "DECOY",
+        "position": {"x": 30.0, "y": 30.0, "z": 3.0},
+        "modulation": {"scheme": "pwm", "frequency_hz": 2400.0, "duty": 0.5},
+    }
+    bid = sc["building"]["building_id"]
+    assert client.post(f"/v1/buildings/{bid}/lamps", json=decoy).status_code == 201
+    line = _lines(tmp_path)[0]
+    r = _post_frame(client, (tmp_path / line["file"]).read_bytes(), line["meta"])
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["lamps"], out
+    for used in out["lamps"]:
+        assert used["decode_margin"] is not None and used["decode_margin"] >= MARGIN_MIN, used
+    for other in out["unidentified"]:
+        assert "decode_margin" in other
+    # /v1/locate reads no stripes: it has no margin to give.
+    again = client.post("/v1/locate", json=out["features"])
+    assert again.status_code == 200, again.text
+    assert all(used["decode_margin"] is None for used in again.json()["lamps"])
+
+
+def test_an_itf_lamp_has_no_runner_up_so_no_margin(client, chen_dataset: Path) -> None:
+    _setup(client, chen_dataset)
+    line = _lines(chen_dataset)[0]
+    r = _post_frame(client, (chen_dataset / line["file"]).read_bytes(), line["meta"])
+    assert r.status_code == 200, r.text
+    assert [used["decode_margin"] for used in r.json()["lamps"]] == [None]

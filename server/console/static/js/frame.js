@@ -97,13 +97,17 @@ function drawDetection(ctx, det, map, view, axis) {
 /** Every detection of an answer (or of a 422's problem body), numbered. */
 export function detectionsOf(body) {
   const out = [];
+  // The margin rides on the answer's `lamps` (the echoed features are a /v1/locate body).
+  const margins = new Map((body?.lamps || []).map((l) => [l.lamp_id, l.decode_margin]));
   for (const o of body?.features?.observations || []) {
     out.push({ identified: true, label: o.lamp_id, center_px: o.center_px, ellipse: o.ellipse,
-      beacon_px: o.beacon_px, signal: o.signal, decode_score: o.decode_score });
+      beacon_px: o.beacon_px, signal: o.signal, decode_score: o.decode_score,
+      decode_margin: margins.get(o.lamp_id) });
   }
   for (const u of body?.unidentified || []) {
     out.push({ identified: false, label: u.reason, center_px: u.center_px, signal: u.signal,
-      decode_score: u.decode_score, candidates: u.candidates || [], reason: u.reason });
+      decode_score: u.decode_score, decode_margin: u.decode_margin, candidates: u.candidates || [],
+      reason: u.reason });
   }
   out.forEach((d, i) => { d.n = i + 1; });
   return out;
@@ -115,6 +119,11 @@ function detectionText(d) {
   else parts.push(`not used: ${d.reason}`);
   parts.push(` · signal ${d.signal ? signalText(d.signal) : "unread"}`);
   if (d.decode_score !== null && d.decode_score !== undefined) parts.push(` · decode score ${fmt(d.decode_score, 2)}`);
+  // No margin: no second registered signal competed (an ITF code, a building's only frequency).
+  if (d.decode_margin !== undefined && d.signal) {
+    parts.push(d.decode_margin === null ? " · margin: no runner-up"
+      : ` · margin ${fmt(d.decode_margin, 1)} nats over the runner-up`);
+  }
   parts.push(` · centre (${fmt(d.center_px[0], 1)}, ${fmt(d.center_px[1], 1)}) px`);
   if (d.ellipse) parts.push(` · outline ${fmt(d.ellipse.major_px, 1)} × ${fmt(d.ellipse.minor_px, 1)} px`);
   if (d.identified) parts.push(d.beacon_px ? " · beacon found" : " · no beacon");
