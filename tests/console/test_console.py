@@ -565,7 +565,10 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
     timings = []
     tab.open("#/b/big/level/0")
     for _ in range(3):
-        # A fresh document each time (the key stays in the tab's sessionStorage).
+        # A fresh document each time (the key stays in the tab's sessionStorage), once the
+        # previous page's survey check is done: a check still running on the service nearly
+        # triples the paint (tests/benchmarks/bench_console_paint.py measures that case).
+        tab.page.locator("#check-summary").get_by_text("lamps").wait_for(timeout=30_000)
         tab.page.reload()
         tab.page.wait_for_function(
             "() => performance.getEntriesByName('plan-painted').length > 0", timeout=30_000
@@ -574,6 +577,8 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
         timings.append(
             tab.page.evaluate("performance.getEntriesByName('plan-painted')[0].startTime")
         )
+        # The check goes out only after the plan is on screen.
+        assert tab.page.evaluate(_CHECK_AFTER_PAINT_JS), "survey:check was sent before the paint"
     # A benchmark print, not a timed assertion (the machine is shared).
     print(
         f"\nfirst meaningful paint, level with 500 lamps (navigation start -> plan on screen): "
@@ -607,6 +612,12 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
     tab.shot("level-2000-desktop")
     tab.assert_clean()
 
+
+_CHECK_AFTER_PAINT_JS = """() => {
+  const painted = performance.getEntriesByName('plan-painted')[0].startTime;
+  const checks = performance.getEntriesByType('resource').filter((e) => e.name.includes('survey:check'));
+  return checks.every((e) => e.startTime >= painted);
+}"""
 
 _PAN_ZOOM_JS = """async () => {
   const c = document.querySelector('#level-plan');

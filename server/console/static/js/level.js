@@ -446,10 +446,15 @@ export async function showLevel(buildingId, ordinal) {
       { value: lv.ordinal, selected: lv.ordinal === ordinal }, `${lv.short_name} (${lv.ordinal})`)));
     state.plan.setGeoreference(b.data.georeference);
     performance.mark("plan-data");
-    canvasPainted(state.plan.canvas, () => performance.mark("plan-painted"));
+    // The survey check comes after the first paint: on a large level it costs the service
+    // far more than the lamp list (every pair of close PWM frequencies is a finding), and
+    // on a shared machine it would hold the paint back (tests/benchmarks/bench_console_paint.py).
+    canvasPainted(state.plan.canvas, () => {
+      performance.mark("plan-painted");
+      runCheck();
+    });
     refreshPlan({ tableLater: true });
     setMessage(msg, `${levelLamps().length} lamps on this level.`);
-    runCheck();
   } catch (err) {
     setMessage(msg, err.message, "error");
   }
