@@ -121,18 +121,12 @@ def test_the_page_itself_cannot_reach_another_host(tabs: Any) -> None:
 # --------------------------------------------------------------------------- sign-in
 
 
-def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_of_urls(
+def test_sign_in_refuses_an_unknown_key_and_keeps_the_key_out_of_urls(
     tabs: Any, live: Live
 ) -> None:
     tab = tabs()
     tab.open()
-    tab.page.fill("#signin-key", live.locate_key)
-    tab.page.click("#signin-form button[type=submit]")
     msg = tab.page.locator("#signin-message")
-    msg.get_by_text("only the locate scope").wait_for()
-    assert tab.page.is_visible("#view-signin")
-    assert tab.page.evaluate("sessionStorage.getItem('onelamp.apiKey')") is None
-
     tab.page.fill("#signin-key", "olk.key_000000000000.not-a-real-secret-at-all")
     tab.page.click("#signin-form button[type=submit]")
     msg.get_by_text("does not know this key").wait_for()
@@ -143,6 +137,48 @@ def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_o
     assert not [u for u in tab.urls if ADMIN_KEY in u or live.locate_key in u]
     tab.shot("signin-after-desktop")
     tab.assert_clean(allowed_statuses=(401,))
+
+
+def test_a_locate_key_gets_the_frame_inspector_only(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    root, line = chen
+    tab = tabs()
+    p = tab.page
+    tab.open()
+    p.fill("#signin-key", live.locate_key)
+    p.click("#signin-form button[type=submit]")
+    # Every survey view is out of reach: the console opens the inspector instead.
+    p.wait_for_selector("#view-frame:not([hidden])")
+    assert "(frame inspector only)" in p.inner_text("#who")
+    assert not p.is_visible("#nav a[href='#/buildings']")
+    p.locator("#frame-message").get_by_text("locate scope only").wait_for()
+    tab.open("#/buildings")
+    p.wait_for_function("() => location.hash === '#/frame'")
+    assert p.is_visible("#view-frame") and not p.is_visible("#view-buildings")
+    # The ids are typed (a locate key may list neither buildings nor cameras).
+    assert not p.is_visible("#ff-building") and p.is_visible("#ff-building-id")
+    p.locator("#view-frame").get_by_label("Building id").fill(line["meta"]["building_id"])
+    p.locator("#view-frame").get_by_label("Camera id").fill(line["meta"]["camera_id"])
+    for k, v in line["meta"]["orientation"]["euler_deg"].items():
+        p.fill(f"#ff-{k}", str(v))
+    p.fill("#ff-height", str(line["meta"]["receiver_height_m"]))
+    p.set_input_files("#ff-image", str(root / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    body = answer.value.json()
+    assert answer.value.status == 200, body
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
+    p.wait_for_function("() => document.querySelector('#frame-plan').dataset.fixes !== '0'")
+    assert p.eval_on_selector("#frame-plan", "c => c.dataset.lamps") == "0"
+    assert f"x {body['position']['x']:.3f} m" in p.inner_text("#fix-caption")
+    # No survey route was asked: the only 403 is none at all.
+    assert not [u for u in tab.urls if "/v1/buildings" in u or "/v1/cameras" in u], tab.urls
+    assert not [u for u in tab.urls if live.locate_key in u]
+    assert not _serious_violations(tab)
+    tab.shot("frame-locate-key-desktop")
+    tab.assert_clean()
 
 
 def test_a_survey_key_surveys_but_is_told_the_inspector_needs_locate(tabs: Any, live: Live) -> None:

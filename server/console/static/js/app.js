@@ -27,12 +27,6 @@ function focusMain() {
 async function signIn(secret) {
   setKey(secret);
   const me = await whoAmI();
-  if (!me.scopes.includes("survey") && !me.scopes.includes("admin")) {
-    clearKey();
-    throw new Error(
-      "This key has only the locate scope: it can ask for positions but not read or change " +
-      "a building's survey. Sign in with a survey or admin key to use the console.");
-  }
   session.scopes = me.scopes;
   sessionStorage.setItem("onelamp.scopes", JSON.stringify(me.scopes));
 }
@@ -40,11 +34,18 @@ async function signIn(secret) {
 function renderWho() {
   const scopes = JSON.parse(sessionStorage.getItem("onelamp.scopes") || "[]");
   session.scopes = scopes;
-  $("#who").textContent = scopes.length ? `Signed in · scopes: ${scopes.join(", ")}` : "";
+  $("#who").textContent = scopes.length
+    ? `Signed in · scopes: ${scopes.join(", ")}${canSurvey() ? "" : " (frame inspector only)"}` : "";
+  for (const a of document.querySelectorAll("#nav [data-needs=survey]")) a.hidden = !canSurvey();
 }
 
 export function canLocate() {
   return session.scopes.includes("locate") || session.scopes.includes("admin");
+}
+
+/** A key without survey (or admin) reads no building, lamp or camera: it may only locate. */
+export function canSurvey() {
+  return session.scopes.includes("survey") || session.scopes.includes("admin");
 }
 
 async function showBuildings() {
@@ -129,7 +130,13 @@ async function route() {
     return;
   }
   renderWho();
-  const hash = location.hash || "#/buildings";
+  let hash = location.hash || "#/buildings";
+  // A locate-only key gets the views that need no survey read: the others would only
+  // show 403s.
+  if (!canSurvey() && !/^#\/frame(\/|$)/.test(hash)) {
+    history.replaceState(null, "", "#/frame");
+    hash = "#/frame";
+  }
   let m;
   if ((m = hash.match(/^#\/b\/([^/]+)\/level\/(-?\d+)$/))) {
     showView("view-level");
@@ -139,7 +146,7 @@ async function route() {
     await showFixes(decodeURIComponent(m[1]));
   } else if ((m = hash.match(/^#\/frame(?:\/([^/]+))?$/))) {
     showView("view-frame");
-    await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate());
+    await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate(), canSurvey());
   } else {
     await showBuildings();
   }

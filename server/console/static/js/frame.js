@@ -10,7 +10,8 @@ import { wireZoom } from "./level.js";
 
 const PREVIEW_MAX_PX = 1280;
 const OVERLAY = { identified: "#00e676", unidentified: "#ff9100", beacon: "#40c4ff", stripes: "#ffea00" };
-const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null };
+const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null,
+  readOnly: false };
 
 /** Open the inspector on a logged fix's features (the fix log keeps them, never the frame). */
 export function inspectFeatures(features, when) {
@@ -237,7 +238,8 @@ function fixMarker(est, color, small = false) {
 }
 
 async function showLamps(buildingId, ordinal) {
-  const lamps = await lampsOf(buildingId);
+  // A locate-only key may not read the lamps: the plan shows the fix on the bare grid.
+  const lamps = state.readOnly ? [] : await lampsOf(buildingId);
   state.plan.fitted = false;
   state.plan.setLamps(lamps.filter((l) => l.level === ordinal).map((l) => ({ ...l, severity: "ok" })));
 }
@@ -263,9 +265,30 @@ async function showFix(body, buildingId) {
     ...(body.failed || []).map((f) => h("li", { class: "sev-warning" }, `failed · ${f.algorithm}: ${f.reason}`)));
 }
 
+/** Lists to choose the building and camera from, or (a locate-only key, which may list
+ * neither) fields to type their ids into. */
+function idFields(readOnly) {
+  for (const [what, name] of [["building", "Building"], ["camera", "Camera"]]) {
+    const select = $(`#ff-${what}`);
+    const typed = $(`#ff-${what}-id`);
+    select.hidden = readOnly;
+    select.required = !readOnly;
+    typed.hidden = !readOnly;
+    typed.required = readOnly;
+    const label = $(`#ff-${what}-label`);
+    label.htmlFor = readOnly ? typed.id : select.id;
+    label.textContent = readOnly ? `${name} id` : name;
+  }
+}
+
+function chosen(form, what) {
+  return (state.readOnly ? form.querySelector(`#ff-${what}-id`).value.trim()
+    : form.querySelector(`#ff-${what}`).value);
+}
+
 function metaOf(form) {
-  const meta = { building_id: form.querySelector("#ff-building").value,
-    camera_id: form.querySelector("#ff-camera").value,
+  const meta = { building_id: chosen(form, "building"),
+    camera_id: chosen(form, "camera"),
     algorithm: form.querySelector("#ff-algorithm").value };
   const height = form.querySelector("#ff-height").value;
   if (height !== "") meta.receiver_height_m = Number(height);
@@ -312,7 +335,7 @@ async function submit(ev) {
 }
 
 let wired = false;
-export async function showFrame(buildingId, canLocate) {
+export async function showFrame(buildingId, canLocate, canSurvey = true) {
   const msg = $("#frame-message");
   if (!wired) {
     wired = true;
@@ -320,9 +343,17 @@ export async function showFrame(buildingId, canLocate) {
     wireZoom($("#frame-plan").parentElement, state.plan);
     $("#frame-form").addEventListener("submit", submit);
   }
+  state.readOnly = !canSurvey;
+  idFields(state.readOnly);
   if (!canLocate) {
     setMessage(msg, "This key holds the survey scope only: the inspector can show frames once " +
       "signed in with an admin key or one that also holds locate.", "error");
+  }
+  if (state.readOnly) {
+    if (buildingId) $("#ff-building-id").value = buildingId;
+    setMessage(msg, "This key holds the locate scope only: type the building and camera ids. " +
+      "The fix is drawn without the building's lamps, which only a survey key may read.");
+    return;
   }
   try {
     const [buildings, cameras] = await Promise.all([listAll("/v1/buildings"), listAll("/v1/cameras")]);
