@@ -880,3 +880,102 @@ def test_the_north_arrow_follows_the_georeference(tabs: Any, live: Live) -> None
     light = _pixel(tab, "#level-plan", cx + 13, cy - 4)
     assert max(dark) < 80 and min(light) > 200, (dark, light)
     tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- evaluation report
+
+
+def _eval_files(root: Path) -> tuple[Path, Path]:
+    """A report.json and results.jsonl written by the evaluator's own code: 20 frames on a
+    grid from (0.05, 0.05) m with 1 cm error (auto) and 20 from (2.05, 2.05) m with 30 cm,
+    conic-pose twice as wrong."""
+    from client.evaluate.records import EstimateResult, FrameResult
+    from client.evaluate.report import build_report, write_report
+
+    results = []
+    for i in range(40):
+        base, err = (0.05, 0.01) if i < 20 else (2.05, 0.30)
+        tx, ty = base + 0.1 * (i % 5), base + 0.1 * (i % 20 // 5)
+        estimates = tuple(
+            EstimateResult(name, (tx + k * err, ty, 1.0), 0.5, k * err, k * err)
+            for name, k in (("auto", 1), ("conic-pose", 2))
+        )
+        results.append(
+            FrameResult(
+                f"f{i:02d}", "best", "all", "features", {}, (tx, ty, 1.0), True, estimates=estimates
+            )
+        )
+    report_json, _ = write_report(build_report(results, meta={"dataset_name": "two-rooms"}), root)
+    jsonl = root / "results.jsonl"
+    jsonl.write_text("".join(json.dumps(r.to_json()) + "\n" for r in results))
+    return report_json, jsonl
+
+
+def test_the_report_view_draws_the_error_cdf_and_the_error_map(tabs: Any, tmp_path: Path) -> None:
+    report_json, jsonl = _eval_files(tmp_path)
+    report = json.loads(report_json.read_text())
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/report")
+    p.wait_for_selector("#view-report:not([hidden])")
+    p.set_input_files("#rp-files", [str(report_json), str(jsonl)])
+    p.locator("#report-message").get_by_text("results.jsonl: 40 results").wait_for()
+    p.wait_for_function("() => Number(document.querySelector('#report-plan').dataset.cells) > 0")
+    cdf = p.eval_on_selector(
+        "#report-cdf", "c => ({...c.dataset, w: c.clientWidth, h: c.clientHeight})"
+    )
+    assert cdf["curves"] == "auto:40,conic-pose:40"
+
+    # The auto CDF climbs from 0 to 0.5 at 1 cm (half the errors are 1 cm): the curve's
+    # colour is there, a quarter of the way up.
+    top, pad_l, pad_r = float(cdf["top"]), float(cdf["padL"]), float(cdf["padR"])
+    pad_t, pad_b = float(cdf["padT"]), float(cdf["padB"])
+    sx = pad_l + 1.0 / top * (cdf["w"] - pad_l - pad_r)
+    sy = cdf["h"] - pad_b - 0.25 * (cdf["h"] - pad_t - pad_b)
+    assert _pixel(tab, "#report-cdf", sx, sy) == (11, 87, 208)
+
+    # The map: the 1 cm square is green, the 30 cm square red, each where its frames were.
+    p.wait_for_timeout(100)
+    green = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    red = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 2.235, 2.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(green, (131, 184, 142), strict=True)), green
+    assert all(abs(a - b) <= 8 for a, b in zip(red, (221, 126, 126), strict=True)), red
+
+    # The table is report.json's, row for row.
+    row = next(r for r in report["rows"] if r["grouping"] == [] and r["algorithm"] == "auto")
+    cells = p.locator("#report-table tr[data-algorithm=auto] td").all_inner_texts()
+    assert cells[3] == f"{row['horizontal']['median_cm']:.2f}"
+    assert cells[0] == "40"
+    # Another algorithm on the map: conic-pose's 60 cm square is red too, its 2 cm one
+    # yellow-green.
+    p.select_option("#rp-algorithm", "conic-pose")
+    p.locator("#report-map-caption").get_by_text("conic-pose").wait_for()
+    p.wait_for_timeout(100)
+    light = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(light, (183, 213, 152), strict=True)), light
+    assert not _serious_violations(tab)
+    tab.shot("report-desktop")
+    # The files were read in the browser: no request carried them anywhere.
+    assert not [u for u in tab.urls if "report" in u and not u.endswith("/console/js/report.js")]
+    tab.assert_clean()
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.open("#/report")
+    phone.page.set_input_files("#rp-files", [str(report_json), str(jsonl)])
+    phone.page.locator("#report-message").get_by_text("40 results").wait_for()
+    assert not _serious_violations(phone)
+    phone.shot("report-phone")
+    phone.assert_clean()
+
+
+def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path: Path) -> None:
+    bad = tmp_path / "notes.json"
+    bad.write_text('{"hello": "world"}')
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    tab.open("#/report")
+    tab.page.set_input_files("#rp-files", str(bad))
+    tab.page.locator("#report-message").get_by_text("not an evaluation report.json").wait_for()
+    tab.assert_clean()

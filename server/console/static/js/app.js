@@ -1,11 +1,12 @@
 // The console's shell: sign-in, the hash router (#/buildings, #/b/<id>/level/<ordinal>,
-// #/frame, #/b/<id>/fixes) and the buildings list. Nothing secret is ever put in the URL.
+// #/frame, #/b/<id>/fixes, #/report) and the buildings list. Nothing secret is ever put in the URL.
 
 import { api, clearKey, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
 import { $, h, setMessage } from "./dom.js";
 import { showLevel } from "./level.js";
 import { showFrame } from "./frame.js";
 import { showFixes } from "./fixes.js";
+import { showReport } from "./report.js";
 
 const session = { scopes: [] };
 
@@ -133,7 +134,7 @@ async function route() {
   let hash = location.hash || "#/buildings";
   // A locate-only key gets the views that need no survey read: the others would only
   // show 403s.
-  if (!canSurvey() && !/^#\/frame(\/|$)/.test(hash)) {
+  if (!canSurvey() && !/^#\/(frame(\/|$)|report$)/.test(hash)) {
     history.replaceState(null, "", "#/frame");
     hash = "#/frame";
   }
@@ -147,6 +148,9 @@ async function route() {
   } else if ((m = hash.match(/^#\/frame(?:\/([^/]+))?$/))) {
     showView("view-frame");
     await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate(), canSurvey());
+  } else if (hash === "#/report") {
+    showView("view-report");
+    await showReport(canSurvey());
   } else {
     await showBuildings();
   }
