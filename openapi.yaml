@@ -4204,6 +4204,476 @@ paths:
                 $ref: '#/components/schemas/Problem'
           headers:
             Retry-After: *id001
+  /v1/buildings/{building_id}/levels/{ordinal}/floor-plan:
+    get:
+      tags:
+      - floor plans
+      summary: 'The level''s floor plan: image size and type, control points and their fit'
+      operationId: getFloorPlan
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: ordinal
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Ordinal
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/FloorPlanOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+    delete:
+      tags:
+      - floor plans
+      summary: Remove the level's floor plan (image and placement)
+      operationId: deleteFloorPlan
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: ordinal
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Ordinal
+      - name: If-Match
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: If-Match
+      responses:
+        '204':
+          description: Successful Response
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '412':
+          description: The resource changed (If-Match)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '428':
+          description: If-Match is required
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+  /v1/buildings/{building_id}/levels/{ordinal}/floor-plan/image:
+    put:
+      tags:
+      - floor plans
+      summary: Store the level's floor-plan image (PNG, JPEG or WebP)
+      description: Creates the floor plan (201) or replaces its image (200, If-Match required); a new
+        image drops the control points, which named the old one's pixels.
+      operationId: putFloorPlanImage
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: ordinal
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Ordinal
+      - name: If-Match
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: If-Match
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/FloorPlanOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '412':
+          description: The resource changed (If-Match)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '428':
+          description: If-Match is required
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          image/png:
+            schema:
+              type: string
+              format: binary
+          image/jpeg:
+            schema:
+              type: string
+              format: binary
+          image/webp:
+            schema:
+              type: string
+              format: binary
+    get:
+      tags:
+      - floor plans
+      summary: The level's floor-plan image, as uploaded
+      operationId: getFloorPlanImage
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: ordinal
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Ordinal
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            image/png:
+              schema:
+                type: string
+                format: binary
+            image/jpeg:
+              schema:
+                type: string
+                format: binary
+            image/webp:
+              schema:
+                type: string
+                format: binary
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+  /v1/buildings/{building_id}/levels/{ordinal}/floor-plan/placement:
+    put:
+      tags:
+      - floor plans
+      summary: Place the image on the level by two or more control points
+      description: '`similarity` (rotation, one scale, shift; two points or more) or `affine` (three points
+        or more, not on one line), fitted by least squares; the answer''s `fit` gives the pixel-to-metres
+        matrix and each point''s residual. If-Match required.'
+      operationId: putFloorPlanPlacement
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: ordinal
+        in: path
+        required: true
+        schema:
+          type: integer
+          title: Ordinal
+      - name: If-Match
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: If-Match
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PlacementIn'
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/FloorPlanOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '412':
+          description: The resource changed (If-Match)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '428':
+          description: If-Match is required
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /v1/ping:
     get:
       tags:
@@ -5170,18 +5640,35 @@ components:
       - cx
       - cy
       title: CameraPut
-    ControlPoint:
+    ControlPoint-Output:
       properties:
-        local:
-          $ref: '#/components/schemas/Point3'
-        wgs84:
-          $ref: '#/components/schemas/GeodeticPoint'
+        pixel:
+          items:
+            type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Pixel
+        position:
+          items:
+            type: number
+            maximum: 100000.0
+            minimum: -100000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Position
       additionalProperties: false
       type: object
       required:
-      - local
-      - wgs84
+      - pixel
+      - position
       title: ControlPoint
+      description: 'One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
+
+        and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame).'
     ControlPointResidual:
       properties:
         local:
@@ -5591,6 +6078,55 @@ components:
       - items
       - total
       title: FixPage
+    FloorPlanOut:
+      properties:
+        building_id:
+          type: string
+          title: Building Id
+        level:
+          type: integer
+          title: Level
+        media_type:
+          type: string
+          title: Media Type
+        width_px:
+          type: integer
+          title: Width Px
+        height_px:
+          type: integer
+          title: Height Px
+        bytes:
+          type: integer
+          title: Bytes
+        sha256:
+          type: string
+          title: Sha256
+        control_points:
+          items:
+            $ref: '#/components/schemas/ControlPoint-Output'
+          type: array
+          title: Control Points
+        fit:
+          anyOf:
+          - $ref: '#/components/schemas/PlacementFit'
+          - type: 'null'
+        updated_at:
+          type: string
+          format: date-time
+          title: Updated At
+      type: object
+      required:
+      - building_id
+      - level
+      - media_type
+      - width_px
+      - height_px
+      - bytes
+      - sha256
+      - control_points
+      - fit
+      - updated_at
+      title: FloorPlanOut
     GeoOut:
       properties:
         lat:
@@ -5743,7 +6279,7 @@ components:
         control_points:
           anyOf:
           - items:
-              $ref: '#/components/schemas/ControlPoint'
+              $ref: '#/components/schemas/server__api__survey_schemas__ControlPoint'
             type: array
             maxItems: 100
             minItems: 3
@@ -7341,6 +7877,71 @@ components:
       - y
       - z
       title: PhotodiodeOffset
+    PlacementFit:
+      properties:
+        model:
+          type: string
+          enum:
+          - similarity
+          - affine
+          title: Model
+        matrix:
+          items:
+            items:
+              type: number
+            type: array
+          type: array
+          title: Matrix
+        scale_m_per_px:
+          items:
+            type: number
+          type: array
+          title: Scale M Per Px
+        rotation_deg:
+          type: number
+          title: Rotation Deg
+        residuals_m:
+          items:
+            type: number
+          type: array
+          title: Residuals M
+        rms_m:
+          type: number
+          title: Rms M
+        redundancy:
+          type: integer
+          title: Redundancy
+      type: object
+      required:
+      - model
+      - matrix
+      - scale_m_per_px
+      - rotation_deg
+      - residuals_m
+      - rms_m
+      - redundancy
+      title: PlacementFit
+    PlacementIn:
+      properties:
+        control_points:
+          items:
+            $ref: '#/components/schemas/server__floorplans__schemas__ControlPoint'
+          type: array
+          maxItems: 32
+          minItems: 2
+          title: Control Points
+        model:
+          type: string
+          enum:
+          - similarity
+          - affine
+          title: Model
+          default: similarity
+      additionalProperties: false
+      type: object
+      required:
+      - control_points
+      title: PlacementIn
     Point3:
       properties:
         x:
@@ -8610,6 +9211,47 @@ components:
       - local
       - round_trip_m
       title: Wgs84ToLocal
+    server__api__survey_schemas__ControlPoint:
+      properties:
+        local:
+          $ref: '#/components/schemas/Point3'
+        wgs84:
+          $ref: '#/components/schemas/GeodeticPoint'
+      additionalProperties: false
+      type: object
+      required:
+      - local
+      - wgs84
+      title: ControlPoint
+    server__floorplans__schemas__ControlPoint:
+      properties:
+        pixel:
+          items:
+            type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Pixel
+        position:
+          items:
+            type: number
+            maximum: 100000.0
+            minimum: -100000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Position
+      additionalProperties: false
+      type: object
+      required:
+      - pixel
+      - position
+      title: ControlPoint
+      description: 'One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
+
+        and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame).'
     ProblemError:
       properties:
         loc:

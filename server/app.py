@@ -42,6 +42,7 @@ from server.errors import (
     install_error_handlers,
     problem_response,
 )
+from server.floorplans import endpoints as floorplans
 from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
@@ -152,6 +153,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             return settings.max_calibration_bytes
         if path.endswith((":import", "/rss-model:fit")):
             return settings.max_import_bytes
+        if path.endswith("/floor-plan/image"):
+            return settings.max_floor_plan_bytes
         return settings.max_json_bytes
 
     def body_media(path: str) -> tuple[str, ...]:
@@ -161,6 +164,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             return ("multipart/form-data",)
         if path.endswith("/locate/frame") or path.endswith("/references"):
             return ("application/json", "multipart/form-data")
+        if path.endswith("/floor-plan/image"):
+            return floorplans.IMAGE_MEDIA_TYPES
         return ("application/json",)
 
     # Innermost to outermost: the audit log of writes (once answered), Idempotency-Key (reads
@@ -195,7 +200,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_docs(app)
     for module in (health, buildings, lamps, cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
-    for module in (survey, camera_calibration, row_time, tracks):
+    for module in (survey, camera_calibration, row_time, tracks, floorplans):
         app.include_router(key_first(module.router))
     for router in operations.routers(settings):
         app.include_router(key_first(router))

@@ -54,6 +54,9 @@ class Settings(BaseSettings):
     max_image_bytes: int = 40_000_000
     max_image_pixels: int = 64_000_000
     max_jpeg_scans: int = Field(default=16, ge=1)
+    # A level's floor-plan image (stored in the database, read by every installer's console).
+    max_floor_plan_bytes: int = 10_000_000
+    max_floor_plan_pixels: int = 40_000_000
     max_list_limit: int = 1000
     # Camera intrinsics from a checkerboard: images per upload and the upload's bytes.
     max_calibration_images: int = 40

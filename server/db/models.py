@@ -236,6 +236,7 @@ class ChangeCounter(Base):
 
 # Reliability and privacy tables (idempotency, fix log, building privacy), kept in their own
 # module; imported here so Base.metadata always holds them.
+from server.db.floorplan_models import FloorPlanRecord  # noqa: E402, F401
 from server.db.ops_models import (  # noqa: E402, F401
     AuditRecord,
     BuildingPrivacy,
