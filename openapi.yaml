@@ -4204,6 +4204,69 @@ paths:
                 $ref: '#/components/schemas/Problem'
           headers:
             Retry-After: *id001
+  /v1/buildings/{building_id}/floor-plans:
+    get:
+      tags:
+      - floor plans
+      summary: The building's floor plans, one per level that has one (lowest ordinal first)
+      operationId: listFloorPlans
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Page_FloorPlanOut_'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
   /v1/buildings/{building_id}/levels/{ordinal}/floor-plan:
     get:
       tags:
@@ -7735,6 +7798,21 @@ components:
       - items
       - total
       title: Page[CameraOut]
+    Page_FloorPlanOut_:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/FloorPlanOut'
+          type: array
+          title: Items
+        total:
+          type: integer
+          title: Total
+      type: object
+      required:
+      - items
+      - total
+      title: Page[FloorPlanOut]
     Page_KeyOut_:
       properties:
         items:

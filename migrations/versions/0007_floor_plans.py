@@ -25,6 +25,7 @@ def upgrade() -> None:
     sa.Column('width_px', sa.Integer(), nullable=False),
     sa.Column('height_px', sa.Integer(), nullable=False),
     sa.Column('image', sa.LargeBinary(), nullable=False),
+    sa.Column('size_bytes', sa.Integer(), nullable=False),
     sa.Column('sha256', sa.String(length=64), nullable=False),
     sa.Column('control_points', sa.JSON(), nullable=False),
     sa.Column('model', sa.String(length=16), nullable=True),

@@ -28,7 +28,9 @@ class FloorPlanRecord(Base):
     media_type: Mapped[str] = mapped_column(String(32))
     width_px: Mapped[int] = mapped_column(Integer)
     height_px: Mapped[int] = mapped_column(Integer)
-    image: Mapped[bytes] = mapped_column(LargeBinary)
+    # Loaded only when the image itself is asked for (a list of plans reads none).
+    image: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    size_bytes: Mapped[int] = mapped_column(Integer)
     sha256: Mapped[str] = mapped_column(String(64))
     control_points: Mapped[list[Any]] = mapped_column(JSON)
     model: Mapped[str | None] = mapped_column(String(16), nullable=True)

@@ -6,7 +6,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from server.db.floorplan_models import FloorPlanRecord
-from server.db.models import Level
+from server.db.models import Building, Level
 
 
 class FloorPlanRepository:
@@ -17,6 +17,16 @@ class FloorPlanRepository:
         return self.session.scalars(
             select(FloorPlanRecord).where(FloorPlanRecord.level_pk == level.id)
         ).first()
+
+    def for_building(self, building: Building) -> list[tuple[FloorPlanRecord, int]]:
+        """A level's plan is one of a handful: the list is never long enough to page."""
+        rows = self.session.execute(
+            select(FloorPlanRecord, Level.ordinal)
+            .join(Level, Level.id == FloorPlanRecord.level_pk)
+            .where(Level.building_pk == building.id)
+            .order_by(Level.ordinal)
+        ).all()
+        return [(plan, int(ordinal)) for plan, ordinal in rows]
 
     def add(self, row: FloorPlanRecord) -> FloorPlanRecord:
         self.session.add(row)

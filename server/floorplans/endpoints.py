@@ -25,9 +25,8 @@ from server.floorplans import schemas, service
 from server.services import admin
 from server.services.views import etag
 
-router = APIRouter(
-    prefix="/v1/buildings/{building_id}/levels/{ordinal}/floor-plan", tags=["floor plans"]
-)
+router = APIRouter(tags=["floor plans"])
+PLAN = "/v1/buildings/{building_id}/levels/{ordinal}/floor-plan"
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
 WRITE = (*AUTH, PreconditionFailed, PreconditionRequired)
@@ -51,7 +50,21 @@ async def image_body(request: Request, settings: SettingsDep, _: SurveyKey) -> b
 
 
 @router.get(
-    "",
+    "/v1/buildings/{building_id}/floor-plans",
+    response_model=schemas.Page[schemas.FloorPlanOut],
+    responses=responses(*AUTH),
+    summary="The building's floor plans, one per level that has one (lowest ordinal first)",
+)
+def list_floor_plans(building_id: str, session: SessionDep, _: SurveyKey) -> dict:
+    b = admin.get_building(session, building_id)
+    items = [
+        service.view(row, building_id, ordinal) for row, ordinal in service.list_all(session, b)
+    ]
+    return {"items": items, "total": len(items)}
+
+
+@router.get(
+    PLAN,
     response_model=schemas.FloorPlanOut,
     responses=responses(*AUTH),
     summary="The level's floor plan: image size and type, control points and their fit",
@@ -66,7 +79,7 @@ def get_floor_plan(
 
 
 @router.put(
-    "/image",
+    f"{PLAN}/image",
     response_model=schemas.FloorPlanOut,
     responses=responses(*WRITE, PayloadTooLarge, UnsupportedMediaType),
     summary="Store the level's floor-plan image (PNG, JPEG or WebP)",
@@ -91,7 +104,7 @@ def put_floor_plan_image(
 
 
 @router.get(
-    "/image",
+    f"{PLAN}/image",
     response_class=Response,
     responses={
         200: {
@@ -116,7 +129,7 @@ def get_floor_plan_image(
 
 
 @router.put(
-    "/placement",
+    f"{PLAN}/placement",
     response_model=schemas.FloorPlanOut,
     responses=responses(*WRITE),
     summary="Place the image on the level by two or more control points",
@@ -140,7 +153,7 @@ def put_floor_plan_placement(
 
 
 @router.delete(
-    "",
+    PLAN,
     status_code=status.HTTP_204_NO_CONTENT,
     responses=responses(*WRITE),
     summary="Remove the level's floor plan (image and placement)",

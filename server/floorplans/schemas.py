@@ -7,7 +7,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field
 
-from server.api.schemas import Request
+from server.api.schemas import Page, Request
+
+__all__ = ["ControlPoint", "FloorPlanOut", "Page", "PlacementFit", "PlacementIn"]
 
 #: Most control points a placement takes: a handful fix it, more only average the clicks.
 MAX_CONTROL_POINTS = 32

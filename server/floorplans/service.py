@@ -26,7 +26,7 @@ from sqlalchemy.orm import Session
 from server.db.base import utcnow
 from server.db.floorplan_models import FloorPlanRecord
 from server.db.floorplan_repositories import FloorPlanRepository
-from server.db.models import Level
+from server.db.models import Building, Level
 from server.errors import NotFound, PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.floorplans import schemas
 from server.services.views import check_if_match
@@ -154,12 +154,17 @@ def view(row: FloorPlanRecord, building_id: str, ordinal: int) -> dict[str, Any]
         "media_type": row.media_type,
         "width_px": row.width_px,
         "height_px": row.height_px,
-        "bytes": len(row.image),
+        "bytes": row.size_bytes,
         "sha256": row.sha256,
         "control_points": row.control_points,
         "fit": fit,
         "updated_at": row.updated_at,
     }
+
+
+def list_all(session: Session, building: Building) -> list[tuple[FloorPlanRecord, int]]:
+    """Every floor plan of the building with its level's ordinal, lowest ordinal first."""
+    return FloorPlanRepository(session).for_building(building)
 
 
 def get(session: Session, level: Level) -> FloorPlanRecord:
@@ -191,6 +196,7 @@ def put_image(
         "width_px": info.width,
         "height_px": info.height,
         "image": bytes(data),
+        "size_bytes": len(data),
         "sha256": hashlib.sha256(data).hexdigest(),
         "control_points": [],
         "model": None,

@@ -979,3 +979,97 @@ def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path
     tab.page.set_input_files("#rp-files", str(bad))
     tab.page.locator("#report-message").get_by_text("not an evaluation report.json").wait_for()
     tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- floor plan
+
+
+def test_a_floor_plan_image_placed_by_control_points_is_seen_by_every_installer(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    import cv2
+    import numpy as np
+
+    # A 400 x 300 px plan, white with a red room at pixels (50..120, 40..90); 2 cm per pixel,
+    # its top-left corner at (0, 6) m: x = 0.02 u, y = 6 - 0.02 v.
+    img = np.full((300, 400, 3), 255, np.uint8)
+    cv2.rectangle(img, (50, 40), (120, 90), (0, 0, 255), -1)
+    png = tmp_path / "plan.png"
+    png.write_bytes(cv2.imencode(".png", img)[1].tobytes())
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "fp", "name": "Plan"}).is_success
+        assert admin.post("/v1/buildings/fp/levels", json={"ordinal": 0, "short_name": "G"})
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/fp/level/0")
+    # The upload waits until the level's own plan (none) is known.
+    p.wait_for_selector("#floor-file:not([disabled])", state="attached")
+    assert "No floor plan" in p.inner_text("#floor-summary")
+    p.set_input_files("#floor-file", str(png))
+    p.locator("#floor-message").get_by_text("plan.png stored").wait_for()
+    assert "400 × 300 px PNG, not placed yet" in p.inner_text("#floor-summary")
+
+    # Point 1's pixel from a tap on the image, point 2's position from a tap on the plan.
+    p.click("#floor-points tbody tr:nth-child(1) input[data-key=u]")
+    thumb_k = float(p.eval_on_selector("#floor-thumb", "c => c.dataset.scale"))
+    p.click("#floor-thumb", position={"x": 100 * thumb_k, "y": 50 * thumb_k})
+    u = float(p.input_value("#floor-points tbody tr:nth-child(1) input[data-key=u]"))
+    assert abs(u - 100) <= 1 / thumb_k + 0.1
+    p.click("#floor-points tbody tr:nth-child(2) input[data-key=u]")
+    sx, sy = _on_screen(tab, "#level-plan", 2.0, 3.0)
+    p.click("#level-plan", position={"x": sx, "y": sy})
+    x = float(p.input_value("#floor-points tbody tr:nth-child(2) input[data-key=x]"))
+    scale = _view(tab, "#level-plan")[0]
+    assert abs(x - 2.0) <= 1.5 / scale
+    for row, values in ((1, (0, 0, 0, 6)), (2, (400, 300, 8, 0))):
+        for key, value in zip("uvxy", values, strict=True):
+            p.fill(f"#floor-points tbody tr:nth-child({row}) input[data-key={key}]", str(value))
+    with p.expect_response("**/floor-plan/placement") as answer:
+        p.click("#floor-place")
+    assert answer.value.status == 200
+    p.locator("#floor-summary").get_by_text("placed (similarity)").wait_for()
+    assert "only fix the fit" in p.inner_text("#floor-summary")
+    assert "2.00 cm per pixel" in p.inner_text("#floor-summary")
+
+    def red_room(t: Tab) -> tuple[int, int, int]:
+        t.page.wait_for_function(
+            "() => document.querySelector('#level-plan').dataset.floorPlan === 'placed'"
+        )
+        t.page.wait_for_timeout(100)
+        return _pixel(t, "#level-plan", *_on_screen(t, "#level-plan", 1.71, 4.69))
+
+    # The room is drawn where the fit puts it: pixel (85, 65) -> (1.7, 4.7) m.
+    r, g, b = red_room(tab)
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    # Nothing sticks out of the page (the point table scrolls within its panel).
+    assert p.evaluate("document.documentElement.scrollWidth <= innerWidth")
+    tab.shot("level-floor-plan-desktop")
+
+    # Stored by the service: another installer's tab shows the same plan.
+    other = tabs(PHONE, 2.0)
+    other.sign_in(ADMIN_KEY)
+    other.open("#/b/fp/level/0")
+    r, g, b = red_room(other)
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    other.shot("level-floor-plan-phone")
+
+    # A third point clicked half a metre off: every point's residual, and the RMS.
+    p.click("#floor-add-point")
+    for key, value in zip("uvxy", (400, 0, 8.5, 6), strict=True):
+        p.fill(f"#floor-points tbody tr:nth-child(3) input[data-key={key}]", str(value))
+    p.click("#floor-place")
+    p.locator("#floor-summary").get_by_text("RMS residual").wait_for()
+    residuals = p.locator("#floor-points tbody tr td.num").all_inner_texts()
+    assert len(residuals) == 3 and all(float(v) > 0 for v in residuals), residuals
+    assert float(residuals[2]) == max(float(v) for v in residuals)
+    assert not _serious_violations(tab)
+
+    # The other tab's copy is stale now: its removal is refused with the conflict message.
+    other.page.click("#floor-delete")
+    other.page.locator("#floor-message").get_by_text("Someone else changed").wait_for()
+    p.click("#floor-delete")
+    p.locator("#floor-message").get_by_text("Floor plan removed").wait_for()
+    p.wait_for_function("() => document.querySelector('#level-plan').dataset.floorPlan === 'none'")
+    tab.assert_clean()
+    other.assert_clean(allowed_statuses=(412,))

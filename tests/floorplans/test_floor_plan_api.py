@@ -188,3 +188,23 @@ def test_the_fit_recovers_a_known_affine_map_from_noisy_points() -> None:
     assert np.abs(fit.matrix - true).max() < 0.02
     assert 0.005 < fit.rms_m < 0.02  # the 1 cm noise shows in the residuals
     assert fit_placement(points, "similarity").rms_m > 5 * fit.rms_m  # a shear it cannot fit
+
+
+def test_the_building_lists_its_floor_plans(client) -> None:
+    _setup(client)
+    assert client.post("/v1/buildings/lab/levels", json={**LEVEL, "ordinal": 1, "short_name": "1"})
+    listed = client.get("/v1/buildings/lab/floor-plans")
+    assert listed.status_code == 200 and listed.json() == {"items": [], "total": 0}
+    for ordinal in (1, 0):
+        r = client.put(
+            f"/v1/buildings/lab/levels/{ordinal}/floor-plan/image",
+            content=_png(100 + ordinal, 80),
+            headers={"Content-Type": "image/png"},
+        )
+        assert r.status_code == 201, r.text
+    items = client.get("/v1/buildings/lab/floor-plans").json()["items"]
+    assert [(i["level"], i["width_px"]) for i in items] == [(0, 100), (1, 101)]
+    # Deleting a level deletes its floor plan.
+    assert client.delete("/v1/buildings/lab/levels/1", headers={"If-Match": "*"}).status_code == 204
+    assert [i["level"] for i in client.get("/v1/buildings/lab/floor-plans").json()["items"]] == [0]
+    assert_problem(client.get("/v1/buildings/nope/floor-plans"), 404)

@@ -26,9 +26,10 @@ export class ApiError extends Error {
 
 /**
  * Call the API. `body` is JSON unless it is FormData, a Blob or a string (sent as given with
- * `type`). Returns {data, etag, response}; throws ApiError for any non-2xx answer.
+ * `type`). Returns {data, etag, response} (`data` a Blob with `blob`); throws ApiError for
+ * any non-2xx answer.
  */
-export async function api(method, path, { body, type, ifMatch, accept, headers: extra } = {}) {
+export async function api(method, path, { body, type, ifMatch, accept, headers: extra, blob = false } = {}) {
   const headers = { "X-API-Key": getKey() || "", ...extra };
   let payload = body;
   if (body !== undefined && !(body instanceof FormData) && !(body instanceof Blob)
@@ -51,7 +52,9 @@ export async function api(method, path, { body, type, ifMatch, accept, headers: 
   const ctype = response.headers.get("Content-Type") || "";
   let data = null;
   if (response.status !== 204) {
-    data = ctype.includes("json") ? await response.json() : await response.text();
+    // `blob`: a binary answer (an image) when it succeeds; problems are JSON all the same.
+    if (blob && response.ok) data = await response.blob();
+    else data = ctype.includes("json") ? await response.json() : await response.text();
   }
   if (!response.ok) {
     const problem = data && typeof data === "object" ? data : { detail: String(data || "") };

@@ -5,6 +5,7 @@
 import { api, ApiError, enc, listAll } from "./api.js";
 import { $, download, fmt, h, setMessage, signalText, toast } from "./dom.js";
 import { Plan } from "./plan.js";
+import { leaveFloorPlan, showFloorPlan, takePosition, wireFloorPlan } from "./floorplan.js";
 
 const SEVERITY_RANK = { error: 3, warning: 2, info: 1 };
 const state = {
@@ -394,11 +395,17 @@ function wire() {
   wired = true;
   const canvas = $("#level-plan");
   state.plan = new Plan(canvas, {
-    onSelect: (lamp, x, y) => (lamp ? selectLamp(lamp.lamp_id) : placeNew(x, y)),
+    // A control point waiting for its position takes the tap first.
+    onSelect: (lamp, x, y) => {
+      if (takePosition(x, y)) return;
+      if (lamp) selectLamp(lamp.lamp_id);
+      else placeNew(x, y);
+    },
     onHover: showTip,
     onMove: moveLamp,
   });
   wireZoom(canvas.parentElement, state.plan);
+  wireFloorPlan();
   $("#lamp-form").addEventListener("submit", saveLamp);
   $("#lf-scheme").addEventListener("change", toggleScheme);
   $("#lamp-delete").addEventListener("click", deleteLamp);
@@ -430,6 +437,7 @@ export async function showLevel(buildingId, ordinal) {
   $("#lamp-form").hidden = true;
   $("#lamp-hint").hidden = false;
   $("#import-panel").hidden = true;
+  leaveFloorPlan(state.plan);
   $("#level-fixes-link").href = `#/b/${enc(buildingId)}/fixes`;
   setMessage(msg, "Loading…");
   try {
@@ -453,6 +461,7 @@ export async function showLevel(buildingId, ordinal) {
       performance.mark("plan-painted");
       runCheck();
     });
+    showFloorPlan(buildingId, ordinal, state.plan);
     refreshPlan({ tableLater: true });
     setMessage(msg, `${levelLamps().length} lamps on this level.`);
   } catch (err) {

@@ -37,6 +37,7 @@ export class Plan {
     this.lamps = [];
     this.fixes = [];
     this.cells = [];
+    this.floorPlan = null; // {image, matrix, width, height}: drawn under the grid
     this.selected = null;
     this.rotationDeg = null; // compass bearing of +y; null without a georeference
     this.scale = 50; // CSS pixels per metre
@@ -71,6 +72,16 @@ export class Plan {
     this.draw();
   }
 
+  /**
+   * The level's floor-plan image and its placement: `matrix` maps the image's pixel
+   * [u, v, 1] to building [x, y] metres (GET …/floor-plan's fit); null removes it.
+   */
+  setFloorPlan(floorPlan) {
+    this.floorPlan = floorPlan;
+    if (!this.fitted && floorPlan) this.fit();
+    this.draw();
+  }
+
   setGeoreference(geo) {
     this.rotationDeg = geo && Number.isFinite(geo.rotation_deg) ? geo.rotation_deg : null;
     this.draw();
@@ -92,7 +103,7 @@ export class Plan {
   /** Fit the lamps and fixes in view, with a margin. */
   fit() {
     const pts = [...this.lamps.map((l) => [l.position.x, l.position.y]),
-      ...this.fixes.map((f) => [f.x, f.y])];
+      ...this.fixes.map((f) => [f.x, f.y]), ...this.#floorCorners()];
     const w = this.canvas.clientWidth || 600;
     const hgt = this.canvas.clientHeight || 400;
     if (pts.length === 0) {
@@ -108,8 +119,32 @@ export class Plan {
     this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
     this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
     this.oy = hgt / 2 + ((y0 + y1) / 2) * this.scale;
-    this.fitted = this.lamps.length > 0;
+    this.fitted = this.lamps.length > 0 || this.floorPlan !== null;
     this.draw();
+  }
+
+  /** The floor plan's corners in building metres (none without a placed plan). */
+  #floorCorners() {
+    const fp = this.floorPlan;
+    if (!fp) return [];
+    const [[a, b, c], [d, e, f]] = fp.matrix;
+    return [[0, 0], [fp.width, 0], [0, fp.height], [fp.width, fp.height]]
+      .map(([u, v]) => [a * u + b * v + c, d * u + e * v + f]);
+  }
+
+  #floorImage() {
+    const fp = this.floorPlan;
+    if (!fp) return;
+    const [[a, b, c], [d, e, f]] = fp.matrix;
+    const k = this.scale;
+    const dpr = window.devicePixelRatio || 1;
+    // pixel -> metres -> screen: sx = ox + k x, sy = oy - k y.
+    this.ctx.save();
+    this.ctx.setTransform(dpr * k * a, -dpr * k * d, dpr * k * b, -dpr * k * e,
+      dpr * (this.ox + k * c), dpr * (this.oy - k * f));
+    this.ctx.globalAlpha = 0.75;
+    this.ctx.drawImage(fp.image, 0, 0);
+    this.ctx.restore();
   }
 
   zoom(factor, sx = this.canvas.clientWidth / 2, sy = this.canvas.clientHeight / 2) {
@@ -169,6 +204,7 @@ export class Plan {
     ctx.clearRect(0, 0, w, hgt);
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, hgt);
+    this.#floorImage();
     this.#grid(w, hgt);
     for (const c of this.cells) {
       const [x, y] = this.toScreen(c.x0, c.y0 + c.size);
@@ -183,6 +219,7 @@ export class Plan {
     Object.assign(this.canvas.dataset, {
       scale: this.scale.toFixed(4), ox: this.ox.toFixed(2), oy: this.oy.toFixed(2),
       lamps: String(this.lamps.length), fixes: String(this.fixes.length),
+      floorPlan: this.floorPlan ? "placed" : "none",
       paintMs: (performance.now() - t0).toFixed(2),
     });
     this.canvas.dispatchEvent(new CustomEvent("plan-drawn", { detail: { lamps: this.lamps.length } }));
