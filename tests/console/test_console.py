@@ -121,18 +121,12 @@ def test_the_page_itself_cannot_reach_another_host(tabs: Any) -> None:
 # --------------------------------------------------------------------------- sign-in
 
 
-def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_of_urls(
+def test_sign_in_refuses_an_unknown_key_and_keeps_the_key_out_of_urls(
     tabs: Any, live: Live
 ) -> None:
     tab = tabs()
     tab.open()
-    tab.page.fill("#signin-key", live.locate_key)
-    tab.page.click("#signin-form button[type=submit]")
     msg = tab.page.locator("#signin-message")
-    msg.get_by_text("only the locate scope").wait_for()
-    assert tab.page.is_visible("#view-signin")
-    assert tab.page.evaluate("sessionStorage.getItem('onelamp.apiKey')") is None
-
     tab.page.fill("#signin-key", "olk.key_000000000000.not-a-real-secret-at-all")
     tab.page.click("#signin-form button[type=submit]")
     msg.get_by_text("does not know this key").wait_for()
@@ -143,6 +137,48 @@ def test_sign_in_refuses_a_locate_key_and_an_unknown_key_and_keeps_the_key_out_o
     assert not [u for u in tab.urls if ADMIN_KEY in u or live.locate_key in u]
     tab.shot("signin-after-desktop")
     tab.assert_clean(allowed_statuses=(401,))
+
+
+def test_a_locate_key_gets_the_frame_inspector_only(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    root, line = chen
+    tab = tabs()
+    p = tab.page
+    tab.open()
+    p.fill("#signin-key", live.locate_key)
+    p.click("#signin-form button[type=submit]")
+    # Every survey view is out of reach: the console opens the inspector instead.
+    p.wait_for_selector("#view-frame:not([hidden])")
+    assert "(frame inspector only)" in p.inner_text("#who")
+    assert not p.is_visible("#nav a[href='#/buildings']")
+    p.locator("#frame-message").get_by_text("locate scope only").wait_for()
+    tab.open("#/buildings")
+    p.wait_for_function("() => location.hash === '#/frame'")
+    assert p.is_visible("#view-frame") and not p.is_visible("#view-buildings")
+    # The ids are typed (a locate key may list neither buildings nor cameras).
+    assert not p.is_visible("#ff-building") and p.is_visible("#ff-building-id")
+    p.locator("#view-frame").get_by_label("Building id").fill(line["meta"]["building_id"])
+    p.locator("#view-frame").get_by_label("Camera id").fill(line["meta"]["camera_id"])
+    for k, v in line["meta"]["orientation"]["euler_deg"].items():
+        p.fill(f"#ff-{k}", str(v))
+    p.fill("#ff-height", str(line["meta"]["receiver_height_m"]))
+    p.set_input_files("#ff-image", str(root / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    body = answer.value.json()
+    assert answer.value.status == 200, body
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
+    p.wait_for_function("() => document.querySelector('#frame-plan').dataset.fixes !== '0'")
+    assert p.eval_on_selector("#frame-plan", "c => c.dataset.lamps") == "0"
+    assert f"x {body['position']['x']:.3f} m" in p.inner_text("#fix-caption")
+    # No survey route was asked: the only 403 is none at all.
+    assert not [u for u in tab.urls if "/v1/buildings" in u or "/v1/cameras" in u], tab.urls
+    assert not [u for u in tab.urls if live.locate_key in u]
+    assert not _serious_violations(tab)
+    tab.shot("frame-locate-key-desktop")
+    tab.assert_clean()
 
 
 def test_a_survey_key_surveys_but_is_told_the_inspector_needs_locate(tabs: Any, live: Live) -> None:
@@ -462,6 +498,8 @@ def test_the_frame_inspector_overlays_the_detection_and_places_the_fix(
     assert items.count() == 1 + len(body["unidentified"])
     first = items.nth(0).inner_text()
     assert "lamp L-017, identified" in first and "ITF 47" in first and "decode score" in first
+    # An ITF code has no competing reading: no margin, said so.
+    assert body["lamps"][0]["decode_margin"] is None and "margin: no runner-up" in first
 
     # The overlay's outline and centre sit on the lamp where the renderer put it.
     scale = float(tab.page.eval_on_selector("#frame-canvas", "c => c.dataset.scale"))
@@ -494,6 +532,51 @@ def test_the_frame_inspector_overlays_the_detection_and_places_the_fix(
     phone.assert_clean()
 
 
+def test_the_inspector_shows_each_detection_s_decode_margin(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    # A PWM frame (cheng2024, 2000 Hz) in a building with a second lamp at 2400 Hz: the
+    # reading has a runner-up, and the margin over it is shown as the API states it.
+    simulate("cheng2024", tmp_path, seed=5, frames=True, limit=1)
+    sc = json.loads((tmp_path / "scenario.json").read_text())
+    line = json.loads((tmp_path / "truth.jsonl").read_text().splitlines()[0])
+    bid, cam = sc["building"]["building_id"], sc["camera"]
+    decoy = {
+        **sc["lamps"][0],
+        "lamp_id": "DECOY",
+        "position": {"x": 30.0, "y": 30.0, "z": 3.0},
+        "modulation": {"scheme": "pwm", "frequency_hz": 2400.0, "duty": 0.5},
+    }
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json=sc["building"]).status_code == 201
+        assert admin.post(f"/v1/buildings/{bid}/levels", json=sc["levels"][0]).status_code == 201
+        for lamp in [*sc["lamps"], decoy]:
+            assert admin.post(f"/v1/buildings/{bid}/lamps", json=lamp).status_code == 201
+        assert admin.post("/v1/cameras", json=cam).status_code == 201
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open(f"#/frame/{bid}")
+    p.wait_for_selector(f"#ff-camera option[value={cam['camera_id']}]", state="attached")
+    p.select_option("#ff-building", bid)
+    p.select_option("#ff-camera", cam["camera_id"])
+    for k, v in line["meta"]["orientation"]["euler_deg"].items():
+        p.fill(f"#ff-{k}", str(v))
+    p.set_input_files("#ff-image", str(tmp_path / line["file"]))
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.click("#frame-form button[type=submit]")
+    body = answer.value.json()
+    assert answer.value.status == 200, body
+    margin = body["lamps"][0]["decode_margin"]
+    assert margin is not None and margin > 0, body["lamps"]
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    first = p.locator("#detections li").nth(0).inner_text()
+    assert "lamp L-1, identified" in first
+    assert f"margin {margin:.1f} nats over the runner-up" in first, first
+    tab.shot("frame-margin-desktop")
+    tab.assert_clean()
+
+
 # --------------------------------------------------------------------------- scale
 
 
@@ -518,7 +601,10 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
     timings = []
     tab.open("#/b/big/level/0")
     for _ in range(3):
-        # A fresh document each time (the key stays in the tab's sessionStorage).
+        # A fresh document each time (the key stays in the tab's sessionStorage), once the
+        # previous page's survey check is done: a check still running on the service nearly
+        # triples the paint (tests/benchmarks/bench_console_paint.py measures that case).
+        tab.page.locator("#check-summary").get_by_text("lamps").wait_for(timeout=30_000)
         tab.page.reload()
         tab.page.wait_for_function(
             "() => performance.getEntriesByName('plan-painted').length > 0", timeout=30_000
@@ -527,6 +613,8 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
         timings.append(
             tab.page.evaluate("performance.getEntriesByName('plan-painted')[0].startTime")
         )
+        # The check goes out only after the plan is on screen.
+        assert tab.page.evaluate(_CHECK_AFTER_PAINT_JS), "survey:check was sent before the paint"
     # A benchmark print, not a timed assertion (the machine is shared).
     print(
         f"\nfirst meaningful paint, level with 500 lamps (navigation start -> plan on screen): "
@@ -560,6 +648,12 @@ def test_first_paint_of_a_level_with_500_lamps(tabs: Any, live: Live) -> None:
     tab.shot("level-2000-desktop")
     tab.assert_clean()
 
+
+_CHECK_AFTER_PAINT_JS = """() => {
+  const painted = performance.getEntriesByName('plan-painted')[0].startTime;
+  const checks = performance.getEntriesByType('resource').filter((e) => e.name.includes('survey:check'));
+  return checks.every((e) => e.startTime >= painted);
+}"""
 
 _PAN_ZOOM_JS = """async () => {
   const c = document.querySelector('#level-plan');
@@ -786,3 +880,196 @@ def test_the_north_arrow_follows_the_georeference(tabs: Any, live: Live) -> None
     light = _pixel(tab, "#level-plan", cx + 13, cy - 4)
     assert max(dark) < 80 and min(light) > 200, (dark, light)
     tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- evaluation report
+
+
+def _eval_files(root: Path) -> tuple[Path, Path]:
+    """A report.json and results.jsonl written by the evaluator's own code: 20 frames on a
+    grid from (0.05, 0.05) m with 1 cm error (auto) and 20 from (2.05, 2.05) m with 30 cm,
+    conic-pose twice as wrong."""
+    from client.evaluate.records import EstimateResult, FrameResult
+    from client.evaluate.report import build_report, write_report
+
+    results = []
+    for i in range(40):
+        base, err = (0.05, 0.01) if i < 20 else (2.05, 0.30)
+        tx, ty = base + 0.1 * (i % 5), base + 0.1 * (i % 20 // 5)
+        estimates = tuple(
+            EstimateResult(name, (tx + k * err, ty, 1.0), 0.5, k * err, k * err)
+            for name, k in (("auto", 1), ("conic-pose", 2))
+        )
+        results.append(
+            FrameResult(
+                f"f{i:02d}", "best", "all", "features", {}, (tx, ty, 1.0), True, estimates=estimates
+            )
+        )
+    report_json, _ = write_report(build_report(results, meta={"dataset_name": "two-rooms"}), root)
+    jsonl = root / "results.jsonl"
+    jsonl.write_text("".join(json.dumps(r.to_json()) + "\n" for r in results))
+    return report_json, jsonl
+
+
+def test_the_report_view_draws_the_error_cdf_and_the_error_map(tabs: Any, tmp_path: Path) -> None:
+    report_json, jsonl = _eval_files(tmp_path)
+    report = json.loads(report_json.read_text())
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/report")
+    p.wait_for_selector("#view-report:not([hidden])")
+    p.set_input_files("#rp-files", [str(report_json), str(jsonl)])
+    p.locator("#report-message").get_by_text("results.jsonl: 40 results").wait_for()
+    p.wait_for_function("() => Number(document.querySelector('#report-plan').dataset.cells) > 0")
+    cdf = p.eval_on_selector(
+        "#report-cdf", "c => ({...c.dataset, w: c.clientWidth, h: c.clientHeight})"
+    )
+    assert cdf["curves"] == "auto:40,conic-pose:40"
+
+    # The auto CDF climbs from 0 to 0.5 at 1 cm (half the errors are 1 cm): the curve's
+    # colour is there, a quarter of the way up.
+    top, pad_l, pad_r = float(cdf["top"]), float(cdf["padL"]), float(cdf["padR"])
+    pad_t, pad_b = float(cdf["padT"]), float(cdf["padB"])
+    sx = pad_l + 1.0 / top * (cdf["w"] - pad_l - pad_r)
+    sy = cdf["h"] - pad_b - 0.25 * (cdf["h"] - pad_t - pad_b)
+    assert _pixel(tab, "#report-cdf", sx, sy) == (11, 87, 208)
+
+    # The map: the 1 cm square is green, the 30 cm square red, each where its frames were.
+    p.wait_for_timeout(100)
+    green = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    red = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 2.235, 2.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(green, (131, 184, 142), strict=True)), green
+    assert all(abs(a - b) <= 8 for a, b in zip(red, (221, 126, 126), strict=True)), red
+
+    # The table is report.json's, row for row.
+    row = next(r for r in report["rows"] if r["grouping"] == [] and r["algorithm"] == "auto")
+    cells = p.locator("#report-table tr[data-algorithm=auto] td").all_inner_texts()
+    assert cells[3] == f"{row['horizontal']['median_cm']:.2f}"
+    assert cells[0] == "40"
+    # Another algorithm on the map: conic-pose's 60 cm square is red too, its 2 cm one
+    # yellow-green.
+    p.select_option("#rp-algorithm", "conic-pose")
+    p.locator("#report-map-caption").get_by_text("conic-pose").wait_for()
+    p.wait_for_timeout(100)
+    light = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(light, (183, 213, 152), strict=True)), light
+    assert not _serious_violations(tab)
+    tab.shot("report-desktop")
+    # The files were read in the browser: no request carried them anywhere.
+    assert not [u for u in tab.urls if "report" in u and not u.endswith("/console/js/report.js")]
+    tab.assert_clean()
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.open("#/report")
+    phone.page.set_input_files("#rp-files", [str(report_json), str(jsonl)])
+    phone.page.locator("#report-message").get_by_text("40 results").wait_for()
+    assert not _serious_violations(phone)
+    phone.shot("report-phone")
+    phone.assert_clean()
+
+
+def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path: Path) -> None:
+    bad = tmp_path / "notes.json"
+    bad.write_text('{"hello": "world"}')
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    tab.open("#/report")
+    tab.page.set_input_files("#rp-files", str(bad))
+    tab.page.locator("#report-message").get_by_text("not an evaluation report.json").wait_for()
+    tab.assert_clean()
+
+
+# --------------------------------------------------------------------------- floor plan
+
+
+def test_a_floor_plan_image_placed_by_control_points_is_seen_by_every_installer(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    import cv2
+    import numpy as np
+
+    # A 400 x 300 px plan, white with a red room at pixels (50..120, 40..90); 2 cm per pixel,
+    # its top-left corner at (0, 6) m: x = 0.02 u, y = 6 - 0.02 v.
+    img = np.full((300, 400, 3), 255, np.uint8)
+    cv2.rectangle(img, (50, 40), (120, 90), (0, 0, 255), -1)
+    png = tmp_path / "plan.png"
+    png.write_bytes(cv2.imencode(".png", img)[1].tobytes())
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "fp", "name": "Plan"}).is_success
+        assert admin.post("/v1/buildings/fp/levels", json={"ordinal": 0, "short_name": "G"})
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/fp/level/0")
+    # The upload waits until the level's own plan (none) is known.
+    p.wait_for_selector("#floor-file:not([disabled])", state="attached")
+    assert "No floor plan" in p.inner_text("#floor-summary")
+    p.set_input_files("#floor-file", str(png))
+    p.locator("#floor-message").get_by_text("plan.png stored").wait_for()
+    assert "400 × 300 px PNG, not placed yet" in p.inner_text("#floor-summary")
+
+    # Point 1's pixel from a tap on the image, point 2's position from a tap on the plan.
+    p.click("#floor-points tbody tr:nth-child(1) input[data-key=u]")
+    thumb_k = float(p.eval_on_selector("#floor-thumb", "c => c.dataset.scale"))
+    p.click("#floor-thumb", position={"x": 100 * thumb_k, "y": 50 * thumb_k})
+    u = float(p.input_value("#floor-points tbody tr:nth-child(1) input[data-key=u]"))
+    assert abs(u - 100) <= 1 / thumb_k + 0.1
+    p.click("#floor-points tbody tr:nth-child(2) input[data-key=u]")
+    sx, sy = _on_screen(tab, "#level-plan", 2.0, 3.0)
+    p.click("#level-plan", position={"x": sx, "y": sy})
+    x = float(p.input_value("#floor-points tbody tr:nth-child(2) input[data-key=x]"))
+    scale = _view(tab, "#level-plan")[0]
+    assert abs(x - 2.0) <= 1.5 / scale
+    for row, values in ((1, (0, 0, 0, 6)), (2, (400, 300, 8, 0))):
+        for key, value in zip("uvxy", values, strict=True):
+            p.fill(f"#floor-points tbody tr:nth-child({row}) input[data-key={key}]", str(value))
+    with p.expect_response("**/floor-plan/placement") as answer:
+        p.click("#floor-place")
+    assert answer.value.status == 200
+    p.locator("#floor-summary").get_by_text("placed (similarity)").wait_for()
+    assert "only fix the fit" in p.inner_text("#floor-summary")
+    assert "2.00 cm per pixel" in p.inner_text("#floor-summary")
+
+    def red_room(t: Tab) -> tuple[int, int, int]:
+        t.page.wait_for_function(
+            "() => document.querySelector('#level-plan').dataset.floorPlan === 'placed'"
+        )
+        t.page.wait_for_timeout(100)
+        return _pixel(t, "#level-plan", *_on_screen(t, "#level-plan", 1.71, 4.69))
+
+    # The room is drawn where the fit puts it: pixel (85, 65) -> (1.7, 4.7) m.
+    r, g, b = red_room(tab)
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    # Nothing sticks out of the page (the point table scrolls within its panel).
+    assert p.evaluate("document.documentElement.scrollWidth <= innerWidth")
+    tab.shot("level-floor-plan-desktop")
+
+    # Stored by the service: another installer's tab shows the same plan.
+    other = tabs(PHONE, 2.0)
+    other.sign_in(ADMIN_KEY)
+    other.open("#/b/fp/level/0")
+    r, g, b = red_room(other)
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    other.shot("level-floor-plan-phone")
+
+    # A third point clicked half a metre off: every point's residual, and the RMS.
+    p.click("#floor-add-point")
+    for key, value in zip("uvxy", (400, 0, 8.5, 6), strict=True):
+        p.fill(f"#floor-points tbody tr:nth-child(3) input[data-key={key}]", str(value))
+    p.click("#floor-place")
+    p.locator("#floor-summary").get_by_text("RMS residual").wait_for()
+    residuals = p.locator("#floor-points tbody tr td.num").all_inner_texts()
+    assert len(residuals) == 3 and all(float(v) > 0 for v in residuals), residuals
+    assert float(residuals[2]) == max(float(v) for v in residuals)
+    assert not _serious_violations(tab)
+
+    # The other tab's copy is stale now: its removal is refused with the conflict message.
+    other.page.click("#floor-delete")
+    other.page.locator("#floor-message").get_by_text("Someone else changed").wait_for()
+    p.click("#floor-delete")
+    p.locator("#floor-message").get_by_text("Floor plan removed").wait_for()
+    p.wait_for_function("() => document.querySelector('#level-plan').dataset.floorPlan === 'none'")
+    tab.assert_clean()
+    other.assert_clean(allowed_statuses=(412,))

@@ -10,7 +10,8 @@ import { wireZoom } from "./level.js";
 
 const PREVIEW_MAX_PX = 1280;
 const OVERLAY = { identified: "#00e676", unidentified: "#ff9100", beacon: "#40c4ff", stripes: "#ffea00" };
-const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null };
+const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null,
+  readOnly: false };
 
 /** Open the inspector on a logged fix's features (the fix log keeps them, never the frame). */
 export function inspectFeatures(features, when) {
@@ -97,13 +98,17 @@ function drawDetection(ctx, det, map, view, axis) {
 /** Every detection of an answer (or of a 422's problem body), numbered. */
 export function detectionsOf(body) {
   const out = [];
+  // The margin rides on the answer's `lamps` (the echoed features are a /v1/locate body).
+  const margins = new Map((body?.lamps || []).map((l) => [l.lamp_id, l.decode_margin]));
   for (const o of body?.features?.observations || []) {
     out.push({ identified: true, label: o.lamp_id, center_px: o.center_px, ellipse: o.ellipse,
-      beacon_px: o.beacon_px, signal: o.signal, decode_score: o.decode_score });
+      beacon_px: o.beacon_px, signal: o.signal, decode_score: o.decode_score,
+      decode_margin: margins.get(o.lamp_id) });
   }
   for (const u of body?.unidentified || []) {
     out.push({ identified: false, label: u.reason, center_px: u.center_px, signal: u.signal,
-      decode_score: u.decode_score, candidates: u.candidates || [], reason: u.reason });
+      decode_score: u.decode_score, decode_margin: u.decode_margin, candidates: u.candidates || [],
+      reason: u.reason });
   }
   out.forEach((d, i) => { d.n = i + 1; });
   return out;
@@ -115,6 +120,11 @@ function detectionText(d) {
   else parts.push(`not used: ${d.reason}`);
   parts.push(` · signal ${d.signal ? signalText(d.signal) : "unread"}`);
   if (d.decode_score !== null && d.decode_score !== undefined) parts.push(` · decode score ${fmt(d.decode_score, 2)}`);
+  // No margin: no second registered signal competed (an ITF code, a building's only frequency).
+  if (d.decode_margin !== undefined && d.signal) {
+    parts.push(d.decode_margin === null ? " · margin: no runner-up"
+      : ` · margin ${fmt(d.decode_margin, 1)} nats over the runner-up`);
+  }
   parts.push(` · centre (${fmt(d.center_px[0], 1)}, ${fmt(d.center_px[1], 1)}) px`);
   if (d.ellipse) parts.push(` · outline ${fmt(d.ellipse.major_px, 1)} × ${fmt(d.ellipse.minor_px, 1)} px`);
   if (d.identified) parts.push(d.beacon_px ? " · beacon found" : " · no beacon");
@@ -228,7 +238,8 @@ function fixMarker(est, color, small = false) {
 }
 
 async function showLamps(buildingId, ordinal) {
-  const lamps = await lampsOf(buildingId);
+  // A locate-only key may not read the lamps: the plan shows the fix on the bare grid.
+  const lamps = state.readOnly ? [] : await lampsOf(buildingId);
   state.plan.fitted = false;
   state.plan.setLamps(lamps.filter((l) => l.level === ordinal).map((l) => ({ ...l, severity: "ok" })));
 }
@@ -254,9 +265,30 @@ async function showFix(body, buildingId) {
     ...(body.failed || []).map((f) => h("li", { class: "sev-warning" }, `failed · ${f.algorithm}: ${f.reason}`)));
 }
 
+/** Lists to choose the building and camera from, or (a locate-only key, which may list
+ * neither) fields to type their ids into. */
+function idFields(readOnly) {
+  for (const [what, name] of [["building", "Building"], ["camera", "Camera"]]) {
+    const select = $(`#ff-${what}`);
+    const typed = $(`#ff-${what}-id`);
+    select.hidden = readOnly;
+    select.required = !readOnly;
+    typed.hidden = !readOnly;
+    typed.required = readOnly;
+    const label = $(`#ff-${what}-label`);
+    label.htmlFor = readOnly ? typed.id : select.id;
+    label.textContent = readOnly ? `${name} id` : name;
+  }
+}
+
+function chosen(form, what) {
+  return (state.readOnly ? form.querySelector(`#ff-${what}-id`).value.trim()
+    : form.querySelector(`#ff-${what}`).value);
+}
+
 function metaOf(form) {
-  const meta = { building_id: form.querySelector("#ff-building").value,
-    camera_id: form.querySelector("#ff-camera").value,
+  const meta = { building_id: chosen(form, "building"),
+    camera_id: chosen(form, "camera"),
     algorithm: form.querySelector("#ff-algorithm").value };
   const height = form.querySelector("#ff-height").value;
   if (height !== "") meta.receiver_height_m = Number(height);
@@ -303,7 +335,7 @@ async function submit(ev) {
 }
 
 let wired = false;
-export async function showFrame(buildingId, canLocate) {
+export async function showFrame(buildingId, canLocate, canSurvey = true) {
   const msg = $("#frame-message");
   if (!wired) {
     wired = true;
@@ -311,9 +343,17 @@ export async function showFrame(buildingId, canLocate) {
     wireZoom($("#frame-plan").parentElement, state.plan);
     $("#frame-form").addEventListener("submit", submit);
   }
+  state.readOnly = !canSurvey;
+  idFields(state.readOnly);
   if (!canLocate) {
     setMessage(msg, "This key holds the survey scope only: the inspector can show frames once " +
       "signed in with an admin key or one that also holds locate.", "error");
+  }
+  if (state.readOnly) {
+    if (buildingId) $("#ff-building-id").value = buildingId;
+    setMessage(msg, "This key holds the locate scope only: type the building and camera ids. " +
+      "The fix is drawn without the building's lamps, which only a survey key may read.");
+    return;
   }
   try {
     const [buildings, cameras] = await Promise.all([listAll("/v1/buildings"), listAll("/v1/cameras")]);
