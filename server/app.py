@@ -20,20 +20,19 @@ from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import (
     audit,
-    buildings,
     calibrations,
     camera_calibration,
     cameras,
     frames,
     health,
     keys,
-    lamps,
     locate,
     row_time,
     survey,
 )
 from server.api.routing import KeyFirstRoute, key_first
 from server.api.slow_clients import BodyDeadline
+from server.buildings import endpoints as buildings
 from server.console import router as console_router
 from server.db.session import make_engine, make_session_factory
 from server.errors import (
@@ -193,7 +192,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # routes added to the app itself included.
     app.router.route_class = KeyFirstRoute
     install_docs(app)
-    for module in (health, buildings, lamps, cameras, calibrations, keys, audit, locate, frames):
+    app.include_router(key_first(health.router))
+    for router in (buildings.router, buildings.lamps_router):
+        app.include_router(key_first(router))
+    for module in (cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
     for module in (survey, camera_calibration, row_time, tracks):
         app.include_router(key_first(module.router))

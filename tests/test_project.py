@@ -83,6 +83,28 @@ def test_positioning_and_vision_import_no_web_or_database() -> None:
             assert not forbidden.search(path.read_text()), path
 
 
+# Domain packages laid out as endpoints / service / domain / schemas (docs/architecture.md#layers).
+DOMAIN_PACKAGES = ("buildings",)
+
+
+@pytest.mark.parametrize("package", DOMAIN_PACKAGES)
+def test_domain_services_speak_no_http_and_take_no_bodies(package: str) -> None:
+    """Only a domain's ``endpoints`` speak HTTP; its service and domain values import no web
+    framework, no request or response schema (its own or ``server.api``'s) and no routes."""
+    web = re.compile(
+        rf"^\s*(from|import)\s+(fastapi|starlette|server\.api\b"
+        rf"|server\.{package}\.(schemas|endpoints)\b"
+        rf"|server\.{package} import .*\b(schemas|endpoints)\b)",
+        re.M,
+    )
+    root = ROOT / "server" / package
+    assert {p.name for p in root.glob("*.py")} >= {"endpoints.py", "service.py", "schemas.py"}
+    for path in root.glob("*.py"):
+        if path.name in ("endpoints.py", "schemas.py"):
+            continue
+        assert not web.search(path.read_text()), path.relative_to(ROOT).as_posix()
+
+
 def test_client_never_imports_server() -> None:
     pattern = re.compile(r"^\s*(from|import)\s+server\b", re.M)
     for path in (ROOT / "client").rglob("*.py"):

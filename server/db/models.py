@@ -119,6 +119,48 @@ class Lamp(TimestampMixin, Base):
     building: Mapped[Building] = relationship(back_populates="lamps")
     level: Mapped[Level] = relationship()
 
+    # The nested parts of the lamp as the API shows them (docs/api.md#data-model), so the
+    # response model reads the row directly (server/buildings/schemas.LampOut).
+
+    @property
+    def position(self) -> dict[str, float]:
+        return {"x": self.x, "y": self.y, "z": self.z}
+
+    @property
+    def normal(self) -> list[float]:
+        return [self.normal_x, self.normal_y, self.normal_z]
+
+    @property
+    def modulation(self) -> dict[str, Any]:
+        if self.modulation_scheme == "pwm":
+            return {"scheme": "pwm", "frequency_hz": self.pwm_frequency_hz, "duty": self.pwm_duty}
+        return {
+            "scheme": "itf",
+            "code": self.itf_code,
+            "unit_hz": self.itf_unit_hz,
+            "wide_ratio": self.itf_wide_ratio,
+            "quiet_units": self.itf_quiet_units,
+        }
+
+    @property
+    def beacon(self) -> dict[str, Any] | None:
+        if self.beacon_dx is None or self.beacon_dy is None:
+            return None
+        return {
+            "offset_m": {"x": self.beacon_dx, "y": self.beacon_dy},
+            "diameter_m": self.beacon_diameter_m,
+        }
+
+    @property
+    def survey(self) -> dict[str, Any] | None:
+        if not (self.surveyed_by or self.surveyed_at or self.position_sigma_m is not None):
+            return None
+        return {
+            "surveyed_by": self.surveyed_by,
+            "surveyed_at": self.surveyed_at,
+            "position_sigma_m": self.position_sigma_m,
+        }
+
 
 class CameraProfile(TimestampMixin, Base):
     __tablename__ = "camera_profiles"

@@ -16,9 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from server.positioning.types import ChenCalibration, Lamp, RssModel
+from server.positioning.types import ChenCalibration, Lamp
 
 
 @dataclass(frozen=True)
@@ -140,42 +138,3 @@ class LampCache:
             self._confirmed.clear()
             self._inputs.clear()
             self._inputs_epoch = None
-
-
-def lamp_model_from_columns(
-    *,
-    x: float,
-    y: float,
-    z: float,
-    diameter_m: float | None,
-    normal: tuple[float, float, float],
-    lambertian_order: float | None,
-    rss_model: dict | None,
-    beacon_dx: float | None,
-    beacon_dy: float | None,
-    beacon_diameter_m: float | None,
-    position_sigma_m: float | None,
-) -> Lamp:
-    rss = None
-    if rss_model:
-        rss = RssModel(
-            form=rss_model["form"],
-            lambertian_order=float(rss_model["lambertian_order"]),
-            c=rss_model.get("c"),
-            a=rss_model.get("a"),
-            receiver_exponent=float(rss_model.get("receiver_exponent") or 1.0),
-            sigma_rel=rss_model.get("sigma_rel"),
-        )
-    beacon = None
-    if beacon_dx is not None and beacon_dy is not None:
-        beacon = np.array([beacon_dx, beacon_dy], dtype=float)
-    return Lamp(
-        position=np.array([x, y, z], dtype=float),
-        diameter_m=diameter_m,
-        normal=np.asarray(normal, dtype=float),
-        lambertian_order=lambertian_order,
-        rss_model=rss,
-        beacon_offset=beacon,
-        beacon_diameter_m=beacon_diameter_m,
-        position_sigma_m=position_sigma_m or 0.0,
-    )

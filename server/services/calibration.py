@@ -6,13 +6,15 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
+from server.buildings import service as buildings
+from server.buildings.domain import positioning_lamp
 from server.db.models import Building, Calibration, CameraProfile, Lamp, ReferenceObservation
 from server.db.repositories import BuildingRepository, CalibrationRepository, ReferenceRepository
 from server.errors import NotFound, ValidationFailed
 from server.positioning.chen import calibrate_chen
 from server.positioning.types import ChenReference
 from server.services import admin
-from server.services.convert import camera_from_record, lamp_from_record
+from server.services.convert import camera_from_record
 
 
 def add_reference(
@@ -79,11 +81,11 @@ def _resolve(
 
 
 def calibrate(session: Session, body: schemas.CalibrationCreate) -> tuple[Calibration, Building]:
-    building = admin.get_building(session, body.building_id)
-    lamp = admin.get_lamp(session, building, body.lamp_id)
+    building = buildings.get_building(session, body.building_id)
+    lamp = buildings.get_lamp(session, building, body.lamp_id)
     camera = admin.get_camera(session, body.camera_id)
     refs = _resolve(session, lamp, camera, list(body.references))
-    result = calibrate_chen(refs, camera_from_record(camera), lamp_from_record(lamp))
+    result = calibrate_chen(refs, camera_from_record(camera), positioning_lamp(lamp))
     if not result.ok:
         raise ValidationFailed(f"The calibration failed: {result.reason}")
     cal = Calibration(

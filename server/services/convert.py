@@ -1,4 +1,5 @@
-"""Database records and request bodies to the positioning package's plain dataclasses."""
+"""Camera and calibration records to the positioning package's plain dataclasses (a lamp row:
+``server/buildings/domain.py``)."""
 
 from __future__ import annotations
 
@@ -7,11 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from server.db.models import Calibration, CameraProfile, Lamp
+from server.db.models import Calibration, CameraProfile
 from server.positioning.hou import pd_offset_from_hou
 from server.positioning.types import CameraIntrinsics, ChenCalibration
-from server.positioning.types import Lamp as LampModel
-from server.services.cache import lamp_model_from_columns
 
 
 def _photodiode_fields(photodiode: dict[str, Any] | None) -> dict[str, Any]:
@@ -69,22 +68,6 @@ def camera_from_record(cam: CameraProfile) -> CameraIntrinsics:
         cy=cam.cy,
         distortion=list(cam.distortion or []),
         photodiode=cam.photodiode,
-    )
-
-
-def lamp_from_record(lamp: Lamp) -> LampModel:
-    return lamp_model_from_columns(
-        x=lamp.x,
-        y=lamp.y,
-        z=lamp.z,
-        diameter_m=lamp.diameter_m,
-        normal=(lamp.normal_x, lamp.normal_y, lamp.normal_z),
-        lambertian_order=lamp.lambertian_order,
-        rss_model=lamp.rss_model,
-        beacon_dx=lamp.beacon_dx,
-        beacon_dy=lamp.beacon_dy,
-        beacon_diameter_m=lamp.beacon_diameter_m,
-        position_sigma_m=lamp.position_sigma_m,
     )
 
 

@@ -12,6 +12,8 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
+from server.buildings import service as buildings
+from server.buildings.schemas import LampCreate
 from server.db.repositories import BuildingRepository, CameraRepository
 from server.positioning.projection import project_point
 from server.positioning.rotations import R_from_euler_deg
@@ -93,12 +95,12 @@ def seed_demo(session: Session) -> bool:
     """Create the demo building unless it exists. Returns whether anything was written."""
     if BuildingRepository(session).get(DEMO_BUILDING) is not None:
         return False
-    b = admin.create_building(
-        session, schemas.BuildingCreate(building_id=DEMO_BUILDING, name="OneLamp demo lab")
-    )
-    admin.create_level(session, b, schemas.LevelCreate(ordinal=0, short_name="G"))
+    b = buildings.create_building(session, DEMO_BUILDING, "OneLamp demo lab", None)
+    buildings.create_level(session, b, 0, "G", 0.0)
     for lamp in LAMPS:
-        admin.create_lamp(session, b, schemas.LampCreate.model_validate(lamp))
+        # The seed lamps are held to the API's rules like any surveyed lamp.
+        body = LampCreate.model_validate(lamp)
+        buildings.create_lamp(session, b, body.lamp_id, body.spec())
     if CameraRepository(session).get(DEMO_CAMERA) is None:
         admin.create_camera(session, schemas.CameraCreate.model_validate(CAMERA))
     itf = LAMPS[0]

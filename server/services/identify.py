@@ -12,13 +12,13 @@ from dataclasses import dataclass
 from sqlalchemy.orm import Session
 
 from server.api import schemas
+from server.buildings.domain import cached_lamp
 from server.db.repositories import BuildingRepository, CalibrationRepository, LampRepository
 from server.errors import AmbiguousLamp, NotFound, UnknownLamp
 from server.positioning.types import CameraIntrinsics
 from server.services import resilience
 from server.services.cache import BuildingSnapshot, CachedLamp, LampCache
-from server.services.convert import calibration_from_record, camera_intrinsics, lamp_from_record
-from server.services.views import modulation_view
+from server.services.convert import calibration_from_record, camera_intrinsics
 
 
 def load_for_locate(
@@ -78,18 +78,7 @@ def _read_snapshot(
     lamps = {}
     levels: dict[int, str] = {}
     for row in LampRepository(session).all_for_building(building_pk):
-        lamps[row.lamp_id] = CachedLamp(
-            pk=row.id,
-            lamp_id=row.lamp_id,
-            level_ordinal=row.level.ordinal,
-            level_short_name=row.level.short_name,
-            scheme=row.modulation_scheme,
-            pwm_frequency_hz=row.pwm_frequency_hz,
-            pwm_duty=row.pwm_duty,
-            itf_code=row.itf_code,
-            model=lamp_from_record(row),
-            modulation=modulation_view(row),
-        )
+        lamps[row.lamp_id] = cached_lamp(row)
         levels[row.level.ordinal] = row.level.short_name
     calibrations = {
         (lamp_id, camera_id): calibration_from_record(cal)

@@ -21,15 +21,14 @@ from typing import Any, Literal
 
 import numpy as np
 from pydantic import ValidationError
-from pydantic_core import to_jsonable_python
 from sqlalchemy.orm import Session
 
-from server.api import schemas
+from server.buildings import schemas
+from server.buildings import service as buildings
 from server.db.models import Building, Lamp
 from server.db.repositories import BuildingRepository, LampRepository, LevelRepository
 from server.errors import ImportRejected, PayloadTooLarge, ValidationFailed
 from server.positioning.georef import Georeference
-from server.services.admin import lamp_as_body, lamp_columns
 from server.services.georef import georeference_of
 
 CSV_COLUMNS = [
@@ -256,18 +255,14 @@ def import_lamps(
     new_lamps: list[Lamp] = []
     for row, body in zip(report, validated, strict=True):
         assert body is not None
-        cols = lamp_columns(body)
+        spec, level = body.spec(), levels[body.level]
         lamp = existing.get(body.lamp_id)
         if lamp is None:
-            lamp = Lamp(building_pk=building.id, lamp_id=body.lamp_id, **cols)
-            lamp.level = levels[body.level]
-            new_lamps.append(lamp)
+            new_lamps.append(buildings.new_lamp(building, body.lamp_id, spec, level))
             row.status = "created"
             created += 1
         else:
-            for name, value in cols.items():
-                setattr(lamp, name, value)
-            lamp.level = levels[body.level]
+            buildings.assign(lamp, spec, level)
             row.status = "updated"
             updated += 1
     repo.add_many(new_lamps)
@@ -381,20 +376,6 @@ def parse_geojson(
 # --------------------------------------------------------------------------- export
 
 
-def lamp_body(lamp: Lamp) -> dict[str, Any]:
-    """A lamp as the create body an import takes back (JSON-ready, absent fields left out).
-
-    A record stored before a rule tightened may not validate any more: it is exported as it
-    is (and an import of it reports the row), rather than failing the whole export.
-    """
-    raw = {"lamp_id": lamp.lamp_id, **lamp_as_body(lamp)}
-    try:
-        body = schemas.LampCreate.model_validate(raw)
-    except ValidationError:
-        return dict(to_jsonable_python(raw))
-    return body.model_dump(mode="json", exclude_none=True)
-
-
 def _cell(value: Any) -> str:
     return "" if value is None else str(value)
 
@@ -435,24 +416,28 @@ def body_to_csv_row(body: dict[str, Any]) -> dict[str, str]:
     return row
 
 
+def _exported(lamp: Lamp) -> dict[str, Any]:
+    return schemas.LampOut.model_validate(lamp).exported()
+
+
 def export_csv(lamps: Sequence[Lamp]) -> str:
     out = io.StringIO()
     writer = csv.DictWriter(out, fieldnames=CSV_COLUMNS, lineterminator="\n")
     writer.writeheader()
     for lamp in lamps:
-        writer.writerow(body_to_csv_row(lamp_body(lamp)))
+        writer.writerow(body_to_csv_row(_exported(lamp)))
     return out.getvalue()
 
 
 def export_json(lamps: Sequence[Lamp]) -> str:
-    return json.dumps([lamp_body(lamp) for lamp in lamps], indent=2, allow_nan=False)
+    return json.dumps([_exported(lamp) for lamp in lamps], indent=2, allow_nan=False)
 
 
 def export_geojson(
     building: Building, lamps: Sequence[Lamp], georeference: Georeference | None
 ) -> str:
     """Lamps as Point features: building frame, or WGS84 when ``georeference`` is given."""
-    bodies = [lamp_body(lamp) for lamp in lamps]
+    bodies = [_exported(lamp) for lamp in lamps]
     if bodies and georeference is not None:
         local = np.array([[b["position"][k] for k in "xyz"] for b in bodies])
         geodetic = georeference.local_to_geodetic(local)

@@ -31,7 +31,6 @@ from server.errors import (
     ValidationFailed,
 )
 from server.services import admin, calibration
-from server.services.views import modulation_view
 from server.settings import Settings
 from server.vision import (
     ImageError,
@@ -56,17 +55,6 @@ def _image_problem(exc: ImageError) -> Exception:
     if isinstance(exc, UnsupportedImageType | NotAnImage):
         return UnsupportedMediaType(f"{exc}; send a JPEG, PNG or WebP frame.")
     return UndecodableFrame(f"The image cannot be decoded: {exc}")
-
-
-def _lamp_body(lamp: Lamp) -> dict[str, Any]:
-    """What the pipeline uses of a registered lamp: its signal and its beacon's geometry."""
-    body: dict[str, Any] = {"modulation": modulation_view(lamp), "diameter_m": lamp.diameter_m}
-    if lamp.beacon_dx is not None and lamp.beacon_dy is not None:
-        body["beacon"] = {
-            "offset_m": {"x": lamp.beacon_dx, "y": lamp.beacon_dy},
-            "diameter_m": lamp.beacon_diameter_m,
-        }
-    return body
 
 
 def signal_matches(signal: Any, lamp: Lamp, freq_tol_rel: float, duty_tol: float) -> bool:
@@ -162,7 +150,11 @@ def add_reference_from_frame(
         raise _image_problem(exc) from None
     h, w = grey.shape
     turned = _frame_size(w, h, cam)
-    expected = [_lamp_body(row) for row in LampRepository(session).all_for_building(building.id)]
+    # What the pipeline uses of the registered lamps: signals and beacon geometry.
+    expected = [
+        {"modulation": row.modulation, "diameter_m": row.diameter_m, "beacon": row.beacon}
+        for row in LampRepository(session).all_for_building(building.id)
+    ]
     # As on the frame path: a turned frame is turned back to the sensor grid (clockwise
     # storage first); if the lamp is not found that way, the other turn is tried.
     found: LampFeatures | None = None

@@ -52,11 +52,11 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api.frame_calibration_schemas import RowTimeMeta
+from server.buildings import service as buildings
 from server.db.base import utcnow
 from server.db.models import CameraProfile
 from server.db.repositories import LampRepository
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
-from server.services import admin
 from server.services.intrinsics import CalibrationRejected
 from server.settings import Settings
 from server.vision import (
@@ -303,7 +303,7 @@ def _registered(session: Session, meta: RowTimeMeta) -> tuple[list[float], list[
         freqs = sorted(set(meta.frequencies_hz))
         return freqs, [{"scheme": "pwm", "frequency_hz": f, "duty": 0.5} for f in freqs]
     assert meta.building_id is not None
-    building = admin.get_building(session, meta.building_id)
+    building = buildings.get_building(session, meta.building_id)
     signals: dict[float, dict[str, Any]] = {}
     for lamp in LampRepository(session).all_for_building(building.id):
         if lamp.modulation_scheme == "pwm" and lamp.pwm_frequency_hz:

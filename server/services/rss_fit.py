@@ -15,8 +15,9 @@ import numpy as np
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
-from server.api import schemas
 from server.api import survey_schemas as ss
+from server.api.schemas import Request
+from server.buildings.schemas import ElectricalRss, OpticalRss
 from server.db.base import utcnow
 from server.db.models import Building, Lamp
 from server.db.repositories import BuildingRepository
@@ -111,10 +112,10 @@ def model_body(model: RssModel, sigma_rel: float | None = None) -> dict[str, Any
             "lambertian_order": model.lambertian_order,
             "receiver_exponent": model.receiver_exponent,
         }
-        cls: type[schemas.Request] = schemas.OpticalRss
+        cls: type[Request] = OpticalRss
     else:
         raw = {"form": "electrical", "c": model.c, "lambertian_order": model.lambertian_order}
-        cls = schemas.ElectricalRss
+        cls = ElectricalRss
     if sigma_rel is not None and math.isfinite(sigma_rel):
         raw["sigma_rel"] = min(float(sigma_rel), 10.0)
     try:

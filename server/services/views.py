@@ -6,11 +6,8 @@ from typing import Any
 
 from server.db.models import (
     ApiKey,
-    Building,
     Calibration,
     CameraProfile,
-    Lamp,
-    Level,
     ReferenceObservation,
 )
 from server.errors import PreconditionFailed, PreconditionRequired
@@ -35,73 +32,6 @@ def check_if_match(if_match: str | None, version: int, what: str) -> None:
             f"{what} has changed since it was read (its ETag is now {current}); "
             "read it again and re-apply the change."
         )
-
-
-def building_view(b: Building) -> dict[str, Any]:
-    return {
-        "building_id": b.building_id,
-        "name": b.name,
-        "georeference": b.georeference,
-        "lamp_db_version": b.lamp_db_version,
-        "version": b.version,
-        "created_at": b.created_at,
-        "updated_at": b.updated_at,
-    }
-
-
-def level_view(lv: Level, building_id: str) -> dict[str, Any]:
-    return {
-        "building_id": building_id,
-        "ordinal": lv.ordinal,
-        "short_name": lv.short_name,
-        "elevation_m": lv.elevation_m,
-        "version": lv.version,
-    }
-
-
-def modulation_view(lamp: Lamp) -> dict[str, Any]:
-    if lamp.modulation_scheme == "pwm":
-        return {"scheme": "pwm", "frequency_hz": lamp.pwm_frequency_hz, "duty": lamp.pwm_duty}
-    return {
-        "scheme": "itf",
-        "code": lamp.itf_code,
-        "unit_hz": lamp.itf_unit_hz,
-        "wide_ratio": lamp.itf_wide_ratio,
-        "quiet_units": lamp.itf_quiet_units,
-    }
-
-
-def lamp_view(lamp: Lamp, building_id: str) -> dict[str, Any]:
-    beacon = None
-    if lamp.beacon_dx is not None and lamp.beacon_dy is not None:
-        beacon = {
-            "offset_m": {"x": lamp.beacon_dx, "y": lamp.beacon_dy},
-            "diameter_m": lamp.beacon_diameter_m,
-        }
-    survey = None
-    if lamp.surveyed_by or lamp.surveyed_at or lamp.position_sigma_m is not None:
-        survey = {
-            "surveyed_by": lamp.surveyed_by,
-            "surveyed_at": lamp.surveyed_at,
-            "position_sigma_m": lamp.position_sigma_m,
-        }
-    return {
-        "building_id": building_id,
-        "lamp_id": lamp.lamp_id,
-        "level": lamp.level.ordinal,
-        "position": {"x": lamp.x, "y": lamp.y, "z": lamp.z},
-        "diameter_m": lamp.diameter_m,
-        "normal": [lamp.normal_x, lamp.normal_y, lamp.normal_z],
-        "lambertian_order": lamp.lambertian_order,
-        "half_power_semi_angle_deg": lamp.half_power_semi_angle_deg,
-        "optical_power_w": lamp.optical_power_w,
-        "modulation": modulation_view(lamp),
-        "beacon": beacon,
-        "rss_model": lamp.rss_model,
-        "survey": survey,
-        "version": lamp.version,
-        "updated_at": lamp.updated_at,
-    }
 
 
 def camera_view(c: CameraProfile) -> dict[str, Any]:

@@ -11,7 +11,7 @@ import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.exc import OperationalError
 
-from server.services import admin
+from server.buildings import service
 from server.services import idempotency as svc
 from tests.api.bodies import PWM_LAMP, REFERENCES, assert_problem, lamp, make_lab
 from tests.reliability.helpers import app_client, migrate, new_key
@@ -127,14 +127,14 @@ def test_new_key_secret_is_never_stored_nor_replayed(url: str) -> None:
 
 def test_concurrent_attempts_run_once(url: str, monkeypatch) -> None:
     entered, release = threading.Event(), threading.Event()
-    original = admin.create_building
+    original = service.create_building
 
     def slow(*args: Any, **kwargs: Any) -> Any:
         entered.set()
         assert release.wait(10)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(admin, "create_building", slow)
+    monkeypatch.setattr(service, "create_building", slow)
     with app_client(url) as c:
         h = {"Idempotency-Key": "race-1"}
         body = {"building_id": "lab", "name": "Lab"}

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, Query, status
 from server.api import schemas
 from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
+from server.buildings import service as buildings
 from server.db.repositories import CalibrationRepository, ReferenceRepository
 from server.errors import (
     AmbiguousLamp,
@@ -21,7 +22,7 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services import admin, calibration, reference_frames
+from server.services import calibration, reference_frames
 from server.services.views import calibration_view, reference_view
 
 router = APIRouter(tags=["calibration"])
@@ -49,8 +50,8 @@ def add_reference(
 ) -> dict:
     """JSON features, or multipart ``image`` + ``meta``: the frame pipeline then measures the
     lamp's centre and beacon (server/services/reference_frames.py)."""
-    b = admin.get_building(session, building_id)
-    lamp = admin.get_lamp(session, b, lamp_id)
+    b = buildings.get_building(session, building_id)
+    lamp = buildings.get_lamp(session, b, lamp_id)
     if upload.features is not None:
         ref = calibration.add_reference(session, b, lamp, upload.features)
     else:
@@ -69,8 +70,8 @@ def add_reference(
 def list_references(
     building_id: str, lamp_id: str, session: SessionDep, _: SurveyKey, paging: PagingDep
 ) -> dict:
-    b = admin.get_building(session, building_id)
-    lamp = admin.get_lamp(session, b, lamp_id)
+    b = buildings.get_building(session, building_id)
+    lamp = buildings.get_lamp(session, b, lamp_id)
     rows, total = ReferenceRepository(session).list_for_lamp(
         lamp, limit=paging.limit, offset=paging.offset
     )

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Path, Query, Response
 
 from server.api import ops_schemas
 from server.api.deps import IfMatch, LocateKey, PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.buildings import service as buildings
 from server.db.base import utcnow
 from server.db.ops_repositories import FixLogRepository
 from server.db.repositories import BuildingRepository
@@ -20,7 +21,7 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services import admin, fixlog
+from server.services import fixlog
 from server.services.views import check_if_match, etag
 
 router = APIRouter(tags=["privacy"])
@@ -51,7 +52,7 @@ def get_privacy(
     _: SurveyKey,
     response: Response,
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     policy = fixlog.policy_of(session, b, settings.fix_log_default_retention_days)
     response.headers["ETag"] = etag(fixlog.privacy_version(session, b))
     return {
@@ -79,7 +80,7 @@ def put_privacy(
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     if if_match is not None:
         what = f"the privacy settings of '{building_id}'"
         check_if_match(if_match, fixlog.privacy_version(session, b), what)
@@ -111,7 +112,7 @@ def list_fixes(
     paging: PagingDep,
     device_id: Annotated[str | None, Query(pattern=fixlog.DEVICE_ID_PATTERN)] = None,
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     policy = fixlog.policy_of(session, b, settings.fix_log_default_retention_days)
     since = utcnow() - timedelta(days=policy.fix_log_retention_days)
     rows, total = FixLogRepository(session).list(

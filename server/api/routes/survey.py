@@ -15,6 +15,7 @@ from fastapi import APIRouter, Query, Response
 
 from server.api import survey_schemas as ss
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.buildings import service as buildings
 from server.db.repositories import LampRepository
 from server.errors import (
     Forbidden,
@@ -27,7 +28,7 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services import admin, georef, lamp_import, rss_fit, survey
+from server.services import georef, lamp_import, rss_fit, survey
 from server.services.views import check_if_match, etag
 
 router = APIRouter(prefix="/v1/buildings/{building_id}", tags=["survey"])
@@ -67,7 +68,7 @@ def check_survey(
         ),
     ] = None,
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     params = survey.CheckParameters(
         receiver_height_m=receiver_height_m, footprint_margin_m=footprint_margin_m
     )
@@ -105,7 +106,7 @@ def export_lamps(
         Query(description="GeoJSON coordinates: the building's frame, or WGS84 lon/lat/alt."),
     ] = "local",
 ) -> Response:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     if crs == "wgs84" and format != "geojson":
         raise ValidationFailed(
             "crs=wgs84 is for format=geojson; JSON and CSV carry the building's frame.",
@@ -144,7 +145,7 @@ def put_georeference(
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     check_if_match(if_match, b.version, f"building '{building_id}'")
     out = georef.set_georeference(session, b, body)
     response.headers["ETag"] = etag(b.version)
@@ -161,7 +162,7 @@ def put_georeference(
 def test_georeference(
     building_id: str, body: ss.GeoreferenceTest, session: SessionDep, _: SurveyKey
 ) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     return georef.test_points(b, body)
 
 
@@ -180,8 +181,8 @@ def fit_rss_model(
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    b = admin.get_building(session, building_id)
-    lamp = admin.get_lamp(session, b, lamp_id)
+    b = buildings.get_building(session, building_id)
+    lamp = buildings.get_lamp(session, b, lamp_id)
     if body.apply:
         check_if_match(if_match, lamp.version, f"lamp '{lamp_id}'")
     out = rss_fit.fit_lamp_rss(session, b, lamp, body)
