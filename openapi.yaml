@@ -2965,6 +2965,7 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      x-onelamp-retry-safe: true
   /v1/locate/frame:
     post:
       tags:
@@ -3078,6 +3079,7 @@ paths:
                   type: string
                   description: 'FrameMeta as JSON: the locate request without observations'
               additionalProperties: false
+      x-onelamp-retry-safe: true
   /v1/buildings/{building_id}/survey:check:
     get:
       tags:

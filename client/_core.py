@@ -45,6 +45,7 @@ DEFAULT_USER_AGENT = f"onelamp-client/{_VERSION} httpx/{httpx.__version__}"
 
 # Methods that RFC 9110 defines as idempotent, and POSTs that are pure computations.
 _IDEMPOTENT_METHODS = frozenset({"GET", "HEAD", "PUT", "DELETE", "OPTIONS"})
+# The POSTs openapi.yaml marks x-onelamp-retry-safe (tests/client/test_client_retries.py checks).
 _PURE_POST_PATHS = frozenset({"/v1/locate", "/v1/locate/frame"})
 _RETRY_STATUSES = frozenset({429, 503})
 # Only errors that prove the request never reached the server; a read timeout might have

@@ -18,6 +18,7 @@ from server.api.conditional import NotModifiedMiddleware
 from server.api.docs import install_docs, operation_id
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
+from server.api.policy import RoutePolicies
 from server.api.routes import (
     audit,
     calibrations,
@@ -98,6 +99,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         warn_unknown_variables()
         # Native pools would multiply with uvicorn's workers and threadpool (server/native.py).
         size_native_pools(settings.blas_threads, settings.opencv_threads)
+        # Every router is included by now: read the route policies once, not on a request.
+        app.state.route_policies.prime()
         engine = make_engine(settings.resolved_database_url, settings)
         app.state.engine = engine
         app.state.session_factory = make_session_factory(engine)
@@ -119,6 +122,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         redoc_url=None,
     )
     app.state.settings = settings
+    app.state.route_policies = RoutePolicies(lambda: app.routes)
     app.state.lamp_cache = LampCache(max_stale_s=settings.db_outage_grace_s)
     app.state.admin_key_hash = (
         hash_secret(settings.admin_key.get_secret_value()) if settings.admin_key else None
@@ -130,7 +134,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def openapi() -> dict:
         if app.openapi_schema is None:
             doc = add_problem_schemas(get_openapi_document(app))
-            app.openapi_schema = operations.document(doc)
+            app.openapi_schema = operations.document(doc, app.state.route_policies)
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
@@ -142,33 +146,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             request, status=err.status, slug=err.slug, title=err.title, detail=err.detail
         )
 
-    def body_limit(path: str) -> int:
-        if path.endswith(("/locate/frame", "/references")):
-            # The image plus its multipart envelope and meta (a reference may be a frame;
-            # its JSON form is held to max_json_bytes by the route).
-            return settings.max_image_bytes + settings.max_json_bytes
-        if path.endswith(":calibrate"):
-            return settings.max_calibration_bytes
-        if path.endswith((":import", "/rss-model:fit")):
-            return settings.max_import_bytes
-        return settings.max_json_bytes
-
-    def body_media(path: str) -> tuple[str, ...]:
-        if path.endswith(":import"):
-            return ("application/json", "text/csv", "application/geo+json")
-        if path.endswith(":calibrate"):
-            return ("multipart/form-data",)
-        if path.endswith("/locate/frame") or path.endswith("/references"):
-            return ("application/json", "multipart/form-data")
-        return ("application/json",)
-
     # Innermost to outermost: the audit log of writes (once answered), Idempotency-Key (reads
     # the bounded body), the body limit, the worker's bound on requests in flight (a slot is
     # taken by the route once the body is in), the body's deadline, then request id + access
     # log + metrics.
     app.add_middleware(AuditMiddleware)
-    app.add_middleware(IdempotencyMiddleware)
-    app.add_middleware(BodyLimitMiddleware, limit_for=body_limit, media_for=body_media)
+    # Body limits, media types, Idempotency-Key: as the routes declare them (server/api/policy.py).
+    policies: RoutePolicies = app.state.route_policies
+    app.add_middleware(IdempotencyMiddleware, policies=policies)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        limit_for=lambda path: policies.for_path(path).body_limit(settings),
+        media_for=lambda path: policies.for_path(path).media,
+    )
     app.add_middleware(InFlightLimit, slots=app.state.request_slots)
     app.add_middleware(
         BodyDeadline,

@@ -139,7 +139,6 @@ COMPLEX_FILES = frozenset(
     {
         "client/sim/render.py",
         "server/api/idempotency.py",
-        "server/app.py",
         "server/positioning/chen.py",
         "server/positioning/fusion.py",
         "server/positioning/multi.py",
@@ -214,3 +213,14 @@ def test_the_client_imports_with_only_httpx_and_pydantic(tmp_path: Path) -> None
     )
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) > 10
+
+
+def test_route_policy_is_declared_not_matched_on_paths() -> None:
+    """Body limits, media types and Idempotency-Key come from the routes' declarations
+    (server/api/policy.py), never from how a path is spelled."""
+    spelled = re.compile(
+        r"path\.(endswith|startswith)\(\s*\(?\s*\"/v1/(locate|buildings)|endswith\("
+    )
+    for rel in ("server/app.py", "server/api/limits.py", "server/api/idempotency.py",
+                "server/api/operations.py"):  # fmt: skip
+        assert not spelled.search((ROOT / rel).read_text()), rel

@@ -1,10 +1,11 @@
 """``Idempotency-Key`` on POSTs (admin creates, bulk import, calibrations, keys).
 
-An ASGI middleware, inside the body limit: for a ``POST /v1/...`` (other than the read-only
-locate routes) that carries ``Idempotency-Key``, it verifies the API key, hashes the request,
-and lets :mod:`server.services.idempotency` decide: run it (reserving the key), replay the
-stored response (``Idempotent-Replayed: true``), or refuse with a problem. Requests without
-the header are untouched. See that module for the table of answers.
+An ASGI middleware, inside the body limit: for a ``POST /v1/...`` (other than the pure ones,
+locate: their route policy says so, server/api/policy.py) that carries ``Idempotency-Key``,
+it verifies the API key, hashes the request, and lets :mod:`server.services.idempotency`
+decide: run it (reserving the key), replay the stored response (``Idempotent-Replayed:
+true``), or refuse with a problem. Requests without the header are untouched. See that
+module for the table of answers.
 
 The key check respects the per-address limit on failed authentications: a locked-out address
 is not looked up at all, and a key found unknown is left to the route to charge (once) and
@@ -22,6 +23,7 @@ from sqlalchemy.exc import SQLAlchemyError
 from starlette.requests import Request
 
 from server.api.deps import KEY_REFUSED, lockout_for
+from server.api.policy import RoutePolicies
 from server.services import idempotency as svc
 from server.services.keys import KeyRefused, check_key
 
@@ -31,16 +33,6 @@ Scope = dict[str, Any]
 Message = dict[str, Any]
 
 HEADER = "Idempotency-Key"
-EXEMPT_PREFIXES = ("/v1/locate",)
-
-
-def applies(scope: Scope) -> bool:
-    path = scope.get("path", "")
-    return (
-        scope.get("method") == "POST"
-        and path.startswith("/v1/")
-        and not path.startswith(EXEMPT_PREFIXES)
-    )
 
 
 async def send_problem(
@@ -75,11 +67,16 @@ async def send_problem(
 
 
 class IdempotencyMiddleware:
-    def __init__(self, app: Any) -> None:
+    """Applies to the POSTs whose route policy is not ``pure`` (server/api/policy.py)."""
+
+    def __init__(self, app: Any, policies: RoutePolicies) -> None:
         self.app = app
+        self.policies = policies
 
     async def __call__(self, scope: Scope, receive: Any, send: Any) -> None:
-        if scope["type"] != "http" or not applies(scope):
+        if scope["type"] != "http" or not self.policies.takes_idempotency_key(
+            scope.get("method", ""), scope.get("path", "")
+        ):
             await self.app(scope, receive, send)
             return
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}

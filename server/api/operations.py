@@ -13,6 +13,7 @@ from typing import Any
 from fastapi import FastAPI
 
 from server.api.concurrency import CpuPools, RequestSlots
+from server.api.policy import RETRY_SAFE, RoutePolicies
 from server.api.ratelimit import RateLimiter
 from server.api.routes import metrics as metrics_routes
 from server.api.routes import ping, privacy
@@ -104,8 +105,9 @@ def _document_etag(op: dict[str, Any]) -> None:
         )
 
 
-def document(doc: dict[str, Any]) -> dict[str, Any]:
-    """Add the responses and headers the middlewares and dependencies give every operation."""
+def document(doc: dict[str, Any], policies: RoutePolicies) -> dict[str, Any]:
+    """Add the responses and headers the middlewares and dependencies give every operation,
+    as the routes' policies say (server/api/policy.py)."""
     for path, ops in doc.get("paths", {}).items():
         for method, op in ops.items():
             if method not in ("get", "post", "put", "patch", "delete"):
@@ -130,7 +132,9 @@ def document(doc: dict[str, Any]) -> dict[str, Any]:
                 resp.setdefault("400", _problem("The body could not be parsed"))
                 resp.setdefault("413", _problem("Request body too large"))
                 resp.setdefault("415", _problem("Unsupported media type"))
-            if method == "post" and path.startswith("/v1/") and not path.startswith("/v1/locate"):
+            if method == "post" and policies.for_operation(path, method).pure:
+                op[RETRY_SAFE] = True
+            elif method == "post" and path.startswith("/v1/"):
                 params = op.setdefault("parameters", [])
                 if not any(p.get("name") == "Idempotency-Key" for p in params):
                     params.append(

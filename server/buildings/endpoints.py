@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, Query, Request, Response, status
 
 from server.api.bodies import decode_text, parse_json, read_limited, require_media
 from server.api.deps import IfMatch, PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.api.policy import route_policy
 from server.api.schemas import Page
 from server.buildings import schemas, service
 from server.buildings.domain import BuildingChange
@@ -296,6 +297,7 @@ def list_lamps(building_id: str, session: SessionDep, _: SurveyKey, paging: Pagi
     openapi_extra=_IMPORT_BODY,
     summary="Import lamps from a JSON list or CSV, all or nothing",
 )
+@route_policy(body="import", media=IMPORT_MEDIA)
 def import_lamps(
     building_id: str,
     rows: Annotated[list, Depends(import_rows)],

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import email.utils
 import time
+from pathlib import Path
 
 import httpx
 import pytest
+import yaml
 
 from client import (
     OneLampClient,
@@ -16,7 +18,7 @@ from client import (
     TransportError,
     ValidationError,
 )
-from client._core import Call, parse_nothing
+from client._core import _PURE_POST_PATHS, Call, parse_nothing
 from tests.support.answers import locate_answer
 
 BUILDING = {"building_id": "lab", "name": "Lab"}
@@ -172,3 +174,15 @@ def test_policy_jitter_bounds_with_a_fixed_random_source() -> None:
     high = RetryPolicy(backoff_s=1.0, random=lambda: 1.0)
     assert [low.backoff(a) for a in range(4)] == [0.5, 1.0, 2.0, 4.0]
     assert [high.backoff(a) for a in range(4)] == [1.0, 2.0, 4.0, 8.0]
+
+
+def test_the_posts_retried_without_a_key_are_the_ones_the_contract_marks_safe() -> None:
+    """The server declares its pure POSTs once (server/api/policy.py) and the document marks
+    them ``x-onelamp-retry-safe``; the client retries exactly those without a key."""
+    spec = yaml.safe_load((Path(__file__).resolve().parents[2] / "openapi.yaml").read_text())
+    marked = {
+        path
+        for path, ops in spec["paths"].items()
+        if ops.get("post", {}).get("x-onelamp-retry-safe")
+    }
+    assert marked and marked == _PURE_POST_PATHS

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Depends, Query, status
 
 from server.api import schemas
 from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
+from server.api.policy import JSON_OR_MULTIPART, route_policy
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
 from server.buildings import service as buildings
 from server.db.repositories import CalibrationRepository, ReferenceRepository
@@ -40,6 +41,7 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
     openapi_extra=REFERENCE_BODY,
     summary="Store a reference observation (features, or a frame) for Chen's calibration",
 )
+@route_policy(body="upload", media=JSON_OR_MULTIPART)
 def add_reference(
     building_id: str,
     lamp_id: str,

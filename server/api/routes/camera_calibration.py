@@ -19,6 +19,7 @@ from starlette.datastructures import UploadFile
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.policy import MULTIPART, route_policy
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.db.models import CameraProfile
 from server.errors import (
@@ -96,6 +97,7 @@ IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS
     summary="Calibrate the camera's intrinsics and distortion from checkerboard views",
     openapi_extra=openapi_body(*INTRINSICS_PARTS),
 )
+@route_policy(body="calibration", media=MULTIPART)
 def calibrate_intrinsics(
     camera_id: str,
     upload: IntrinsicsUpload,

@@ -11,6 +11,7 @@ from server.api import schemas
 from server.api.bodies import parse_part
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.policy import JSON_OR_MULTIPART, route_policy
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
     AmbiguousLamp,
@@ -56,6 +57,7 @@ FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
     openapi_extra=openapi_body(*FRAME_PARTS),
 )
+@route_policy(body="upload", media=JSON_OR_MULTIPART, pure=True)
 def locate_frame(
     request: Request,
     session: SessionDep,

@@ -10,6 +10,7 @@ from server.api import schemas
 from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.policy import route_policy
 from server.errors import (
     AmbiguousLamp,
     Forbidden,
@@ -45,6 +46,7 @@ router = APIRouter(prefix="/v1", tags=["locate"])
 )
 # Bounded CPU work per worker: past the pool's size, 503 + Retry-After (not a queue).
 @cpu_bound("locate")
+@route_policy(pure=True)
 def locate(
     body: schemas.LocateRequest,
     request: Request,

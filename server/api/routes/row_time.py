@@ -19,6 +19,7 @@ from fastapi import APIRouter, Depends, Response
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
+from server.api.policy import MULTIPART, route_policy
 from server.api.routes.camera_calibration import (
     CALIBRATION_PROBLEMS,
     calibration_parts,
@@ -44,6 +45,7 @@ RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PART
     summary="Calibrate the rolling-shutter row time from frames of PWM lamps",
     openapi_extra=openapi_body(*ROW_TIME_PARTS),
 )
+@route_policy(body="calibration", media=MULTIPART)
 def calibrate_row_time(
     camera_id: str,
     upload: RowTimeUpload,

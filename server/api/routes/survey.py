@@ -15,6 +15,7 @@ from fastapi import APIRouter, Query, Response
 
 from server.api import survey_schemas as ss
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.policy import route_policy
 from server.buildings import service as buildings
 from server.db.repositories import LampRepository
 from server.errors import (
@@ -172,6 +173,7 @@ def test_georeference(
     responses=responses(*WRITE, PayloadTooLarge, UnsupportedMediaType),
     summary="Fit the lamp's RSS model to a photodiode survey (log-space least squares)",
 )
+@route_policy(body="import")
 def fit_rss_model(
     building_id: str,
     lamp_id: str,
