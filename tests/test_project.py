@@ -83,6 +83,28 @@ def test_positioning_and_vision_import_no_web_or_database() -> None:
             assert not forbidden.search(path.read_text()), path
 
 
+# Domain packages laid out as endpoints / service / domain / schemas (docs/architecture.md#layers).
+DOMAIN_PACKAGES = ("buildings",)
+
+
+@pytest.mark.parametrize("package", DOMAIN_PACKAGES)
+def test_domain_services_speak_no_http_and_take_no_bodies(package: str) -> None:
+    """Only a domain's ``endpoints`` speak HTTP; its service and domain values import no web
+    framework, no request or response schema (its own or ``server.api``'s) and no routes."""
+    web = re.compile(
+        rf"^\s*(from|import)\s+(fastapi|starlette|server\.api\b"
+        rf"|server\.{package}\.(schemas|endpoints)\b"
+        rf"|server\.{package} import .*\b(schemas|endpoints)\b)",
+        re.M,
+    )
+    root = ROOT / "server" / package
+    assert {p.name for p in root.glob("*.py")} >= {"endpoints.py", "service.py", "schemas.py"}
+    for path in root.glob("*.py"):
+        if path.name in ("endpoints.py", "schemas.py"):
+            continue
+        assert not web.search(path.read_text()), path.relative_to(ROOT).as_posix()
+
+
 def test_client_never_imports_server() -> None:
     pattern = re.compile(r"^\s*(from|import)\s+server\b", re.M)
     for path in (ROOT / "client").rglob("*.py"):
@@ -117,7 +139,6 @@ COMPLEX_FILES = frozenset(
     {
         "client/sim/render.py",
         "server/api/idempotency.py",
-        "server/app.py",
         "server/positioning/chen.py",
         "server/positioning/fusion.py",
         "server/positioning/multi.py",
@@ -192,3 +213,14 @@ def test_the_client_imports_with_only_httpx_and_pydantic(tmp_path: Path) -> None
     )
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) > 10
+
+
+def test_route_policy_is_declared_not_matched_on_paths() -> None:
+    """Body limits, media types and Idempotency-Key come from the routes' declarations
+    (server/api/policy.py), never from how a path is spelled."""
+    spelled = re.compile(
+        r"path\.(endswith|startswith)\(\s*\(?\s*\"/v1/(locate|buildings)|endswith\("
+    )
+    for rel in ("server/app.py", "server/api/limits.py", "server/api/idempotency.py",
+                "server/api/operations.py"):  # fmt: skip
+        assert not spelled.search((ROOT / rel).read_text()), rel

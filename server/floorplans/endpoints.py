@@ -10,6 +10,8 @@ from fastapi import APIRouter, Depends, Request, Response, status
 
 from server.api.bodies import read_limited, require_media
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.policy import route_policy
+from server.buildings import service as buildings
 from server.errors import (
     Forbidden,
     NotFound,
@@ -22,7 +24,6 @@ from server.errors import (
     responses,
 )
 from server.floorplans import schemas, service
-from server.services import admin
 from server.services.views import etag
 
 router = APIRouter(tags=["floor plans"])
@@ -56,7 +57,7 @@ async def image_body(request: Request, settings: SettingsDep, _: SurveyKey) -> b
     summary="The building's floor plans, one per level that has one (lowest ordinal first)",
 )
 def list_floor_plans(building_id: str, session: SessionDep, _: SurveyKey) -> dict:
-    b = admin.get_building(session, building_id)
+    b = buildings.get_building(session, building_id)
     items = [
         service.view(row, building_id, ordinal) for row, ordinal in service.list_all(session, b)
     ]
@@ -72,7 +73,7 @@ def list_floor_plans(building_id: str, session: SessionDep, _: SurveyKey) -> dic
 def get_floor_plan(
     building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, response: Response
 ) -> dict:
-    lv = admin.get_level(session, admin.get_building(session, building_id), ordinal)
+    lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.get(session, lv)
     response.headers["ETag"] = etag(row.version)
     return service.view(row, building_id, ordinal)
@@ -87,6 +88,7 @@ def get_floor_plan(
     "a new image drops the control points, which named the old one's pixels.",
     openapi_extra=_IMAGE_BODY,
 )
+@route_policy(body="floor-plan", media=IMAGE_MEDIA_TYPES)
 def put_floor_plan_image(
     building_id: str,
     ordinal: int,
@@ -96,7 +98,7 @@ def put_floor_plan_image(
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    lv = admin.get_level(session, admin.get_building(session, building_id), ordinal)
+    lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row, created = service.put_image(session, settings, lv, data, if_match)
     response.status_code = status.HTTP_201_CREATED if created else status.HTTP_200_OK
     response.headers["ETag"] = etag(row.version)
@@ -119,7 +121,7 @@ def put_floor_plan_image(
 def get_floor_plan_image(
     building_id: str, ordinal: int, session: SessionDep, _: SurveyKey
 ) -> Response:
-    lv = admin.get_level(session, admin.get_building(session, building_id), ordinal)
+    lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.get(session, lv)
     return Response(
         row.image,
@@ -146,7 +148,7 @@ def put_floor_plan_placement(
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
-    lv = admin.get_level(session, admin.get_building(session, building_id), ordinal)
+    lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.put_placement(session, lv, body, if_match)
     response.headers["ETag"] = etag(row.version)
     return service.view(row, building_id, ordinal)
@@ -161,6 +163,6 @@ def put_floor_plan_placement(
 def delete_floor_plan(
     building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
 ) -> Response:
-    lv = admin.get_level(session, admin.get_building(session, building_id), ordinal)
+    lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     service.delete(session, lv, if_match)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -20,6 +20,7 @@ from server.api.deps import (
     reach_building,
 )
 from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.policy import route_policy
 from server.api.uploads import Part, form_schema, parse_upload, read_whole
 from server.errors import (
     AmbiguousLamp,
@@ -170,6 +171,7 @@ FrameDep = Annotated[FrameInput, Depends(read_frame)]
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
     openapi_extra=_openapi_body(),
 )
+@route_policy(body="upload", media=("multipart/form-data", *FRAME_MEDIA_TYPES), pure=True)
 def locate_frame(
     request: Request,
     session: SessionDep,
