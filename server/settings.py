@@ -110,8 +110,11 @@ class Settings(BaseSettings):
     redis_prefix: str = "onelamp:"
     redis_timeout_s: float = 0.25
     # CPU-heavy routes: requests in flight per worker and pool, past which the worker answers
-    # 503 with Retry-After instead of queueing. Pools: "locate" (features), "frame".
-    cpu_concurrency: dict[str, int] = Field(default_factory=lambda: {"locate": 4, "frame": 2})
+    # 503 with Retry-After instead of queueing. Pools: "locate" (features), "frame", and
+    # "calibration" (the survey uploads that decode frames: references, intrinsics, row time).
+    cpu_concurrency: dict[str, int] = Field(
+        default_factory=lambda: {"locate": 4, "frame": 2, "calibration": 1}
+    )
     cpu_queue_wait_s: float = Field(default=0.05, ge=0)
     overload_retry_after_s: int = Field(default=1, ge=1)
     # Every request in flight in one worker (0: unbounded). A request takes its slot once its

@@ -26,7 +26,11 @@ read (a slow upload must not hold a slot)::
     with request.app.state.cpu_pools.slot("frame"):
         ...
 
-Pool sizes come from ``settings.cpu_concurrency`` (``{"locate": 4, "frame": 2}`` by default;
+The survey uploads that decode frames (references, intrinsics and row-time calibrations) hold
+a slot of ``"calibration"`` the same way.
+
+Pool sizes come from ``settings.cpu_concurrency`` (``{"locate": 4, "frame": 2,
+"calibration": 1}`` by default;
 ``ONELAMP_CPU_CONCURRENCY='{"frame": 1}'``); a pool not named there gets 4. Pools are small on
 purpose: the work holds the GIL, so more threads than a core can run only add latency and
 starve the event loop that reads (and refuses) the next requests.

@@ -111,3 +111,30 @@ def test_a_normal_progressive_frame_still_decodes(client) -> None:
             _post(client, "/v1/locate/frame", buf.tobytes(), FRAME_META), 422, "undecodable-frame"
         )
         assert problem["detail"] == "No lamp found in the frame."
+
+
+#: The CPU pool each upload route holds while it decodes (server/api/concurrency.py).
+UPLOAD_POOLS = {
+    "frame": "frame",
+    "reference": "calibration",
+    "intrinsics": "calibration",
+    "row-time": "calibration",
+}
+
+
+@pytest.mark.parametrize("route", list(ROUTES))
+def test_every_upload_route_decodes_inside_a_cpu_slot(sqlite_url: str, route) -> None:
+    # Issue 13: the calibration routes decoded their frames with no CPU slot, so survey
+    # uploads could run any number of decodes at once beside the frame route's bounded pool.
+    migrate(sqlite_url)
+    cfg = {"cpu_concurrency": {"frame": 1, "calibration": 1}, "cpu_queue_wait_s": 0.0}
+    with app_client(sqlite_url, **cfg) as c:
+        make_lab(c)
+        path, meta, _ = ROUTES[route]
+        frame = progressive_jpeg(H, W)
+        with c.app.state.cpu_pools.slot(UPLOAD_POOLS[route]):
+            r = _post(c, path, frame, meta)
+            assert_problem(r, 503, "overloaded")
+            assert r.headers["Retry-After"] == "1"
+        assert c.app.state.cpu_pools.pool(UPLOAD_POOLS[route]).in_use == 0
+        assert _post(c, path, frame, meta).status_code != 503

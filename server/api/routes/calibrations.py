@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, status
+from fastapi import APIRouter, Depends, Query, Request, status
 
 from server.api import schemas
 from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
@@ -40,6 +40,7 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
     summary="Store a reference observation (features, or a frame) for Chen's calibration",
 )
 def add_reference(
+    request: Request,
     building_id: str,
     lamp_id: str,
     upload: Annotated[ReferenceUpload, Depends(reference_upload)],
@@ -55,9 +56,11 @@ def add_reference(
         ref = calibration.add_reference(session, b, lamp, upload.features)
     else:
         assert upload.meta is not None and upload.image is not None
-        ref = reference_frames.add_reference_from_frame(
-            session, settings, b, lamp, upload.meta, upload.image
-        )
+        # The frame's decode holds a "calibration" slot, as the camera calibrations do.
+        with request.app.state.cpu_pools.slot("calibration"):
+            ref = reference_frames.add_reference_from_frame(
+                session, settings, b, lamp, upload.meta, upload.image
+            )
     return reference_view(ref, building_id)
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Request, Response
 from sqlalchemy.orm import Session
 from starlette.datastructures import UploadFile
 
@@ -97,6 +97,7 @@ IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS
     openapi_extra=openapi_body(*INTRINSICS_PARTS),
 )
 def calibrate_intrinsics(
+    request: Request,
     camera_id: str,
     upload: IntrinsicsUpload,
     session: SessionDep,
@@ -110,8 +111,11 @@ def calibrate_intrinsics(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = calibrate_camera(
-        session, settings, cam, body, [(part.filename, part.file) for part in images]
-    )
+    # Decoding every view is the route's cost: it holds a slot of the "calibration" pool
+    # (server/api/concurrency.py), taken once the upload is in, as the frame route does.
+    with request.app.state.cpu_pools.slot("calibration"):
+        out = calibrate_camera(
+            session, settings, cam, body, [(part.filename, part.file) for part in images]
+        )
     response.headers["ETag"] = etag(cam.version)
     return out

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Request, Response
 
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
@@ -45,6 +45,7 @@ RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PART
     openapi_extra=openapi_body(*ROW_TIME_PARTS),
 )
 def calibrate_row_time(
+    request: Request,
     camera_id: str,
     upload: RowTimeUpload,
     session: SessionDep,
@@ -58,8 +59,9 @@ def calibrate_row_time(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = row_time_service.calibrate_row_time(
-        session, settings, cam, body, [(part.filename, part.file) for part in images]
-    )
+    with request.app.state.cpu_pools.slot("calibration"):  # as the intrinsics route
+        out = row_time_service.calibrate_row_time(
+            session, settings, cam, body, [(part.filename, part.file) for part in images]
+        )
     response.headers["ETag"] = etag(cam.version)
     return out
