@@ -21,7 +21,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    ONELAMP_DATA_DIR=/data
+    ONELAMP_DATA_DIR=/data \
+    ONELAMP_PRINT_ADMIN_KEY=false
 RUN groupadd --gid 10001 onelamp \
     && useradd --create-home --uid 10001 --gid 10001 onelamp \
     && mkdir -p /data && chown 10001:10001 /data
@@ -43,6 +44,8 @@ EXPOSE 8000
 # balancer that should route around a replica that cannot reach it.
 HEALTHCHECK --interval=10s --timeout=3s --start-period=30s --retries=3 \
     CMD ["python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=2).status != 200)"]
+# A generated admin key is written to /data/admin-key and not printed (ONELAMP_PRINT_ADMIN_KEY
+# above): container logs are collected and kept. `docker exec <c> onelamp admin-key` shows it.
 # The same command the README starts the service with: it migrates (under an advisory lock,
 # so replicas can start together), optionally seeds the demo building, then serves.
 ENTRYPOINT ["onelamp", "serve"]

@@ -53,7 +53,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.data_dir:
         os.environ["ONELAMP_DATA_DIR"] = args.data_dir
     try:
-        _announce_admin_key(Settings().data_dir)
+        first = Settings()
+        _announce_admin_key(first.data_dir, show=first.print_admin_key)
     except WeakAdminKey as exc:
         # Refused before anything listens: a clear line, not a traceback.
         print(f"onelamp serve: {exc}", file=sys.stderr, flush=True)
@@ -87,13 +88,20 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _announce_admin_key(data_dir: Path) -> None:
+def _announce_admin_key(data_dir: Path, *, show: bool = True) -> None:
     """Put the admin key in force into the environment (uvicorn's workers re-read it) and
-    say where it comes from; a generated key is printed once, when it is created."""
+    say where it comes from; a generated key is printed once, when it is created, unless
+    ``show`` is off (``ONELAMP_PRINT_ADMIN_KEY=false``, as in the image: docs/architecture.md)."""
     key = resolve_admin_key(data_dir)
     os.environ[ADMIN_ENV_VAR] = key.secret
     if key.source == "environment":
         print("Admin key: taken from ONELAMP_ADMIN_KEY.", flush=True)
+    elif key.source == "created" and not show:
+        print(
+            f"Admin key: generated and stored in {key.path}, readable by its owner only "
+            "('onelamp admin-key' prints it; not printed here: ONELAMP_PRINT_ADMIN_KEY=false).",
+            flush=True,
+        )
     elif key.source == "created":
         print(f"Admin key: {key.secret}", flush=True)
         print(

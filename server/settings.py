@@ -43,6 +43,9 @@ class Settings(BaseSettings):
         default=None, description="Bootstrap admin API key (scope admin), never stored."
     )
     seed_demo: bool = True
+    # Whether `onelamp serve` prints a key it has just generated (it always says where the key
+    # is kept). The image sets it false: a container's stdout ends up in log collectors.
+    print_admin_key: bool = True
 
     # Request bounds (docs/api.md#request-bounds): bodies, observations, imports.
     max_json_bytes: int = 1_000_000

@@ -16,6 +16,7 @@ import http.server
 import json
 import os
 import re
+import shlex
 import shutil
 import socket
 import sqlite3
@@ -112,6 +113,46 @@ def test_runtime_runs_as_a_numeric_non_root_user_with_a_liveness_check() -> None
     assert "/healthz" in probe and "/readyz" not in probe
     entry = re.search(r"^ENTRYPOINT\s+(\[.*\])$", runtime, flags=re.M)
     assert entry and json.loads(entry.group(1)) == ["onelamp", "serve"]
+
+
+def _runtime_env() -> dict[str, str]:
+    """The runtime stage's ``ENV`` variables."""
+    env: dict[str, str] = {}
+    for line in re.findall(r"^ENV\s+(.*)$", _stages()["runtime"], flags=re.M):
+        for item in shlex.split(line):
+            name, _, value = item.partition("=")
+            env[name] = value
+    return env
+
+
+def _first_start(data_dir: Path, extra: dict[str, str]) -> tuple[str, str]:
+    """What a first ``onelamp serve`` prints up to its listening line, and the key it stored."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ONELAMP_")}
+    env.update(extra, ONELAMP_DATA_DIR=str(data_dir), ONELAMP_SEED_DEMO="false")
+    cmd = [sys.executable, "-m", "server", "serve", "--port", str(_free_port())]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    lines = []
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("OneLamp on"):
+                break
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    return "".join(lines), (data_dir / "admin-key").read_text().strip()
+
+
+def test_the_image_keeps_a_generated_admin_key_out_of_its_logs(tmp_path: Path) -> None:
+    # Issue 13: the container printed its generated admin key to stdout, which log
+    # collectors keep; the image writes it to the data volume and prints where it is.
+    env = {k: v for k, v in _runtime_env().items() if k.startswith("ONELAMP_")}
+    out, key = _first_start(tmp_path / "image", env)
+    assert key not in out and str(tmp_path / "image" / "admin-key") in out
+    # A local first start (README) still shows the key it generated.
+    out, key = _first_start(tmp_path / "local", {})
+    assert f"Admin key: {key}" in out
 
 
 def _runtime_install_command() -> str:
