@@ -98,6 +98,11 @@ class Settings(BaseSettings):
     rate_survey_burst: int = Field(default=100, ge=1)
     rate_admin_per_s: float = Field(default=10.0, ge=0)
     rate_admin_burst: int = Field(default=50, ge=1)
+    # Within a key, each client address (IPv6: its /64) has its own bucket too, spent first:
+    # every copy of an app shares one locate key, and one client that extracted it must not
+    # empty the key's bucket for every phone. 0 disables it.
+    rate_per_client_per_s: float = Field(default=50.0, ge=0)
+    rate_per_client_burst: int = Field(default=200, ge=1)
     # Failed authentication (no key, a wrong or revoked key) per client address: a bucket of
     # `burst` failures refilled at `per_s`. Once it is empty the address is answered 429,
     # whatever key it sends, until it has refilled a little. Keys never spend it, so only a

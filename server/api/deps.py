@@ -242,9 +242,7 @@ def require_scope(scope: str) -> Callable[..., Principal]:
                 "The database is unavailable; nothing was written. Retry later.",
                 headers={"Retry-After": "2"},
             )
-        enforce_rate_limit(
-            getattr(request.app.state, "rate_limiter", None), scope, principal.key_id
-        )
+        enforce_rate_limit(_limiter(request), scope, principal.key_id, _address(request))
         return principal
 
     _check.__name__ = f"require_{scope}"

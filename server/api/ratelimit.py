@@ -16,6 +16,11 @@ Rates come from settings per route scope (``rate_<scope>_per_s``, ``rate_<scope>
 :func:`enforce` is called by the scope check in ``server.api.deps`` after authentication, so
 every scoped route is limited with its scope's rate.
 
+Within a key, each client address also has a bucket of its own (``rate_per_client_*``),
+spent before the key's: every copy of an app shares one locate key, so without it one client
+that extracted the key could spend the key's bucket with cheap calls and get every phone
+429s. A refusal by the client's bucket spends nothing of the key's.
+
 Routes that need no key (health, readiness, metrics) spend a bucket of the client address
 (``rate_public_*``, :func:`enforce_public`). Requests that fail authentication (no key, a
 wrong or revoked key) spend another bucket of their client address
@@ -215,6 +220,10 @@ class RateLimiter:
             per_s = float(getattr(settings, f"rate_{scope}_per_s"))
             burst = int(getattr(settings, f"rate_{scope}_burst"))
             self.rates[scope] = Rate(per_s, burst) if per_s > 0 else None
+        per_client = settings.rate_per_client_per_s
+        self.per_client = (
+            Rate(per_client, settings.rate_per_client_burst) if per_client > 0 else None
+        )
         self.memory = MemoryBackend()
         self.redis: RedisBackend | None = None
         if settings.redis_url:
@@ -229,6 +238,12 @@ class RateLimiter:
         if not self.enabled or rate is None:
             return Decision(True)
         return self.backend.hit(f"{scope}:{key_id}", rate)
+
+    def check_client(self, scope: str, key_id: str, address: str) -> Decision:
+        """The bucket of one client address within a key's scope (allowed when disabled)."""
+        if not self.enabled or self.per_client is None or self.rates.get(scope) is None:
+            return Decision(True)
+        return self.backend.hit(f"{scope}:{key_id}@{address}", self.per_client)
 
     def close(self) -> None:
         if self.redis is not None:
@@ -248,10 +263,15 @@ def _rate_limited(scope: str, retry: int, reason: str) -> RateLimited:
     )
 
 
-def enforce(limiter: RateLimiter | None, scope: str, key_id: str) -> None:
-    """Raise 429 with ``Retry-After`` when the key has used up its scope's bucket."""
+def enforce(limiter: RateLimiter | None, scope: str, key_id: str, address: str) -> None:
+    """Raise 429 with ``Retry-After`` when the client ``address`` has used up its bucket
+    within the key, or the key its scope's bucket (the client's is spent first)."""
     if limiter is None:
         return
+    decision = limiter.check_client(scope, key_id, address)
+    if not decision.allowed:
+        reason = f"This address's share of this key's '{scope}' rate limit is used up"
+        raise _rate_limited(scope, _retry_s(decision.retry_after_s), reason)
     decision = limiter.check(scope, key_id)
     if not decision.allowed:
         reason = f"This key's '{scope}' rate limit is used up"

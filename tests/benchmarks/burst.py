@@ -88,6 +88,8 @@ def main() -> int:
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     args = parser.parse_args()
     env: dict[str, Any] = {"rate_locate_per_s": 100_000, "rate_locate_burst": 100_000}
+    # The burst comes from one address: its share of the key is unbounded too.
+    env.update(rate_per_client_per_s=100_000, rate_per_client_burst=100_000)
     env.update(dict(item.split("=", 1) for item in args.set))
     with tempfile.TemporaryDirectory() as tmp, live_server(Path(tmp), **env) as live:
         print(f"burst of {args.burst} locates, one worker, settings {env}", flush=True)

@@ -110,6 +110,9 @@ def start_server(args: argparse.Namespace, workdir: Path) -> tuple[subprocess.Po
             "ONELAMP_DATA_DIR": str(workdir),
             "ONELAMP_RATE_LOCATE_PER_S": str(args.rate),
             "ONELAMP_RATE_LOCATE_BURST": str(int(args.rate)),
+            # Every simulated phone connects from this one address.
+            "ONELAMP_RATE_PER_CLIENT_PER_S": str(args.rate),
+            "ONELAMP_RATE_PER_CLIENT_BURST": str(int(args.rate)),
             "ONELAMP_LOG_LEVEL": "warning",
         }
     )
