@@ -2883,10 +2883,12 @@ paths:
             pattern: ^[A-Za-z0-9._:-]{1,64}$
           - type: 'null'
           description: Optional pseudonymous id of the app installation, for the building's fix log and
-            its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
+            its erasure (DELETE /v1/devices/{device_id}/fixes). Only its HMAC-SHA256 under a server secret
+            is stored.
           title: X-Device-Id
         description: Optional pseudonymous id of the app installation, for the building's fix log and
-          its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
+          its erasure (DELETE /v1/devices/{device_id}/fixes). Only its HMAC-SHA256 under a server secret
+          is stored.
       requestBody:
         required: true
         content:
@@ -2983,10 +2985,12 @@ paths:
             pattern: ^[A-Za-z0-9._:-]{1,64}$
           - type: 'null'
           description: Optional pseudonymous id of the app installation, for the building's fix log and
-            its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
+            its erasure (DELETE /v1/devices/{device_id}/fixes). Only its HMAC-SHA256 under a server secret
+            is stored.
           title: X-Device-Id
         description: Optional pseudonymous id of the app installation, for the building's fix log and
-          its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is stored.
+          its erasure (DELETE /v1/devices/{device_id}/fixes). Only its HMAC-SHA256 under a server secret
+          is stored.
       responses:
         '200':
           description: Successful Response

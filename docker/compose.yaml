@@ -1,6 +1,6 @@
 # PostgreSQL, Redis, N stateless API replicas and nginx in front of them. From docker/:
-#   POSTGRES_PASSWORD=... ONELAMP_ADMIN_KEY=... docker compose up -d --scale api=3
-# (or put both in docker/.env, which compose reads; never commit it). Passwords are required
+#   POSTGRES_PASSWORD=... ONELAMP_ADMIN_KEY=... ONELAMP_DEVICE_ID_KEY=... docker compose up -d --scale api=3
+# (or put them in docker/.env, which compose reads; never commit it). Passwords are required
 # variables: compose refuses to start without them instead of falling back to a known one.
 # The password is part of a URL: use URL-safe characters (e.g. `openssl rand -hex 24`).
 name: onelamp
@@ -48,6 +48,8 @@ services:
     environment:
       ONELAMP_DATABASE_URL: postgresql+psycopg://onelamp:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD}@db:5432/onelamp
       ONELAMP_ADMIN_KEY: ${ONELAMP_ADMIN_KEY:?set ONELAMP_ADMIN_KEY (see docs/architecture.md#deployment)}
+      # Keys the fix log's device pseudonyms: every replica must hash a device id alike.
+      ONELAMP_DEVICE_ID_KEY: ${ONELAMP_DEVICE_ID_KEY:?set ONELAMP_DEVICE_ID_KEY (see docs/architecture.md#deployment)}
       ONELAMP_SEED_DEMO: "false"
       ONELAMP_REDIS_URL: redis://redis:6379/0
     # Migrations run at start under an advisory lock; a replica starts once both are up.

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from server.admin_key import ENV_VAR as ADMIN_ENV_VAR
 from server.admin_key import WeakAdminKey, resolve_admin_key
+from server.device_key import WeakDeviceIdKey, resolve_device_key
 from server.native import export_blas_threads
 from server.settings import Settings
 
@@ -55,7 +56,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         first = Settings()
         _announce_admin_key(first.data_dir, show=first.print_admin_key)
-    except WeakAdminKey as exc:
+        given = first.device_id_key.get_secret_value() if first.device_id_key else None
+        resolve_device_key(given, first.data_dir)  # made once here, before any worker
+    except (WeakAdminKey, WeakDeviceIdKey) as exc:
         # Refused before anything listens: a clear line, not a traceback.
         print(f"onelamp serve: {exc}", file=sys.stderr, flush=True)
         return 2

@@ -8,6 +8,7 @@ import os
 import secrets
 import stat
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -101,13 +102,14 @@ def _read(path: Path) -> str | None:
     return text
 
 
-def _create(path: Path) -> str | None:
-    """Write a new key to ``path`` with mode 0600; None when another process won the race.
+def _create(path: Path, secret: str | None = None) -> str | None:
+    """Write a new key (``secret``, default a new admin key) to ``path`` with mode 0600; None
+    when another process won the race.
 
     The key is written to a private temporary file first and published with a hard link,
     which fails if ``path`` exists: two servers (or workers) starting at once never each keep
     their own key, and no reader ever sees a half-written file."""
-    secret = f"{PREFIX}{secrets.token_urlsafe(24)}"
+    secret = secret or f"{PREFIX}{secrets.token_urlsafe(24)}"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -120,6 +122,21 @@ def _create(path: Path) -> str | None:
     finally:
         tmp.unlink(missing_ok=True)
     return secret
+
+
+def stored_secret(path: Path, make: Callable[[], str]) -> str:
+    """The secret kept in ``path``, else ``make()`` written there once (mode 0600; a
+    concurrent start keeps the first one written)."""
+    found = _read(path)
+    if found is not None:
+        return found
+    created = _create(path, make())
+    if created is not None:
+        return created
+    stored = _read(path)
+    if stored is None:  # created and deleted again between our two looks
+        raise ValueError(f"{path} vanished while it was being read; start again")
+    return stored
 
 
 def existing_admin_key(data_dir: Path, environ: dict[str, str] | None = None) -> AdminKey | None:

@@ -43,6 +43,11 @@ class Settings(BaseSettings):
         default=None, description="Bootstrap admin API key (scope admin), never stored."
     )
     seed_demo: bool = True
+    device_id_key: SecretStr | None = Field(
+        default=None,
+        description="Keys the fix log's device pseudonyms (HMAC); default: generated once in "
+        "data_dir. Replicas sharing a database must share it.",
+    )
     # Whether `onelamp serve` prints a key it has just generated (it always says where the key
     # is kept). The image sets it false: a container's stdout ends up in log collectors.
     print_admin_key: bool = True

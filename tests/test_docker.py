@@ -40,10 +40,11 @@ DOCKER = ROOT / "docker"
 DOCKERFILE = (DOCKER / "Dockerfile").read_text()
 NGINX = (DOCKER / "nginx.conf").read_text()
 # What compose needs from the environment (docker/compose.yaml's header says so).
-REQUIRED = {"POSTGRES_PASSWORD", "ONELAMP_ADMIN_KEY"}
+REQUIRED = {"POSTGRES_PASSWORD", "ONELAMP_ADMIN_KEY", "ONELAMP_DEVICE_ID_KEY"}
 SAMPLE_ENV = {
     "POSTGRES_PASSWORD": "pw-0123456789abcdef",
     "ONELAMP_ADMIN_KEY": "admin-key-0123456789",
+    "ONELAMP_DEVICE_ID_KEY": "device-id-key-0123456789",
 }
 
 
@@ -280,6 +281,8 @@ def test_compose_requires_its_secrets_and_holds_no_password() -> None:
         assert secret not in text
     api = config["services"]["api"]["environment"]
     assert api["ONELAMP_ADMIN_KEY"] == SAMPLE_ENV["ONELAMP_ADMIN_KEY"]
+    # Replicas share one database, so they must share the key of its device pseudonyms.
+    assert api["ONELAMP_DEVICE_ID_KEY"] == SAMPLE_ENV["ONELAMP_DEVICE_ID_KEY"]
     assert api["ONELAMP_DATABASE_URL"] == (
         f"postgresql+psycopg://onelamp:{SAMPLE_ENV['POSTGRES_PASSWORD']}@db:5432/onelamp"
     )

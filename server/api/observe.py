@@ -42,8 +42,8 @@ DeviceIdHeader = Annotated[
         alias="X-Device-ID",
         pattern=fixlog.DEVICE_ID_PATTERN,
         description="Optional pseudonymous id of the app installation, for the building's "
-        "fix log and its erasure (DELETE /v1/devices/{device_id}/fixes). Only its SHA-256 is "
-        "stored.",
+        "fix log and its erasure (DELETE /v1/devices/{device_id}/fixes). Only its HMAC-SHA256 "
+        "under a server secret is stored.",
     ),
 ]
 

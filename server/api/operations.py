@@ -17,7 +17,7 @@ from server.api.ratelimit import RateLimiter
 from server.api.routes import metrics as metrics_routes
 from server.api.routes import ping, privacy
 from server.observability.logs import register_secret
-from server.services.fixlog import PolicyCache
+from server.services.fixlog import PolicyCache, use_device_key
 from server.services.idempotency import MAX_KEY_LENGTH
 from server.services.resilience import Fallbacks
 from server.settings import Settings
@@ -34,6 +34,7 @@ def install_state(app: FastAPI, settings: Settings) -> None:
     app.state.request_slots = RequestSlots(settings)
     app.state.fallbacks = Fallbacks(settings.db_outage_grace_s)
     app.state.fix_policies = PolicyCache()
+    use_device_key(settings)
     if settings.admin_key is not None:
         register_secret(settings.admin_key.get_secret_value())
 

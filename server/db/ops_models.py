@@ -75,7 +75,8 @@ class FixRecord(Base):
     )
     request_id: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), index=True)
-    # SHA-256 of the X-Device-ID the app sent (pseudonymous), or null.
+    # HMAC-SHA256 of the X-Device-ID the app sent under the device-id key (plain SHA-256 in
+    # rows written before it: server/services/fixlog.py), or null.
     device_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
     key_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     path: Mapped[str] = mapped_column(String(16))

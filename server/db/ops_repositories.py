@@ -124,13 +124,13 @@ class FixLogRepository:
         building_pk: int,
         *,
         since: datetime,
-        device_hash: str | None,
+        device_hashes: Collection[str] | None,
         limit: int,
         offset: int,
     ) -> tuple[Sequence[FixRecord], int]:
         cond = [FixRecord.building_pk == building_pk, FixRecord.created_at >= since]
-        if device_hash is not None:
-            cond.append(FixRecord.device_hash == device_hash)
+        if device_hashes is not None:
+            cond.append(FixRecord.device_hash.in_(sorted(device_hashes)))
         total = self.session.scalar(select(func.count()).select_from(FixRecord).where(*cond)) or 0
         rows = self.session.scalars(
             select(FixRecord)
@@ -143,13 +143,14 @@ class FixLogRepository:
 
     def delete_device(
         self,
-        device_hash: str,
+        device_hashes: Collection[str],
         building_pk: int | None = None,
         *,
         building_ids: Collection[str] | None = None,
     ) -> int:
-        """Delete a device's rows: in one building, in the buildings named, or everywhere."""
-        stmt = delete(FixRecord).where(FixRecord.device_hash == device_hash)
+        """Delete a device's rows (any of its pseudonyms): in one building, in the buildings
+        named, or everywhere."""
+        stmt = delete(FixRecord).where(FixRecord.device_hash.in_(sorted(device_hashes)))
         if building_pk is not None:
             stmt = stmt.where(FixRecord.building_pk == building_pk)
         if building_ids is not None:

@@ -9,7 +9,11 @@ device's history in every building.
 
 **Device id.** An app that wants its users' histories to be erasable sends
 ``X-Device-ID``: an opaque id it chooses per installation (1–64 characters
-``[A-Za-z0-9._:-]``; not a hardware id). Only its SHA-256 is stored.
+``[A-Za-z0-9._:-]``; not a hardware id). Only a keyed pseudonym of it is stored: its
+HMAC-SHA256 under the server's device-id key (:mod:`server.device_key`), which is kept out of
+the database, so predictable ids cannot be recovered from the log by hashing guesses (a plain
+SHA-256 could be). Rows written before the key (plain SHA-256) are still found by
+:func:`device_hashes` when a device's history is listed or erased, until retention purges them.
 
 **Raw frames** are never stored unless the building sets ``store_raw_frames`` (the frame
 route asks :func:`frames_allowed`); the setting exists before any frame is.
@@ -20,10 +24,12 @@ route asks :func:`frames_allowed`); the setting exists before any frame is.
 from __future__ import annotations
 
 import hashlib
+import hmac
 import threading
 import time
 from dataclasses import dataclass
 from datetime import timedelta
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy.orm import Session
@@ -32,13 +38,60 @@ from server.db.base import utcnow
 from server.db.models import Building
 from server.db.ops_models import BuildingPrivacy, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
+from server.device_key import resolve_device_key
+from server.settings import Settings
 
 DEVICE_ID_PATTERN = r"^[A-Za-z0-9._:-]{1,64}$"
 PURGE_EVERY_S = 60.0
 
 
+class _DeviceKey:
+    """The process's device-id key: set by the app at start-up (:func:`use_device_key`),
+    read from the data directory on first use. One per process, like the deployment it keys."""
+
+    def __init__(self) -> None:
+        self._given: str | None = None
+        self._data_dir: Path | None = None
+        self._key: bytes | None = None
+        self._lock = threading.Lock()
+
+    def configure(self, given: str | None, data_dir: Path) -> None:
+        with self._lock:
+            if (given, data_dir) != (self._given, self._data_dir):
+                self._given, self._data_dir, self._key = given, data_dir, None
+
+    def get(self) -> bytes:
+        with self._lock:
+            if self._key is None:
+                if self._data_dir is None:  # no app configured it: the settings' own
+                    settings = Settings()
+                    secret = settings.device_id_key
+                    self._given = secret.get_secret_value() if secret else None
+                    self._data_dir = settings.data_dir
+                self._key = resolve_device_key(self._given, self._data_dir)
+            return self._key
+
+
+_DEVICE_KEY = _DeviceKey()
+
+
+def use_device_key(settings: Settings) -> None:
+    """Key this process's device pseudonyms with ``settings``' device-id key (lazily read)."""
+    given = settings.device_id_key.get_secret_value() if settings.device_id_key else None
+    if given:
+        resolve_device_key(given, settings.data_dir)  # a weak key is refused at start-up
+    _DEVICE_KEY.configure(given, settings.data_dir)
+
+
 def device_hash(device_id: str) -> str:
-    return hashlib.sha256(device_id.encode("utf-8")).hexdigest()
+    """The stored pseudonym of ``device_id``: HMAC-SHA256 under the device-id key."""
+    return hmac.new(_DEVICE_KEY.get(), device_id.encode("utf-8"), hashlib.sha256).hexdigest()
+
+
+def device_hashes(device_id: str) -> tuple[str, str]:
+    """Every pseudonym ``device_id``'s rows may carry: the keyed one, then the plain SHA-256
+    of rows written before pseudonyms were keyed."""
+    return device_hash(device_id), hashlib.sha256(device_id.encode("utf-8")).hexdigest()
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import hashlib
+import hmac
+import stat
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,6 +20,13 @@ def url(request: pytest.FixtureRequest) -> str:
     u: str = request.getfixturevalue("sqlite_url" if request.param == "sqlite" else "postgres_url")
     migrate(u)
     return u
+
+
+DEVICE_KEY = "device-id-key-for-tests-0123456789abcdef"
+
+
+def _keyed(key: str, device_id: str) -> str:
+    return hmac.new(key.encode(), device_id.encode(), hashlib.sha256).hexdigest()
 
 
 def _sql(url: str, query: str, **params: Any) -> list[Any]:
@@ -49,7 +59,8 @@ def test_nothing_is_logged_unless_the_building_opts_in(url: str) -> None:
 
 
 def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None:
-    with app_client(url) as c, app_client(url) as other_worker:
+    key = {"device_id_key": DEVICE_KEY}
+    with app_client(url, **key) as c, app_client(url, **key) as other_worker:
         make_lab(c)
         _, phone = new_key(c, "locate")
         ph = {"X-API-Key": phone}
@@ -94,7 +105,7 @@ def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None
             == locate_body()["observations"][0]["center_px"]
         )
         assert ok["result"]["position"]["frame"] == "building:lab"
-        assert ok["device_hash"] == hashlib.sha256(b"dev-1").hexdigest()
+        assert ok["device_hash"] == _keyed(DEVICE_KEY, "dev-1")
         assert any(row["outcome"] == "unknown-lamp" for row in page["items"])
         assert "dev-1" not in str(_sql(url, "SELECT * FROM fix_log"))  # only the hash is kept
         assert c.get("/v1/buildings/lab/fixes", params={"device_id": "dev-1"}).json()["total"] == 3
@@ -133,3 +144,82 @@ def test_raw_frames_setting_exists_and_defaults_to_never(url: str) -> None:
         with factory() as session:
             assert frames_allowed(session, BuildingRepository(session).get("lab")) is True
         assert_problem(c.get("/v1/buildings/nope/privacy"), 404)
+
+
+def _opt_in(c: Any) -> None:
+    make_lab(c)
+    r = c.put("/v1/buildings/lab/privacy", json={"fix_log_enabled": True})
+    assert r.status_code == 200, r.text
+
+
+def _stored_hashes(url: str) -> list[str]:
+    return [row[0] for row in _sql(url, "SELECT device_hash FROM fix_log ORDER BY id")]
+
+
+def test_device_pseudonyms_are_keyed_and_old_plain_hashes_still_erased(url: str) -> None:
+    # Issue 13: the plain SHA-256 of a predictable id ("phone-0001") is found by hashing
+    # guesses; a keyed hash needs the server's key, which is kept out of the database.
+    with app_client(url, device_id_key=DEVICE_KEY) as c:
+        _opt_in(c)
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        (stored,) = _stored_hashes(url)
+        assert stored == _keyed(DEVICE_KEY, "phone-0001")
+        assert stored != hashlib.sha256(b"phone-0001").hexdigest()
+        # A row written before pseudonyms were keyed is listed and erased with the new ones.
+        _sql(
+            url,
+            "UPDATE fix_log SET device_hash = :h",
+            h=hashlib.sha256(b"phone-0001").hexdigest(),
+        )
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        page = c.get("/v1/buildings/lab/fixes", params={"device_id": "phone-0001"}).json()
+        assert page["total"] == 2
+        assert c.delete("/v1/devices/phone-0001/fixes").json()["deleted"] == 2
+    with app_client(url, device_id_key="another-key-for-tests-0123456789abcdef") as c:
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        assert _stored_hashes(url) == [
+            _keyed("another-key-for-tests-0123456789abcdef", "phone-0001")
+        ]
+
+
+def test_without_a_setting_the_device_key_is_generated_once_in_the_data_dir(
+    url: str, tmp_path: Path
+) -> None:
+    data = tmp_path / "data"
+    for _ in range(2):  # a restart keeps the key, so an erasure still finds the old rows
+        with app_client(url, data_dir=data) as c:
+            if not _stored_hashes(url):
+                _opt_in(c)
+            assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "d"})
+    path = data / "device-id-key"
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    key = path.read_text().strip()
+    assert len(key) >= 32 and _stored_hashes(url) == [_keyed(key, "d")] * 2
+
+
+def test_a_weak_device_key_is_refused_at_start_up(url: str) -> None:
+    from server.device_key import WeakDeviceIdKey
+
+    with (
+        pytest.raises(WeakDeviceIdKey, match="ONELAMP_DEVICE_ID_KEY"),
+        app_client(url, device_id_key="short"),
+    ):
+        pass
+
+
+def test_serve_refuses_a_weak_device_key_with_one_line(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ONELAMP_")}
+    env.update(ONELAMP_DATA_DIR=str(tmp_path), ONELAMP_DEVICE_ID_KEY="short")
+    done = subprocess.run(
+        [sys.executable, "-m", "server", "serve", "--no-demo"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert "ONELAMP_DEVICE_ID_KEY is too weak" in done.stderr and "Traceback" not in done.stderr

@@ -117,7 +117,7 @@ def list_fixes(
     rows, total = FixLogRepository(session).list(
         b.id,
         since=since,
-        device_hash=fixlog.device_hash(device_id) if device_id else None,
+        device_hashes=fixlog.device_hashes(device_id) if device_id else None,
         limit=paging.limit,
         offset=paging.offset,
     )
@@ -150,6 +150,6 @@ def list_fixes(
 def erase_device(device_id: DeviceId, session: SessionDep, principal: LocateKey) -> dict:
     # A building-scoped key erases the device's rows in its own buildings only.
     deleted = FixLogRepository(session).delete_device(
-        fixlog.device_hash(device_id), building_ids=principal.buildings
+        fixlog.device_hashes(device_id), building_ids=principal.buildings
     )
     return {"device_id": device_id, "deleted": deleted}
