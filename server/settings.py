@@ -164,6 +164,9 @@ class Settings(BaseSettings):
     idempotency_lease_s: int = Field(default=120, ge=1)
     # Fix log (opt-in per building): the default retention of a building that opts in.
     fix_log_default_retention_days: int = Field(default=30, ge=1, le=3650)
+    # Fixes answered from the cache during a database outage, held per worker until the
+    # database answers again and then logged; past this many they are counted as lost.
+    fix_log_backlog: int = Field(default=1000, ge=0)
     # Tracks (/v1/tracks): a track no epoch has reached for this long is gone (404) and purged.
     track_idle_expiry_s: int = Field(default=3600, ge=60, le=30 * 86_400)
     # Audit log of admin and survey writes: rows older than this are never listed and are

@@ -14,7 +14,9 @@ Use it in a locate route (features or frame)::
 - On exit it counts ``onelamp_locate_requests_total{path, outcome}`` (``fix`` or the
   problem's slug), ``onelamp_fixes_total{algorithm}``, ``onelamp_no_fix_total`` and
   ``onelamp_decode_failures_total``, and writes the building's fix log row when it opted in
-  (best-effort, its own transaction; never while the database is down).
+  (best-effort, its own transaction). An answer served from the cache while the database is
+  down is held in the worker's backlog and written once it is back
+  (:class:`server.services.fixlog.FixBacklog`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from fastapi import Header, Request, Response
 from pydantic import TypeAdapter
 
 from server.api.schemas import LocateResponse
+from server.db.base import utcnow
 from server.errors import OneLampError
 from server.observability import metrics
 from server.services import fixlog, resilience
@@ -97,30 +100,29 @@ class FixObserver:
             metrics.NO_FIX.labels(path=self.path).inc()
         elif outcome == "undecodable-frame":
             metrics.DECODE_FAILURES.labels(path=self.path).inc()
-        if outcome == "error" or resilience.degraded_flags():
+        if outcome == "error":
             return
         try:
             self._log(outcome)
         except Exception as err:  # the fix log never fails an answer
+            metrics.FIX_LOG_LOST.labels(reason="write-failed").inc()
             log.warning("fix log write failed: %s", type(err).__name__)
 
-    def _log(self, outcome: str) -> None:
+    def _pending(self, outcome: str) -> fixlog.PendingFix | None:
+        """This request as a fix log entry, or None when it has no building to log it in."""
         state = self.request.app.state
         building_id = getattr(self.body, "building_id", None)
         if building_id is None:
-            return
+            return None
         version = (self.result or {}).get("lamp_db_version")
         if version is None:
             snap = state.lamp_cache.peek(building_id)
             version = snap.lamp_db_version if snap is not None else None
         if version is None:
-            return  # the building never resolved (unknown building): nothing to log
-        fixlog.record_fix(
-            state.session_factory,
-            state.fix_policies,
+            return None  # the building never resolved (unknown building): nothing to log
+        return fixlog.PendingFix(
             building_id=building_id,
             lamp_db_version=version,
-            default_retention_days=state.settings.fix_log_default_retention_days,
             request_id=str(getattr(self.request.state, "request_id", "")),
             device_id=self.device_id,
             key_id=getattr(self.principal, "key_id", None),
@@ -129,4 +131,27 @@ class FixObserver:
             algorithm=(self.result or {}).get("algorithm"),
             body=self.body,
             result=self.result,
+            created_at=utcnow(),
         )
+
+    def _log(self, outcome: str) -> None:
+        state = self.request.app.state
+        fix = self._pending(outcome)
+        if fix is None or fixlog.logs_for_certain_not(state.fix_policies, fix):
+            return
+        if resilience.degraded_flags():
+            # Answered from the cache: the database is away, so the row waits in this
+            # worker's backlog (server/services/fixlog.py) instead of being dropped.
+            state.fix_backlog.hold(fix)
+            return
+
+        def write(pending: fixlog.PendingFix) -> None:
+            fixlog.record_fix(
+                state.session_factory,
+                state.fix_policies,
+                pending,
+                default_retention_days=state.settings.fix_log_default_retention_days,
+            )
+
+        state.fix_backlog.drain(write)
+        write(fix)

@@ -8,6 +8,7 @@ the contract states the truth and the fuzzer can hold the app to it.
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from fastapi import FastAPI
@@ -17,10 +18,12 @@ from server.api.ratelimit import RateLimiter
 from server.api.routes import metrics as metrics_routes
 from server.api.routes import ping, privacy
 from server.observability.logs import register_secret
-from server.services.fixlog import PolicyCache, use_device_key
+from server.services.fixlog import FixBacklog, PolicyCache, use_device_key
 from server.services.idempotency import MAX_KEY_LENGTH
 from server.services.resilience import Fallbacks
 from server.settings import Settings
+
+log = logging.getLogger("onelamp.fixlog")
 
 # Routes that need no key (the route-table test allows exactly these).
 PUBLIC_PATHS = frozenset(
@@ -34,6 +37,7 @@ def install_state(app: FastAPI, settings: Settings) -> None:
     app.state.request_slots = RequestSlots(settings)
     app.state.fallbacks = Fallbacks(settings.db_outage_grace_s)
     app.state.fix_policies = PolicyCache()
+    app.state.fix_backlog = FixBacklog(settings.fix_log_backlog)
     use_device_key(settings)
     if settings.admin_key is not None:
         register_secret(settings.admin_key.get_secret_value())
@@ -50,6 +54,9 @@ def shutdown(app: FastAPI) -> None:
     limiter = getattr(app.state, "rate_limiter", None)
     if limiter is not None:
         limiter.close()
+    backlog = getattr(app.state, "fix_backlog", None)
+    if backlog is not None and backlog.abandon():
+        log.warning("fix log: stopped holding fixes answered during a database outage (lost)")
 
 
 _RETRY_AFTER = {

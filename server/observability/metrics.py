@@ -80,6 +80,12 @@ OVERLOAD_REJECTIONS = Counter(
 DB_UNAVAILABLE = Counter(
     "onelamp_db_unavailable", "Requests answered 503 because the database did not answer."
 )
+FIX_LOG_LOST = Counter(
+    "onelamp_fix_log_lost",
+    "Fixes of buildings that may log them that never reached the fix log: the worker's outage "
+    "backlog was full, it shut down holding them, or the write failed.",
+    ["reason"],
+)
 IDEMPOTENT_REPLAYS = Counter(
     "onelamp_idempotent_replays", "POSTs answered from a stored Idempotency-Key response."
 )

@@ -19,6 +19,11 @@ SHA-256 could be). Rows written before the key (plain SHA-256) are still found b
 route asks :func:`frames_allowed`); the setting exists before any frame is.
 
 ``server.api.observe.FixObserver`` wraps the locate routes and calls :func:`record_fix`.
+
+**During a database outage** the locate routes answer from the cache (docs/api.md#database-outages)
+and the policy cannot be read: such fixes are held in the worker's :class:`FixBacklog` and
+written, with the time they were answered, once the database answers again; what cannot be
+held is counted as lost (``onelamp_fix_log_lost_total``).
 """
 
 from __future__ import annotations
@@ -27,8 +32,10 @@ import hashlib
 import hmac
 import threading
 import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import timedelta
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +46,7 @@ from server.db.models import Building
 from server.db.ops_models import BuildingPrivacy, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
 from server.device_key import resolve_device_key
+from server.observability.metrics import FIX_LOG_LOST
 from server.settings import Settings
 
 DEVICE_ID_PATTERN = r"^[A-Za-z0-9._:-]{1,64}$"
@@ -215,55 +223,125 @@ def result_summary(result: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def record_fix(
-    factory: Any,
-    policies: PolicyCache,
-    *,
-    building_id: str,
-    lamp_db_version: str,
-    default_retention_days: int,
-    request_id: str,
-    device_id: str | None,
-    key_id: str | None,
-    path: str,
-    outcome: str,
-    algorithm: str | None,
-    body: Any,
-    result: dict[str, Any] | None,
-) -> bool:
-    """Write one fix log row if the building opted in (own transaction); whether it did.
+@dataclass(frozen=True)
+class PendingFix:
+    """One locate request to log, as the locate route saw it (``body`` and ``result`` are
+    summarised only for a building that logs: :func:`inputs_summary`, :func:`result_summary`).
+    ``created_at`` is when it was answered, so a row written late keeps its time."""
 
-    ``body`` and ``result`` are the request and the answer; they are summarised
-    (:func:`inputs_summary`, :func:`result_summary`) only for a building that logs.
-    """
-    known, policy = policies.get(building_id, lamp_db_version)
+    building_id: str
+    lamp_db_version: str
+    request_id: str
+    device_id: str | None
+    key_id: str | None
+    path: str
+    outcome: str
+    algorithm: str | None
+    body: Any
+    result: dict[str, Any] | None
+    created_at: datetime
+
+
+def logs_for_certain_not(policies: PolicyCache, fix: PendingFix) -> bool:
+    """Whether this worker knows, without the database, that the fix's building does not log."""
+    known, policy = policies.get(fix.building_id, fix.lamp_db_version)
+    return known and (policy is None or not policy.fix_log_enabled)
+
+
+def record_fix(
+    factory: Any, policies: PolicyCache, fix: PendingFix, *, default_retention_days: int
+) -> bool:
+    """Write one fix log row if the building opted in (own transaction); whether it did."""
+    known, policy = policies.get(fix.building_id, fix.lamp_db_version)
     if not known:
         with factory() as session:
-            policy = _load_policy(session, building_id, default_retention_days)
-        policies.put(building_id, lamp_db_version, policy)
+            policy = _load_policy(session, fix.building_id, default_retention_days)
+        policies.put(fix.building_id, fix.lamp_db_version, policy)
     if policy is None or not policy.fix_log_enabled:
         return False
     with factory() as session:
         repo = FixLogRepository(session)
-        now = utcnow()
         repo.add(
             FixRecord(
                 building_pk=policy.building_pk,
-                request_id=request_id[:64],
-                created_at=now,
-                device_hash=device_hash(device_id) if device_id else None,
-                key_id=key_id,
-                path=path,
-                outcome=outcome[:40],
-                algorithm=algorithm,
-                inputs=inputs_summary(body),
-                result=result_summary(result) if result is not None else None,
-                lamp_db_version=lamp_db_version,
+                request_id=fix.request_id[:64],
+                created_at=fix.created_at,
+                device_hash=device_hash(fix.device_id) if fix.device_id else None,
+                key_id=fix.key_id,
+                path=fix.path,
+                outcome=fix.outcome[:40],
+                algorithm=fix.algorithm,
+                inputs=inputs_summary(fix.body),
+                result=result_summary(fix.result) if fix.result is not None else None,
+                lamp_db_version=fix.lamp_db_version,
             )
         )
         if policies.due_for_purge(policy.building_pk):
             repo.purge_before(
-                policy.building_pk, now - timedelta(days=policy.fix_log_retention_days)
+                policy.building_pk, utcnow() - timedelta(days=policy.fix_log_retention_days)
             )
         session.commit()
         return True
+
+
+class FixBacklog:
+    """Per worker: fixes answered from the cache while the database was away, written once
+    it answers again (oldest first, a few per request so no one request pays for the whole
+    outage). At most ``capacity`` are held; past that a fix is dropped and counted in
+    ``onelamp_fix_log_lost_total{reason="backlog-full"}``, as are those a worker still holds
+    when it stops (``shutdown``) and one whose write failed :data:`MAX_FAILURES` times
+    (``write-failed``): a fix log is then incomplete, never silently.
+    """
+
+    DRAIN_PER_REQUEST = 32
+    MAX_FAILURES = 3
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._held: deque[tuple[PendingFix, int]] = deque()  # (fix, failed writes)
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def hold(self, fix: PendingFix) -> bool:
+        """Keep ``fix`` for later; False (and counted lost) when the backlog is full."""
+        with self._lock:
+            if len(self._held) < self.capacity:
+                self._held.append((fix, 0))
+                return True
+        FIX_LOG_LOST.labels(reason="backlog-full").inc()
+        return False
+
+    def drain(self, write: Callable[[PendingFix], object]) -> int:
+        """Write up to :data:`DRAIN_PER_REQUEST` held fixes with ``write``; how many went.
+
+        A write that fails puts its fix back at the front and re-raises (the database went
+        away again), unless that fix has failed :data:`MAX_FAILURES` times: then it is dropped
+        and counted, so one bad row cannot block the rest."""
+        done = 0
+        while done < self.DRAIN_PER_REQUEST:
+            with self._lock:
+                if not self._held:
+                    break
+                fix, failures = self._held.popleft()
+            try:
+                write(fix)
+            except Exception:
+                if failures + 1 >= self.MAX_FAILURES:
+                    FIX_LOG_LOST.labels(reason="write-failed").inc()
+                else:
+                    with self._lock:
+                        self._held.appendleft((fix, failures + 1))
+                raise
+            done += 1
+        return done
+
+    def abandon(self) -> int:
+        """At shutdown: count what is still held as lost; how many."""
+        with self._lock:
+            left = len(self._held)
+            self._held.clear()
+        if left:
+            FIX_LOG_LOST.labels(reason="shutdown").inc(left)
+        return left

@@ -293,3 +293,51 @@ def test_the_service_engine_bounds_statements_and_keeps_the_url_options(postgres
             assert path.strip('"') in postgres_url
     finally:
         engine.dispose()
+
+
+def _lost(reason: str) -> float:
+    from server.observability.metrics import FIX_LOG_LOST
+
+    return float(FIX_LOG_LOST.labels(reason=reason)._value.get())
+
+
+def _fix_rows(url: str) -> list[Any]:
+    engine = create_engine(url)
+    try:
+        with engine.connect() as conn:
+            return list(
+                conn.execute(text("SELECT request_id, created_at, result FROM fix_log ORDER BY id"))
+            )
+    finally:
+        engine.dispose()
+
+
+def test_fixes_answered_during_an_outage_reach_the_fix_log_when_it_returns(
+    cluster: PgCluster, db: str
+) -> None:
+    # Issue 13: fixes served from the cache while the database was down were never logged.
+    with app_client(db, db_outage_grace_s=30, fix_log_backlog=2) as c:
+        make_lab(c)
+        r = c.put("/v1/buildings/lab/privacy", json={"fix_log_enabled": True})
+        assert r.status_code == 200, r.text
+        assert c.post("/v1/locate", json=locate_body()).status_code == 200
+        lost_before = _lost("backlog-full")
+        cluster.stop()
+        during = []
+        for _ in range(3):  # the backlog holds 2: the third is counted as lost
+            r = c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "out"})
+            assert r.status_code == 200 and "stale-lamp-db" in r.json()["quality_flags"]
+            during.append((r.json()["request_id"], time.time()))
+        assert _lost("backlog-full") == lost_before + 1
+        cluster.start()
+        _wait_ready(c)
+        after = c.post("/v1/locate", json=locate_body())
+        assert after.status_code == 200 and "stale-lamp-db" not in after.json()["quality_flags"]
+        rows = _fix_rows(db)
+        ids = [row[0] for row in rows]
+        assert ids[1:] == [during[0][0], during[1][0], after.json()["request_id"]]
+        # Written late with the time they were answered, and marked as cached answers.
+        for (_, answered), row in zip(during[:2], rows[1:3], strict=True):
+            assert abs(row[1].timestamp() - answered) < 2
+            assert "stale-lamp-db" in row[2]["quality_flags"]
+        assert len(c.app.state.fix_backlog) == 0

@@ -223,3 +223,55 @@ def test_serve_refuses_a_weak_device_key_with_one_line(tmp_path: Path) -> None:
     )
     assert done.returncode == 2
     assert "ONELAMP_DEVICE_ID_KEY is too weak" in done.stderr and "Traceback" not in done.stderr
+
+
+def _pending(n: int) -> Any:
+    from server.db.base import utcnow
+    from server.services.fixlog import PendingFix
+
+    return PendingFix(
+        building_id="lab",
+        lamp_db_version="v1",
+        request_id=f"r{n}",
+        device_id=None,
+        key_id=None,
+        path="features",
+        outcome="fix",
+        algorithm=None,
+        body={},
+        result=None,
+        created_at=utcnow(),
+    )
+
+
+def _lost(reason: str) -> float:
+    from server.observability.metrics import FIX_LOG_LOST
+
+    return float(FIX_LOG_LOST.labels(reason=reason)._value.get())
+
+
+def test_the_outage_backlog_is_bounded_ordered_and_counts_what_it_loses() -> None:
+    from server.services.fixlog import FixBacklog
+
+    backlog = FixBacklog(capacity=3)
+    full, failed, stopped = _lost("backlog-full"), _lost("write-failed"), _lost("shutdown")
+    assert [backlog.hold(_pending(i)) for i in range(4)] == [True, True, True, False]
+    assert _lost("backlog-full") == full + 1
+    written: list[str] = []
+    assert backlog.drain(lambda fix: written.append(fix.request_id)) == 3
+    assert written == ["r0", "r1", "r2"] and len(backlog) == 0
+
+    # A failing write (the database went again) keeps the fix, at the front, for next time;
+    # one that keeps failing is dropped and counted, so it cannot block the others.
+    backlog.hold(_pending(7))
+    backlog.hold(_pending(8))
+
+    def broken(fix: Any) -> None:
+        raise OSError("down")
+
+    for attempt in range(FixBacklog.MAX_FAILURES):
+        with pytest.raises(OSError):
+            backlog.drain(broken)
+        assert len(backlog) == (2 if attempt < FixBacklog.MAX_FAILURES - 1 else 1)
+    assert _lost("write-failed") == failed + 1
+    assert backlog.abandon() == 1 and _lost("shutdown") == stopped + 1
