@@ -92,6 +92,17 @@ class UndecodableFrame(OneLampError):
     status, slug, title = 422, "undecodable-frame", "No lamp or no readable signal"
 
 
+class ClientGone(OneLampError):
+    """The client closed its connection while its request waited or ran: the rest of the work
+    is dropped, since nobody would read the answer (nginx's 499, "client closed request")."""
+
+    status, slug, title = (
+        CLIENT_CLOSED_REQUEST,
+        "client-closed-request",
+        "Client closed the request",
+    )
+
+
 class ImportRejected(OneLampError):
     status, slug, title = 422, "import-rejected", "Lamp import rejected; nothing was written"
 

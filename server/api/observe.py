@@ -22,9 +22,11 @@ Use it in a locate route (features or frame)::
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from types import TracebackType
 from typing import Annotated, Any
 
+import anyio.from_thread
 from fastapi import Header, Request, Response
 from pydantic import TypeAdapter
 
@@ -49,6 +51,20 @@ DeviceIdHeader = Annotated[
         "under a server secret is stored.",
     ),
 ]
+
+
+def client_present(request: Request) -> Callable[[], bool]:
+    """For a route running in the threadpool: a check, callable from its thread, of whether
+    the client is still connected (the event loop sees the ``http.disconnect``; each call is
+    one hop to it). Outside a worker thread it answers True."""
+
+    def present() -> bool:
+        try:
+            return not anyio.from_thread.run(request.is_disconnected)
+        except RuntimeError:  # not called from an anyio worker thread
+            return True
+
+    return present
 
 
 class FixObserver:

@@ -86,6 +86,12 @@ FIX_LOG_LOST = Counter(
     "backlog was full, it shut down holding them, or the write failed.",
     ["reason"],
 )
+ABANDONED = Counter(
+    "onelamp_abandoned_requests",
+    "Requests dropped because their client had left, by path and the stage they reached "
+    "(before-decode, before-vision, before-locate, ...).",
+    ["path", "stage"],
+)
 IDEMPOTENT_REPLAYS = Counter(
     "onelamp_idempotent_replays", "POSTs answered from a stored Idempotency-Key response."
 )

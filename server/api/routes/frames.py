@@ -10,7 +10,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from server.api import schemas
 from server.api.bodies import parse_part
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
-from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.observe import DeviceIdHeader, FixObserver, client_present
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
     AmbiguousLamp,
@@ -87,6 +87,9 @@ def locate_frame(
             data,
             request_id=request.state.request_id,
             started=started,
+            # A client that left while the frame queued for its slot, or between stages, is
+            # not decoded for (499, onelamp_abandoned_requests_total).
+            client_present=client_present(request),
         )
         # The body's reception and multipart parsing, up to the route (part of total).
         parsed = getattr(request.state, "upload_parsed", None)

@@ -1,0 +1,116 @@
+"""Work for a client that left is abandoned, not finished (issue 13).
+
+Real HTTP through ``onelamp serve`` with one frame slot: two frames hold it while a third is
+sent and its connection closed at once. When the slot comes to the third, its client is gone,
+so it is dropped before its frame is decoded instead of costing a decode and the vision.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+import time
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import httpx
+
+from tests.api.bodies import CAMERA
+from tests.reliability.live import Live, live_server
+from tests.vision.bombs import progressive_jpeg
+
+META = {
+    "building_id": "lab",
+    "camera_id": CAMERA["camera_id"],
+    "orientation": {"euler_deg": {"yaw": 0.0, "pitch": 0.0, "roll": 0.0}},
+}
+
+
+def _frame_request(live: Live) -> httpx.Request:
+    frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+    return httpx.Request(
+        "POST",
+        f"{live.url}/v1/locate/frame",
+        files={"image": ("f.jpg", frame, "image/jpeg")},
+        data={"meta": json.dumps(META)},
+        headers={"X-API-Key": live.locate_key},
+    )
+
+
+def _send_and_leave(live: Live) -> None:
+    """Send a whole frame request, then close the connection without reading the answer."""
+    request = _frame_request(live)
+    body = request.read()
+    url = urlsplit(live.url)
+    head = [f"POST {request.url.raw_path.decode()} HTTP/1.1", f"Host: {url.netloc}"]
+    head += [f"{k}: {v}" for k, v in request.headers.items() if k.lower() != "host"]
+    with socket.create_connection((url.hostname, live.port)) as s:
+        s.sendall(("\r\n".join(head) + "\r\n\r\n").encode() + body)
+
+
+def _outcomes(live: Live) -> dict[str, float]:
+    text = httpx.get(f"{live.url}/metrics", timeout=10).text
+    found = re.findall(
+        r'^onelamp_locate_requests_total\{outcome="([^"]+)",path="frame"\} (\S+)$'
+        r'|^onelamp_locate_requests_total\{path="frame",outcome="([^"]+)"\} (\S+)$',
+        text,
+        flags=re.M,
+    )
+    return {a or c: float(b or d) for a, b, c, d in found}
+
+
+def test_a_frame_whose_client_left_is_dropped_before_its_decode(tmp_path: Path) -> None:
+    settings = {"cpu_concurrency": '{"frame": 1}', "cpu_queue_wait_s": 60}
+    with live_server(tmp_path, **settings) as live:
+        answers: list[int] = []
+
+        def hold() -> None:
+            with httpx.Client(timeout=60) as c:
+                answers.append(c.send(_frame_request(live)).status_code)
+
+        holders = [threading.Thread(target=hold) for _ in range(2)]
+        for t in holders:
+            t.start()
+            time.sleep(0.05)
+        _send_and_leave(live)
+        for t in holders:
+            t.join(timeout=60)
+        assert len(answers) == 2 and all(a == 422 for a in answers), answers
+        deadline = time.monotonic() + 20
+        while sum(_outcomes(live).values()) < 3 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        outcomes = _outcomes(live)
+        # The two that stayed got their answer (no lamp in the frame); the one that left none.
+        assert outcomes == {"undecodable-frame": 2.0, "client-closed-request": 1.0}, outcomes
+        text = httpx.get(f"{live.url}/metrics", timeout=10).text
+        assert re.search(
+            r'^onelamp_abandoned_requests_total\{.*stage="before-decode".*\} 1\.0$', text, re.M
+        )
+
+
+def test_a_client_that_leaves_after_the_decode_gets_no_vision(sqlite_url: str, monkeypatch) -> None:
+    from tests.api.bodies import make_lab
+    from tests.reliability.helpers import app_client, migrate
+
+    def vision(*_a, **_k):
+        raise AssertionError("the vision ran for a client that had left")
+
+    answers = iter([True, False])  # there for the decode, gone after it
+    monkeypatch.setattr(
+        "server.api.routes.frames.client_present", lambda request: lambda: next(answers)
+    )
+    monkeypatch.setattr("server.services.frames.extract_lamps", vision)
+    migrate(sqlite_url)
+    with app_client(sqlite_url) as c:
+        make_lab(c)
+        frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+        r = c.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", frame, "image/jpeg")},
+            data={"meta": json.dumps(META)},
+        )
+        assert r.status_code == 499 and r.json()["type"] == "/problems/client-closed-request"
+        assert "before vision" in r.json()["detail"]
+        assert 'stage="before-vision"' in c.get("/metrics").text
