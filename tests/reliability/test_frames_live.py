@@ -1,4 +1,5 @@
-"""Work for a client that left is abandoned, not finished (issue 13).
+"""Work for a client that left is abandoned, not finished, and scan bombs cost little CPU over
+real HTTP (issue 13).
 
 Real HTTP through ``onelamp serve`` with one frame slot: two frames hold it while a third is
 sent and its connection closed at once. When the slot comes to the third, its client is gone,
@@ -114,3 +115,46 @@ def test_a_client_that_leaves_after_the_decode_gets_no_vision(sqlite_url: str, m
         assert r.status_code == 499 and r.json()["type"] == "/problems/client-closed-request"
         assert "before vision" in r.json()["detail"]
         assert 'stage="before-vision"' in c.get("/metrics").text
+
+
+def test_scan_bombs_over_http_cost_little_cpu_and_a_frame_beside_them_is_served(
+    tmp_path: Path,
+) -> None:
+    # Issue 13's target: a scan bomb is refused within 1 s of server CPU, whatever its scan
+    # count; a benign frame sent at the same time is served. Before the marker walk, a 107 kB
+    # bomb cost 22.6 s of CPU and two of them held every frame request for 43 s.
+    from tests.vision.bombs import scan_bomb
+
+    bomb = scan_bomb(CAMERA["height"], CAMERA["width"], repeats=30_000)
+    with live_server(tmp_path) as live, httpx.Client(timeout=60) as c:
+
+        def post(data: bytes) -> httpx.Response:
+            return c.post(
+                f"{live.url}/v1/locate/frame",
+                files={"image": ("f.jpg", data, "image/jpeg")},
+                data={"meta": json.dumps(META)},
+                headers={"X-API-Key": live.locate_key},
+            )
+
+        before = live.cpu_s()
+        for _ in range(2):
+            r = post(bomb)
+            assert r.status_code == 422 and "scans" in r.json()["detail"], r.text
+        assert live.cpu_s() - before < 1.0
+        answers: dict[str, httpx.Response] = {}
+        threads = [
+            threading.Thread(target=lambda k=k, d=d: answers.__setitem__(k, post(d)))
+            for k, d in (
+                ("bomb", bomb),
+                ("frame", progressive_jpeg(CAMERA["height"], CAMERA["width"])),
+            )
+        ]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=60)
+        assert "scans" in answers["bomb"].json()["detail"]
+        # The frame reached the pipeline: its answer is the vision's (no readable lamp in a
+        # checkerboard), not a refusal of the upload.
+        frame = answers["frame"].json()
+        assert frame["type"] == "/problems/undecodable-frame" and "No lamp" in frame["detail"]
