@@ -4518,6 +4518,76 @@ paths:
                 $ref: '#/components/schemas/Problem'
           headers:
             Retry-After: *id001
+  /v1/buildings/{building_id}/fixes/{request_id}/frame:
+    get:
+      tags:
+      - privacy
+      summary: The frame kept with a logged frame fix (store_raw_frames)
+      operationId: getFixFrame
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: request_id
+        in: path
+        required: true
+        schema:
+          type: string
+          maxLength: 64
+          title: Request Id
+      responses:
+        '200':
+          description: The uploaded frame, as it was sent
+          content:
+            image/jpeg: {}
+            image/png: {}
+            image/webp: {}
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
   /v1/devices/{device_id}/fixes:
     delete:
       tags:
@@ -5567,6 +5637,10 @@ components:
           - type: string
           - type: 'null'
           title: Lamp Db Version
+        frame_stored:
+          type: boolean
+          title: Frame Stored
+          default: false
       type: object
       required:
       - request_id

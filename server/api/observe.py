@@ -76,7 +76,9 @@ class FixObserver:
         device_id: str | None = None,
         *,
         path: str = "features",
+        frame: bytes | None = None,
     ) -> None:
+        self.frame = frame  # the upload, stored only for a building with store_raw_frames
         self.request = request
         self.body = body
         self.principal = principal
@@ -148,6 +150,7 @@ class FixObserver:
             body=self.body,
             result=self.result,
             created_at=utcnow(),
+            frame=self.frame,
         )
 
     def _log(self, outcome: str) -> None:

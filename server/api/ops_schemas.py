@@ -34,6 +34,8 @@ class FixOut(BaseModel):
     inputs: dict[str, Any]
     result: dict[str, Any] | None
     lamp_db_version: str | None
+    # The uploaded frame is kept (GET .../fixes/{request_id}/frame): store_raw_frames.
+    frame_stored: bool = False
 
 
 class FixPage(BaseModel):

@@ -4,7 +4,9 @@
   hash and, once answered, the response to replay; expires after the retention window.
 - ``building_privacy``: a building's opt-ins — the fix log and its retention, raw frames.
 - ``fix_log``: the opt-in log of locate requests (docs/api.md#privacy-and-fix-log): request id,
-  time, the inputs (features, never a frame), the result; a device's rows can be deleted on request.
+  time, the inputs (features), the result; a device's rows can be deleted on request.
+- ``fix_frames`` (migration 0007): the uploaded frame of a logged frame request, only for a
+  building that sets ``store_raw_frames``; it goes with its fix row (erasure, retention).
 """
 
 from __future__ import annotations
@@ -85,6 +87,16 @@ class FixRecord(Base):
     inputs: Mapped[dict[str, Any]] = mapped_column(JSON)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     lamp_db_version: Mapped[str | None] = mapped_column(String(40), nullable=True)
+
+
+class FixFrame(Base):
+    __tablename__ = "fix_frames"
+
+    fix_id: Mapped[int] = mapped_column(
+        ForeignKey("fix_log.id", ondelete="CASCADE"), primary_key=True
+    )
+    media_type: Mapped[str] = mapped_column(String(32))
+    data: Mapped[bytes] = mapped_column(LargeBinary)
 
 
 class AuditRecord(Base):

@@ -12,7 +12,13 @@ from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import Building
-from server.db.ops_models import AuditRecord, BuildingPrivacy, FixRecord, IdempotencyRecord
+from server.db.ops_models import (
+    AuditRecord,
+    BuildingPrivacy,
+    FixFrame,
+    FixRecord,
+    IdempotencyRecord,
+)
 
 
 def _rowcount(result: Any) -> int:
@@ -158,6 +164,31 @@ class FixLogRepository:
             stmt = stmt.where(FixRecord.building_pk.in_(pks.scalar_subquery()))
         result = self.session.execute(stmt.execution_options(synchronize_session=False))
         return _rowcount(result)
+
+    def add_frame(self, fix: FixRecord, media_type: str, data: bytes) -> None:
+        self.session.flush()  # the fix row's id
+        self.session.add(FixFrame(fix_id=fix.id, media_type=media_type, data=data))
+
+    def with_frames(self, fix_ids: Collection[int]) -> set[int]:
+        """Which of ``fix_ids`` have a stored frame."""
+        if not fix_ids:
+            return set()
+        stmt = select(FixFrame.fix_id).where(FixFrame.fix_id.in_(sorted(fix_ids)))
+        return set(self.session.scalars(stmt))
+
+    def frame_of(self, building_pk: int, request_id: str, since: datetime) -> FixFrame | None:
+        """The stored frame of the building's fix ``request_id`` within its retention."""
+        stmt = (
+            select(FixFrame)
+            .join(FixRecord, FixRecord.id == FixFrame.fix_id)
+            .where(
+                FixRecord.building_pk == building_pk,
+                FixRecord.request_id == request_id,
+                FixRecord.created_at >= since,
+            )
+            .limit(1)
+        )
+        return self.session.scalars(stmt).first()
 
     def purge_before(self, building_pk: int, cutoff: datetime) -> int:
         result = self.session.execute(

@@ -15,8 +15,12 @@ the database, so predictable ids cannot be recovered from the log by hashing gue
 SHA-256 could be). Rows written before the key (plain SHA-256) are still found by
 :func:`device_hashes` when a device's history is listed or erased, until retention purges them.
 
-**Raw frames** are never stored unless the building sets ``store_raw_frames`` (the frame
-route asks :func:`frames_allowed`); the setting exists before any frame is.
+**Raw frames** are never stored unless the building sets ``store_raw_frames``: then the frame
+of each logged ``/v1/locate/frame`` request is kept with its row (``fix_frames``), listed as
+``frame_stored`` and served by ``GET /v1/buildings/{id}/fixes/{request_id}/frame``; it is
+erased and expires with its row. Frames are rows of the fix log, so a building that does not
+log fixes stores none, and a fix held through a database outage (:class:`FixBacklog`) is
+written without its frame (a worker does not hold megabytes per fix in memory).
 
 ``server.api.observe.FixObserver`` wraps the locate routes and calls :func:`record_fix`.
 
@@ -34,7 +38,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -43,9 +47,10 @@ from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import Building
-from server.db.ops_models import BuildingPrivacy, FixRecord
+from server.db.ops_models import BuildingPrivacy, FixFrame, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
 from server.device_key import resolve_device_key
+from server.errors import NotFound
 from server.observability.metrics import FIX_LOG_LOST
 from server.settings import Settings
 
@@ -157,10 +162,22 @@ def privacy_version(session: Session, building: Building) -> int:
     return 0 if row is None else row.version
 
 
-def frames_allowed(session: Session, building: Building) -> bool:
-    """Whether the building asked for raw frames to be stored (default: never)."""
-    row = PrivacyRepository(session).get(building.id)
-    return bool(row is not None and row.store_raw_frames)
+def stored_frame(
+    session: Session, building: Building, request_id: str, default_retention_days: int
+) -> FixFrame:
+    """The frame kept with the building's fix ``request_id`` (within its retention).
+
+    Raises
+    ------
+    NotFound
+        When there is none: no such fix, past its retention, or no frame kept with it.
+    """
+    policy = policy_of(session, building, default_retention_days)
+    since = utcnow() - timedelta(days=policy.fix_log_retention_days)
+    frame = FixLogRepository(session).frame_of(building.id, request_id, since)
+    if frame is None:
+        raise NotFound(f"No frame is kept for fix '{request_id}' of '{building.building_id}'.")
+    return frame
 
 
 class PolicyCache:
@@ -240,6 +257,18 @@ class PendingFix:
     body: Any
     result: dict[str, Any] | None
     created_at: datetime
+    frame: bytes | None = None  # the uploaded frame (frame path), kept if the building asks
+
+
+def frame_media_type(data: bytes) -> str:
+    """The stored frame's media type, from its signature (the upload route accepted only these)."""
+    if data.startswith(b"\xff\xd8"):
+        return "image/jpeg"
+    if data.startswith(b"\x89PNG"):
+        return "image/png"
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "image/webp"
+    return "application/octet-stream"
 
 
 def logs_for_certain_not(policies: PolicyCache, fix: PendingFix) -> bool:
@@ -261,7 +290,7 @@ def record_fix(
         return False
     with factory() as session:
         repo = FixLogRepository(session)
-        repo.add(
+        row = repo.add(
             FixRecord(
                 building_pk=policy.building_pk,
                 request_id=fix.request_id[:64],
@@ -276,6 +305,8 @@ def record_fix(
                 lamp_db_version=fix.lamp_db_version,
             )
         )
+        if policy.store_raw_frames and fix.frame is not None:
+            repo.add_frame(row, frame_media_type(fix.frame), fix.frame)
         if policies.due_for_purge(policy.building_pk):
             repo.purge_before(
                 policy.building_pk, utcnow() - timedelta(days=policy.fix_log_retention_days)
@@ -308,7 +339,7 @@ class FixBacklog:
         """Keep ``fix`` for later; False (and counted lost) when the backlog is full."""
         with self._lock:
             if len(self._held) < self.capacity:
-                self._held.append((fix, 0))
+                self._held.append((replace(fix, frame=None), 0))
                 return True
         FIX_LOG_LOST.labels(reason="backlog-full").inc()
         return False

@@ -128,22 +128,49 @@ def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None
         assert _sql(url, "SELECT count(*) FROM fix_log")[0][0] == 1
 
 
-def test_raw_frames_setting_exists_and_defaults_to_never(url: str) -> None:
-    from server.db.repositories import BuildingRepository
-    from server.services.fixlog import frames_allowed
+def test_raw_frames_are_kept_only_when_the_building_asks_and_go_with_their_row(
+    url: str,
+) -> None:
+    # Issue 13: store_raw_frames was accepted and did nothing.
+    import json
+
+    from tests.api.bodies import CAMERA
+    from tests.reliability.test_frames_live import META
+    from tests.vision.bombs import progressive_jpeg
+
+    frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+
+    def post_frame(c: Any) -> str:
+        r = c.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", frame, "image/jpeg")},
+            data={"meta": json.dumps(META)},
+            headers={"X-Device-ID": "cam-1"},
+        )
+        assert r.status_code == 422, r.text  # no lamp: logged like any outcome
+        return str(r.json()["request_id"])
 
     with app_client(url) as c:
-        make_lab(c)
-        factory = c.app.state.session_factory
-        with factory() as session:
-            assert frames_allowed(session, BuildingRepository(session).get("lab")) is False
+        _opt_in(c)
+        plain = post_frame(c)
+        (item,) = c.get("/v1/buildings/lab/fixes").json()["items"]
+        assert item["request_id"] == plain and item["frame_stored"] is False
+        assert_problem(c.get(f"/v1/buildings/lab/fixes/{plain}/frame"), 404, "not-found")
         r = c.put(
-            "/v1/buildings/lab/privacy", json={"fix_log_enabled": False, "store_raw_frames": True}
+            "/v1/buildings/lab/privacy", json={"fix_log_enabled": True, "store_raw_frames": True}
         )
         assert r.status_code == 200 and r.json()["store_raw_frames"] is True
-        with factory() as session:
-            assert frames_allowed(session, BuildingRepository(session).get("lab")) is True
-        assert_problem(c.get("/v1/buildings/nope/privacy"), 404)
+        kept = post_frame(c)
+        items = {i["request_id"]: i for i in c.get("/v1/buildings/lab/fixes").json()["items"]}
+        assert items[kept]["frame_stored"] is True and items[plain]["frame_stored"] is False
+        r = c.get(f"/v1/buildings/lab/fixes/{kept}/frame")
+        assert r.status_code == 200 and r.content == frame
+        assert r.headers["content-type"] == "image/jpeg"
+        assert_problem(c.get(f"/v1/buildings/nope/fixes/{kept}/frame"), 404)
+        # Erasing the device erases its frames with its rows.
+        assert c.delete("/v1/devices/cam-1/fixes").json()["deleted"] == 2
+        assert _sql(url, "SELECT count(*) FROM fix_frames")[0][0] == 0
+        assert_problem(c.get(f"/v1/buildings/lab/fixes/{kept}/frame"), 404)
 
 
 def _opt_in(c: Any) -> None:

@@ -73,10 +73,11 @@ def locate_frame(
     # A bounded pool per worker, taken once the upload is in (a slow upload must not hold
     # it): past it the frame is refused with 503 + Retry-After rather than queued. Then the
     # outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
-    # fix log keeps the echoed features, never the frame (server/services/fixlog.py).
+    # fix log keeps the echoed features, and the frame only for a building that set
+    # store_raw_frames (server/services/fixlog.py).
     with (
         request.app.state.cpu_pools.slot("frame"),
-        FixObserver(request, body, principal, device_id, path="frame") as fix,
+        FixObserver(request, body, principal, device_id, path="frame", frame=data) as fix,
     ):
         started = getattr(request.state, "started", time.perf_counter())
         result = frames.locate_frame(

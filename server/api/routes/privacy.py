@@ -121,6 +121,7 @@ def list_fixes(
         limit=paging.limit,
         offset=paging.offset,
     )
+    framed = FixLogRepository(session).with_frames([r.id for r in rows])
     items = [
         {
             "request_id": r.request_id,
@@ -133,10 +134,35 @@ def list_fixes(
             "inputs": r.inputs,
             "result": r.result,
             "lamp_db_version": r.lamp_db_version,
+            "frame_stored": r.id in framed,
         }
         for r in rows
     ]
     return {"items": items, "total": total}
+
+
+@router.get(
+    "/v1/buildings/{building_id}/fixes/{request_id}/frame",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "The uploaded frame, as it was sent",
+            "content": {t: {} for t in ("image/jpeg", "image/png", "image/webp")},
+        },
+        **responses(*AUTH, NotFound),
+    },
+    summary="The frame kept with a logged frame fix (store_raw_frames)",
+)
+def get_fix_frame(
+    building_id: str,
+    request_id: Annotated[str, Path(max_length=64)],
+    session: SessionDep,
+    settings: SettingsDep,
+    _: SurveyKey,
+) -> Response:
+    b = admin.get_building(session, building_id)
+    frame = fixlog.stored_frame(session, b, request_id, settings.fix_log_default_retention_days)
+    return Response(frame.data, media_type=frame.media_type)
 
 
 @router.delete(
