@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,18 +23,17 @@ from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.errors import (
-    ClientGone,
     PayloadTooLarge,
     UndecodableFrame,
     UnknownLamp,
     UnsupportedMediaType,
     ValidationFailed,
 )
-from server.observability.metrics import ABANDONED
 from server.positioning.projection import undistort_observation
 from server.positioning.types import CameraIntrinsics, Ellipse, Observation
 from server.services import admin
 from server.services import locate as locate_service
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.services.association import Association, Detection, associate, candidates
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.convert import camera_intrinsics
@@ -264,18 +263,6 @@ def _no_lamp_problem(
     )
 
 
-def _abandon_if_gone(client_present: Callable[[], bool], stage: str) -> None:
-    """Drop the request when its client has left (counted per stage): the decode, the vision
-    and the fix are each worth doing only for someone who will read the answer."""
-    if not client_present():
-        ABANDONED.labels(path="frame", stage=stage).inc()
-        raise ClientGone(f"The client left {stage.replace('-', ' ')}; the request was dropped.")
-
-
-def _always_present() -> bool:
-    return True
-
-
 def locate_frame(
     session: Session,
     cache: LampCache,
@@ -285,17 +272,17 @@ def locate_frame(
     *,
     request_id: str,
     started: float,
-    client_present: Callable[[], bool] = _always_present,
+    client_present: ClientPresent = always_present,
 ) -> dict[str, Any]:
     """Locate from one frame (see the module notes).
 
     ``client_present`` says whether the client still waits for the answer; it is asked
     between the stages (before the decode, before the vision, between the two turns of a
-    turned frame, before the fix), and a client that left gets :class:`ClientGone` instead
-    of the rest of the work. A stage that has started runs to its end: the decode and the
-    vision are bounded (docs/api.md#request-bounds), not interruptible.
+    turned frame, before the fix), and a client that left gets ``ClientGone`` instead of the
+    rest of the work (:mod:`server.services.abandon`). A stage that has started runs to its
+    end: the decode and the vision are bounded (docs/api.md#request-bounds), not interruptible.
     """
-    _abandon_if_gone(client_present, "before-decode")
+    abandon_if_gone(client_present, "frame", "before-decode")
     snap, stored = load_for_locate(session, cache, meta.building_id, meta.camera_id)
     intrinsics = _frame_camera(meta, stored)
     camera = resolve_camera(session, meta)
@@ -315,7 +302,7 @@ def locate_frame(
     except ImageError as exc:
         raise _image_problem(exc) from None
     decode_ms = (time.perf_counter() - t0) * 1e3
-    _abandon_if_gone(client_present, "before-vision")
+    abandon_if_gone(client_present, "frame", "before-vision")
     h, w = grey.shape
     turned = (w, h) == (camera.height, camera.width) and camera.width != camera.height
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
@@ -324,7 +311,7 @@ def locate_frame(
     # likelier way, the other turn is tried.
     for n, (turn, sensor) in enumerate(sensor_views(grey, turned)):  # noqa: B007 - read after
         if n:
-            _abandon_if_gone(client_present, "between-turns")
+            abandon_if_gone(client_present, "frame", "between-turns")
         found = extract_lamps(
             sensor,
             row_time_s=camera.row_time_s,
@@ -372,7 +359,7 @@ def locate_frame(
         "observations": observations,
     }
     body = schemas.LocateRequest.model_validate(request_body)
-    _abandon_if_gone(client_present, "before-locate")
+    abandon_if_gone(client_present, "frame", "before-locate")
     out = locate_service.locate(
         session,
         cache,

@@ -20,6 +20,7 @@ from server.api import survey_schemas as ss
 from server.db.base import utcnow
 from server.db.models import CameraProfile
 from server.errors import OneLampError, PayloadTooLarge, UnsupportedMediaType, ValidationFailed
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.settings import Settings
 from server.vision.decode import decode_grey
 from server.vision.errors import ImageError
@@ -84,8 +85,11 @@ def calibrate_camera(
     cam: CameraProfile,
     meta: ss.IntrinsicsMeta,
     images: Sequence[tuple[str | None, BinaryIO]],
+    *,
+    client_present: ClientPresent = always_present,
 ) -> dict[str, Any]:
-    """Calibrate ``cam`` from ``(filename, file)`` uploads, read one at a time."""
+    """Calibrate ``cam`` from ``(filename, file)`` uploads, read one at a time; a client that
+    has left (``client_present``, :mod:`server.services.abandon`) gets no further image read."""
     spec = BoardSpec(
         pattern=meta.pattern,
         columns=meta.columns,
@@ -96,6 +100,7 @@ def calibrate_camera(
     )
     detections = []
     for i, (filename, file) in enumerate(images):
+        abandon_if_gone(client_present, "intrinsics", "before-image")
         data = file.read(settings.max_image_bytes + 1)
         if len(data) > settings.max_image_bytes:
             raise PayloadTooLarge(f"image {i} exceeds {settings.max_image_bytes} bytes.")

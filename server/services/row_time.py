@@ -57,6 +57,7 @@ from server.db.models import CameraProfile
 from server.db.repositories import LampRepository
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.services import admin
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.services.intrinsics import CalibrationRejected
 from server.settings import Settings
 from server.vision import (
@@ -395,9 +396,12 @@ def calibrate_row_time(
     cam: CameraProfile,
     meta: RowTimeMeta,
     images: Sequence[tuple[str | None, BinaryIO]],
+    *,
+    client_present: ClientPresent = always_present,
 ) -> dict[str, Any]:
     """Estimate ``cam``'s row time from ``(filename, file)`` uploads, read one at a time; store
-    it unless ``meta.apply`` is false."""
+    it unless ``meta.apply`` is false. A client that has left (``client_present``,
+    :mod:`server.services.abandon`) gets no further image read."""
     initial = meta.initial_row_time_s if meta.initial_row_time_s is not None else cam.row_time_s
     if initial is None:
         raise ValidationFailed(
@@ -430,6 +434,7 @@ def calibrate_row_time(
     readings: list[LampReading] = []
     frames: list[dict[str, Any]] = []
     for i, (filename, file) in enumerate(images):
+        abandon_if_gone(client_present, "row-time", "before-image")
         data = file.read(settings.max_image_bytes + 1)
         if len(data) > settings.max_image_bytes:
             raise PayloadTooLarge(f"image {i} exceeds {settings.max_image_bytes} bytes.")

@@ -17,6 +17,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
+import pytest
 
 from tests.api.bodies import CAMERA
 from tests.reliability.live import Live, live_server
@@ -158,3 +159,51 @@ def test_scan_bombs_over_http_cost_little_cpu_and_a_frame_beside_them_is_served(
         # checkerboard), not a refusal of the upload.
         frame = answers["frame"].json()
         assert frame["type"] == "/problems/undecodable-frame" and "No lamp" in frame["detail"]
+
+
+CALIBRATIONS = {
+    "intrinsics": (
+        "server.api.routes.camera_calibration",
+        "server.services.intrinsics.detect_board",
+        {"pattern": "chessboard", "columns": 9, "rows": 6, "square_size_m": 0.025, "apply": False},
+    ),
+    "row-time": (
+        "server.api.routes.row_time",
+        "server.services.row_time.measure_frame",
+        {"frequencies_hz": [2000.0], "apply": False},
+    ),
+}
+
+
+@pytest.mark.parametrize("route", list(CALIBRATIONS))
+def test_a_calibration_whose_client_left_reads_no_further_image(
+    sqlite_url: str, monkeypatch, route: str
+) -> None:
+    from tests.api.bodies import make_lab
+    from tests.reliability.helpers import app_client, migrate
+
+    module, work, meta = CALIBRATIONS[route]
+    answers = iter([True, False])  # there for the first view, gone before the second
+    monkeypatch.setattr(f"{module}.client_present", lambda request: lambda: next(answers))
+    calls: list[int] = []
+
+    def first_view(*_a, **_k):
+        calls.append(1)
+        return ([], False) if route == "row-time" else None  # what the loop keeps of a view
+
+    monkeypatch.setattr(work, first_view)
+    migrate(sqlite_url)
+    with app_client(sqlite_url) as c:
+        make_lab(c)
+        frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+        r = c.post(
+            f"/v1/cameras/{CAMERA['camera_id']}/{route}:calibrate",
+            files=[
+                ("image", ("a.jpg", frame, "image/jpeg")),
+                ("image", ("b.jpg", frame, "image/jpeg")),
+            ],
+            data={"meta": json.dumps(meta)},
+        )
+        assert r.status_code == 499 and "before image" in r.json()["detail"], r.text
+        assert calls == [1]  # the first view only
+        assert f'path="{route}",stage="before-image"' in c.get("/metrics").text

@@ -19,6 +19,7 @@ from starlette.datastructures import UploadFile
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.observe import client_present
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.db.models import CameraProfile
 from server.errors import (
@@ -115,7 +116,12 @@ def calibrate_intrinsics(
     # (server/api/concurrency.py), taken once the upload is in, as the frame route does.
     with request.app.state.cpu_pools.slot("calibration"):
         out = calibrate_camera(
-            session, settings, cam, body, [(part.filename, part.file) for part in images]
+            session,
+            settings,
+            cam,
+            body,
+            [(part.filename, part.file) for part in images],
+            client_present=client_present(request),
         )
     response.headers["ETag"] = etag(cam.version)
     return out

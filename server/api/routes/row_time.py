@@ -19,6 +19,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
+from server.api.observe import client_present
 from server.api.routes.camera_calibration import (
     CALIBRATION_PROBLEMS,
     calibration_parts,
@@ -61,7 +62,12 @@ def calibrate_row_time(
     )
     with request.app.state.cpu_pools.slot("calibration"):  # as the intrinsics route
         out = row_time_service.calibrate_row_time(
-            session, settings, cam, body, [(part.filename, part.file) for part in images]
+            session,
+            settings,
+            cam,
+            body,
+            [(part.filename, part.file) for part in images],
+            client_present=client_present(request),
         )
     response.headers["ETag"] = etag(cam.version)
     return out
