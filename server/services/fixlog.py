@@ -2,8 +2,8 @@
 
 A building opts in with ``PUT /v1/buildings/{id}/privacy`` (``fix_log_enabled``); from then
 on every locate request against it is logged: request id, time, the key id, a pseudonymous
-device id, the inputs (the request's features — never a frame), and the result or the
-problem's slug. Rows older than the building's ``fix_log_retention_days`` are never listed
+device id, the inputs (the request's features; the frame only as below), and the result or
+the problem's slug. Rows older than the building's ``fix_log_retention_days`` are never listed
 and are purged as new rows arrive. ``DELETE /v1/devices/{device_id}/fixes`` erases one
 device's history in every building.
 
