@@ -28,7 +28,7 @@ class TrackRecord(Base):
     # The building's slug as well, so a track is answered without another lookup.
     building_id: Mapped[str] = mapped_column(String(64))
     camera_id: Mapped[str] = mapped_column(String(64))
-    # SHA-256 of the device id the app gave (pseudonymous, as the fix log), or null.
+    # The fix log's keyed pseudonym (HMAC-SHA256) of the device id the app gave, or null.
     device_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
     key_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     sequence: Mapped[int] = mapped_column(Integer)
