@@ -43,6 +43,14 @@ class Settings(BaseSettings):
         default=None, description="Bootstrap admin API key (scope admin), never stored."
     )
     seed_demo: bool = True
+    device_id_key: SecretStr | None = Field(
+        default=None,
+        description="Keys the fix log's device pseudonyms (HMAC); default: generated once in "
+        "data_dir. Replicas sharing a database must share it.",
+    )
+    # Whether `onelamp serve` prints a key it has just generated (it always says where the key
+    # is kept). The image sets it false: a container's stdout ends up in log collectors.
+    print_admin_key: bool = True
 
     # Request bounds (docs/api.md#request-bounds): bodies, observations, imports.
     max_json_bytes: int = 1_000_000
@@ -98,6 +106,11 @@ class Settings(BaseSettings):
     rate_survey_burst: int = Field(default=100, ge=1)
     rate_admin_per_s: float = Field(default=10.0, ge=0)
     rate_admin_burst: int = Field(default=50, ge=1)
+    # Within a key, each client address (IPv6: its /64) has its own bucket too, spent first:
+    # every copy of an app shares one locate key, and one client that extracted it must not
+    # empty the key's bucket for every phone. 0 disables it.
+    rate_per_client_per_s: float = Field(default=50.0, ge=0)
+    rate_per_client_burst: int = Field(default=200, ge=1)
     # Failed authentication (no key, a wrong or revoked key) per client address: a bucket of
     # `burst` failures refilled at `per_s`. Once it is empty the address is answered 429,
     # whatever key it sends, until it has refilled a little. Keys never spend it, so only a
@@ -113,8 +126,11 @@ class Settings(BaseSettings):
     redis_prefix: str = "onelamp:"
     redis_timeout_s: float = 0.25
     # CPU-heavy routes: requests in flight per worker and pool, past which the worker answers
-    # 503 with Retry-After instead of queueing. Pools: "locate" (features), "frame".
-    cpu_concurrency: dict[str, int] = Field(default_factory=lambda: {"locate": 4, "frame": 2})
+    # 503 with Retry-After instead of queueing. Pools: "locate" (features), "frame", and
+    # "calibration" (the survey uploads that decode frames: references, intrinsics, row time).
+    cpu_concurrency: dict[str, int] = Field(
+        default_factory=lambda: {"locate": 4, "frame": 2, "calibration": 1}
+    )
     cpu_queue_wait_s: float = Field(default=0.05, ge=0)
     overload_retry_after_s: int = Field(default=1, ge=1)
     # Every request in flight in one worker (0: unbounded). A request takes its slot once its
@@ -151,6 +167,9 @@ class Settings(BaseSettings):
     idempotency_lease_s: int = Field(default=120, ge=1)
     # Fix log (opt-in per building): the default retention of a building that opts in.
     fix_log_default_retention_days: int = Field(default=30, ge=1, le=3650)
+    # Fixes answered from the cache during a database outage, held per worker until the
+    # database answers again and then logged; past this many they are counted as lost.
+    fix_log_backlog: int = Field(default=1000, ge=0)
     # Tracks (/v1/tracks): a track no epoch has reached for this long is gone (404) and purged.
     track_idle_expiry_s: int = Field(default=3600, ge=60, le=30 * 86_400)
     # Audit log of admin and survey writes: rows older than this are never listed and are

@@ -2,43 +2,109 @@
 
 A building opts in with ``PUT /v1/buildings/{id}/privacy`` (``fix_log_enabled``); from then
 on every locate request against it is logged: request id, time, the key id, a pseudonymous
-device id, the inputs (the request's features — never a frame), and the result or the
-problem's slug. Rows older than the building's ``fix_log_retention_days`` are never listed
+device id, the inputs (the request's features; the frame only as below), and the result or
+the problem's slug. Rows older than the building's ``fix_log_retention_days`` are never listed
 and are purged as new rows arrive. ``DELETE /v1/devices/{device_id}/fixes`` erases one
 device's history in every building.
 
 **Device id.** An app that wants its users' histories to be erasable sends
 ``X-Device-ID``: an opaque id it chooses per installation (1–64 characters
-``[A-Za-z0-9._:-]``; not a hardware id). Only its SHA-256 is stored.
+``[A-Za-z0-9._:-]``; not a hardware id). Only a keyed pseudonym of it is stored: its
+HMAC-SHA256 under the server's device-id key (:mod:`server.device_key`), which is kept out of
+the database, so predictable ids cannot be recovered from the log by hashing guesses (a plain
+SHA-256 could be). Rows written before the key (plain SHA-256) are still found by
+:func:`device_hashes` when a device's history is listed or erased, until retention purges them.
 
-**Raw frames** are never stored unless the building sets ``store_raw_frames`` (the frame
-route asks :func:`frames_allowed`); the setting exists before any frame is.
+**Raw frames** are never stored unless the building sets ``store_raw_frames``: then the frame
+of each logged ``/v1/locate/frame`` request is kept with its row (``fix_frames``), listed as
+``frame_stored`` and served by ``GET /v1/buildings/{id}/fixes/{request_id}/frame``; it is
+erased and expires with its row. Frames are rows of the fix log, so a building that does not
+log fixes stores none, and a fix held through a database outage (:class:`FixBacklog`) is
+written without its frame (a worker does not hold megabytes per fix in memory).
 
 ``server.api.observe.FixObserver`` wraps the locate routes and calls :func:`record_fix`.
+
+**During a database outage** the locate routes answer from the cache (docs/api.md#database-outages)
+and the policy cannot be read: such fixes are held in the worker's :class:`FixBacklog` and
+written, with the time they were answered, once the database answers again; what cannot be
+held is counted as lost (``onelamp_fix_log_lost_total``).
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import threading
 import time
-from dataclasses import dataclass
-from datetime import timedelta
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from datetime import datetime, timedelta
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import Building
-from server.db.ops_models import BuildingPrivacy, FixRecord
+from server.db.ops_models import BuildingPrivacy, FixFrame, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
+from server.device_key import resolve_device_key
+from server.errors import NotFound
+from server.observability.metrics import FIX_LOG_LOST
+from server.settings import Settings
 
 DEVICE_ID_PATTERN = r"^[A-Za-z0-9._:-]{1,64}$"
 PURGE_EVERY_S = 60.0
 
 
+class _DeviceKey:
+    """The process's device-id key: set by the app at start-up (:func:`use_device_key`),
+    read from the data directory on first use. One per process, like the deployment it keys."""
+
+    def __init__(self) -> None:
+        self._given: str | None = None
+        self._data_dir: Path | None = None
+        self._key: bytes | None = None
+        self._lock = threading.Lock()
+
+    def configure(self, given: str | None, data_dir: Path) -> None:
+        with self._lock:
+            if (given, data_dir) != (self._given, self._data_dir):
+                self._given, self._data_dir, self._key = given, data_dir, None
+
+    def get(self) -> bytes:
+        with self._lock:
+            if self._key is None:
+                if self._data_dir is None:  # no app configured it: the settings' own
+                    settings = Settings()
+                    secret = settings.device_id_key
+                    self._given = secret.get_secret_value() if secret else None
+                    self._data_dir = settings.data_dir
+                self._key = resolve_device_key(self._given, self._data_dir)
+            return self._key
+
+
+_DEVICE_KEY = _DeviceKey()
+
+
+def use_device_key(settings: Settings) -> None:
+    """Key this process's device pseudonyms with ``settings``' device-id key (lazily read)."""
+    given = settings.device_id_key.get_secret_value() if settings.device_id_key else None
+    if given:
+        resolve_device_key(given, settings.data_dir)  # a weak key is refused at start-up
+    _DEVICE_KEY.configure(given, settings.data_dir)
+
+
 def device_hash(device_id: str) -> str:
-    return hashlib.sha256(device_id.encode("utf-8")).hexdigest()
+    """The stored pseudonym of ``device_id``: HMAC-SHA256 under the device-id key."""
+    return hmac.new(_DEVICE_KEY.get(), device_id.encode("utf-8"), hashlib.sha256).hexdigest()
+
+
+def device_hashes(device_id: str) -> tuple[str, str]:
+    """Every pseudonym ``device_id``'s rows may carry: the keyed one, then the plain SHA-256
+    of rows written before pseudonyms were keyed."""
+    return device_hash(device_id), hashlib.sha256(device_id.encode("utf-8")).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -96,10 +162,22 @@ def privacy_version(session: Session, building: Building) -> int:
     return 0 if row is None else row.version
 
 
-def frames_allowed(session: Session, building: Building) -> bool:
-    """Whether the building asked for raw frames to be stored (default: never)."""
-    row = PrivacyRepository(session).get(building.id)
-    return bool(row is not None and row.store_raw_frames)
+def stored_frame(
+    session: Session, building: Building, request_id: str, default_retention_days: int
+) -> FixFrame:
+    """The frame kept with the building's fix ``request_id`` (within its retention).
+
+    Raises
+    ------
+    NotFound
+        When there is none: no such fix, past its retention, or no frame kept with it.
+    """
+    policy = policy_of(session, building, default_retention_days)
+    since = utcnow() - timedelta(days=policy.fix_log_retention_days)
+    frame = FixLogRepository(session).frame_of(building.id, request_id, since)
+    if frame is None:
+        raise NotFound(f"No frame is kept for fix '{request_id}' of '{building.building_id}'.")
+    return frame
 
 
 class PolicyCache:
@@ -162,55 +240,139 @@ def result_summary(result: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def record_fix(
-    factory: Any,
-    policies: PolicyCache,
-    *,
-    building_id: str,
-    lamp_db_version: str,
-    default_retention_days: int,
-    request_id: str,
-    device_id: str | None,
-    key_id: str | None,
-    path: str,
-    outcome: str,
-    algorithm: str | None,
-    body: Any,
-    result: dict[str, Any] | None,
-) -> bool:
-    """Write one fix log row if the building opted in (own transaction); whether it did.
+@dataclass(frozen=True)
+class PendingFix:
+    """One locate request to log, as the locate route saw it (``body`` and ``result`` are
+    summarised only for a building that logs: :func:`inputs_summary`, :func:`result_summary`).
+    ``created_at`` is when it was answered, so a row written late keeps its time."""
 
-    ``body`` and ``result`` are the request and the answer; they are summarised
-    (:func:`inputs_summary`, :func:`result_summary`) only for a building that logs.
-    """
-    known, policy = policies.get(building_id, lamp_db_version)
+    building_id: str
+    lamp_db_version: str
+    request_id: str
+    device_id: str | None
+    key_id: str | None
+    path: str
+    outcome: str
+    algorithm: str | None
+    body: Any
+    result: dict[str, Any] | None
+    created_at: datetime
+    frame: bytes | None = None  # the uploaded frame (frame path), kept if the building asks
+
+
+def frame_media_type(data: bytes) -> str:
+    """The stored frame's media type, from its signature (the upload route accepted only these)."""
+    if data.startswith(b"\xff\xd8"):
+        return "image/jpeg"
+    if data.startswith(b"\x89PNG"):
+        return "image/png"
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "image/webp"
+    return "application/octet-stream"
+
+
+def logs_for_certain_not(policies: PolicyCache, fix: PendingFix) -> bool:
+    """Whether this worker knows, without the database, that the fix's building does not log."""
+    known, policy = policies.get(fix.building_id, fix.lamp_db_version)
+    return known and (policy is None or not policy.fix_log_enabled)
+
+
+def record_fix(
+    factory: Any, policies: PolicyCache, fix: PendingFix, *, default_retention_days: int
+) -> bool:
+    """Write one fix log row if the building opted in (own transaction); whether it did."""
+    known, policy = policies.get(fix.building_id, fix.lamp_db_version)
     if not known:
         with factory() as session:
-            policy = _load_policy(session, building_id, default_retention_days)
-        policies.put(building_id, lamp_db_version, policy)
+            policy = _load_policy(session, fix.building_id, default_retention_days)
+        policies.put(fix.building_id, fix.lamp_db_version, policy)
     if policy is None or not policy.fix_log_enabled:
         return False
     with factory() as session:
         repo = FixLogRepository(session)
-        now = utcnow()
-        repo.add(
+        row = repo.add(
             FixRecord(
                 building_pk=policy.building_pk,
-                request_id=request_id[:64],
-                created_at=now,
-                device_hash=device_hash(device_id) if device_id else None,
-                key_id=key_id,
-                path=path,
-                outcome=outcome[:40],
-                algorithm=algorithm,
-                inputs=inputs_summary(body),
-                result=result_summary(result) if result is not None else None,
-                lamp_db_version=lamp_db_version,
+                request_id=fix.request_id[:64],
+                created_at=fix.created_at,
+                device_hash=device_hash(fix.device_id) if fix.device_id else None,
+                key_id=fix.key_id,
+                path=fix.path,
+                outcome=fix.outcome[:40],
+                algorithm=fix.algorithm,
+                inputs=inputs_summary(fix.body),
+                result=result_summary(fix.result) if fix.result is not None else None,
+                lamp_db_version=fix.lamp_db_version,
             )
         )
+        if policy.store_raw_frames and fix.frame is not None:
+            repo.add_frame(row, frame_media_type(fix.frame), fix.frame)
         if policies.due_for_purge(policy.building_pk):
             repo.purge_before(
-                policy.building_pk, now - timedelta(days=policy.fix_log_retention_days)
+                policy.building_pk, utcnow() - timedelta(days=policy.fix_log_retention_days)
             )
         session.commit()
         return True
+
+
+class FixBacklog:
+    """Per worker: fixes answered from the cache while the database was away, written once
+    it answers again (oldest first, a few per request so no one request pays for the whole
+    outage). At most ``capacity`` are held; past that a fix is dropped and counted in
+    ``onelamp_fix_log_lost_total{reason="backlog-full"}``, as are those a worker still holds
+    when it stops (``shutdown``) and one whose write failed :data:`MAX_FAILURES` times
+    (``write-failed``): a fix log is then incomplete, never silently.
+    """
+
+    DRAIN_PER_REQUEST = 32
+    MAX_FAILURES = 3
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._held: deque[tuple[PendingFix, int]] = deque()  # (fix, failed writes)
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def hold(self, fix: PendingFix) -> bool:
+        """Keep ``fix`` for later; False (and counted lost) when the backlog is full."""
+        with self._lock:
+            if len(self._held) < self.capacity:
+                self._held.append((replace(fix, frame=None), 0))
+                return True
+        FIX_LOG_LOST.labels(reason="backlog-full").inc()
+        return False
+
+    def drain(self, write: Callable[[PendingFix], object]) -> int:
+        """Write up to :data:`DRAIN_PER_REQUEST` held fixes with ``write``; how many went.
+
+        A write that fails puts its fix back at the front and re-raises (the database went
+        away again), unless that fix has failed :data:`MAX_FAILURES` times: then it is dropped
+        and counted, so one bad row cannot block the rest."""
+        done = 0
+        while done < self.DRAIN_PER_REQUEST:
+            with self._lock:
+                if not self._held:
+                    break
+                fix, failures = self._held.popleft()
+            try:
+                write(fix)
+            except Exception:
+                if failures + 1 >= self.MAX_FAILURES:
+                    FIX_LOG_LOST.labels(reason="write-failed").inc()
+                else:
+                    with self._lock:
+                        self._held.appendleft((fix, failures + 1))
+                raise
+            done += 1
+        return done
+
+    def abandon(self) -> int:
+        """At shutdown: count what is still held as lost; how many."""
+        with self._lock:
+            left = len(self._held)
+            self._held.clear()
+        if left:
+            FIX_LOG_LOST.labels(reason="shutdown").inc(left)
+        return left

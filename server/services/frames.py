@@ -32,6 +32,7 @@ from server.errors import (
 from server.positioning.projection import undistort_observation
 from server.positioning.types import CameraIntrinsics, Ellipse, Observation
 from server.services import locate as locate_service
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.services.association import (
     OPTION_WINDOW,
     Association,
@@ -294,9 +295,19 @@ def locate_frame(
     request_id: str,
     started: float,
     locate_inputs_epoch: int | None = None,
+    client_present: ClientPresent = always_present,
 ) -> dict[str, Any]:
-    """Locate from one encoded frame; ``locate_inputs_epoch`` as for /v1/locate (the building
-    and camera reads are skipped while it holds, :func:`load_for_locate`)."""
+    """Locate from one frame (see the module notes); ``locate_inputs_epoch`` as for
+    /v1/locate (the building and camera reads are skipped while it holds,
+    :func:`load_for_locate`).
+
+    ``client_present`` says whether the client still waits for the answer; it is asked
+    between the stages (before the decode, before the vision, between the two turns of a
+    turned frame, before the fix), and a client that left gets ``ClientGone`` instead of the
+    rest of the work (:mod:`server.services.abandon`). A stage that has started runs to its
+    end: the decode and the vision are bounded (docs/api.md#request-bounds), not interruptible.
+    """
+    abandon_if_gone(client_present, "frame", "before-decode")
     snap, stored = load_for_locate(
         session, cache, meta.building_id, meta.camera_id, locate_inputs_epoch
     )
@@ -318,13 +329,16 @@ def locate_frame(
     except ImageError as exc:
         raise _image_problem(exc) from None
     decode_ms = (time.perf_counter() - t0) * 1e3
+    abandon_if_gone(client_present, "frame", "before-vision")
     h, w = grey.shape
     turned = (w, h) == (camera.height, camera.width) and camera.width != camera.height
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
     t1 = time.perf_counter()
     # Turned frames are read in the sensor grid (server.vision.turn); if nothing decodes the
     # likelier way, the other turn is tried.
-    for turn, sensor in sensor_views(grey, turned):  # noqa: B007 - read after the loop
+    for n, (turn, sensor) in enumerate(sensor_views(grey, turned)):  # noqa: B007 - read after
+        if n:
+            abandon_if_gone(client_present, "frame", "between-turns")
         found = extract_lamps(
             sensor,
             row_time_s=camera.row_time_s,
@@ -372,6 +386,7 @@ def locate_frame(
         "observations": observations,
     }
     body = schemas.LocateRequest.model_validate(request_body)
+    abandon_if_gone(client_present, "frame", "before-locate")
     out = locate_service.locate(
         session,
         cache,

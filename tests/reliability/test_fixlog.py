@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import hashlib
+import hmac
+import stat
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,6 +20,13 @@ def url(request: pytest.FixtureRequest) -> str:
     u: str = request.getfixturevalue("sqlite_url" if request.param == "sqlite" else "postgres_url")
     migrate(u)
     return u
+
+
+DEVICE_KEY = "device-id-key-for-tests-0123456789abcdef"
+
+
+def _keyed(key: str, device_id: str) -> str:
+    return hmac.new(key.encode(), device_id.encode(), hashlib.sha256).hexdigest()
 
 
 def _sql(url: str, query: str, **params: Any) -> list[Any]:
@@ -49,7 +59,8 @@ def test_nothing_is_logged_unless_the_building_opts_in(url: str) -> None:
 
 
 def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None:
-    with app_client(url) as c, app_client(url) as other_worker:
+    key = {"device_id_key": DEVICE_KEY}
+    with app_client(url, **key) as c, app_client(url, **key) as other_worker:
         make_lab(c)
         _, phone = new_key(c, "locate")
         ph = {"X-API-Key": phone}
@@ -94,7 +105,7 @@ def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None
             == locate_body()["observations"][0]["center_px"]
         )
         assert ok["result"]["position"]["frame"] == "building:lab"
-        assert ok["device_hash"] == hashlib.sha256(b"dev-1").hexdigest()
+        assert ok["device_hash"] == _keyed(DEVICE_KEY, "dev-1")
         assert any(row["outcome"] == "unknown-lamp" for row in page["items"])
         assert "dev-1" not in str(_sql(url, "SELECT * FROM fix_log"))  # only the hash is kept
         assert c.get("/v1/buildings/lab/fixes", params={"device_id": "dev-1"}).json()["total"] == 3
@@ -117,19 +128,177 @@ def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None
         assert _sql(url, "SELECT count(*) FROM fix_log")[0][0] == 1
 
 
-def test_raw_frames_setting_exists_and_defaults_to_never(url: str) -> None:
-    from server.db.repositories import BuildingRepository
-    from server.services.fixlog import frames_allowed
+def test_raw_frames_are_kept_only_when_the_building_asks_and_go_with_their_row(
+    url: str,
+) -> None:
+    # Issue 13: store_raw_frames was accepted and did nothing.
+    import json
+
+    from tests.api.bodies import CAMERA
+    from tests.reliability.test_frames_live import META
+    from tests.vision.bombs import progressive_jpeg
+
+    frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+
+    def post_frame(c: Any) -> str:
+        r = c.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", frame, "image/jpeg")},
+            data={"meta": json.dumps(META)},
+            headers={"X-Device-ID": "cam-1"},
+        )
+        assert r.status_code == 422, r.text  # no lamp: logged like any outcome
+        return str(r.json()["request_id"])
 
     with app_client(url) as c:
-        make_lab(c)
-        factory = c.app.state.session_factory
-        with factory() as session:
-            assert frames_allowed(session, BuildingRepository(session).get("lab")) is False
+        _opt_in(c)
+        plain = post_frame(c)
+        (item,) = c.get("/v1/buildings/lab/fixes").json()["items"]
+        assert item["request_id"] == plain and item["frame_stored"] is False
+        assert_problem(c.get(f"/v1/buildings/lab/fixes/{plain}/frame"), 404, "not-found")
         r = c.put(
-            "/v1/buildings/lab/privacy", json={"fix_log_enabled": False, "store_raw_frames": True}
+            "/v1/buildings/lab/privacy", json={"fix_log_enabled": True, "store_raw_frames": True}
         )
         assert r.status_code == 200 and r.json()["store_raw_frames"] is True
-        with factory() as session:
-            assert frames_allowed(session, BuildingRepository(session).get("lab")) is True
-        assert_problem(c.get("/v1/buildings/nope/privacy"), 404)
+        kept = post_frame(c)
+        items = {i["request_id"]: i for i in c.get("/v1/buildings/lab/fixes").json()["items"]}
+        assert items[kept]["frame_stored"] is True and items[plain]["frame_stored"] is False
+        r = c.get(f"/v1/buildings/lab/fixes/{kept}/frame")
+        assert r.status_code == 200 and r.content == frame
+        assert r.headers["content-type"] == "image/jpeg"
+        assert_problem(c.get(f"/v1/buildings/nope/fixes/{kept}/frame"), 404)
+        # Erasing the device erases its frames with its rows.
+        assert c.delete("/v1/devices/cam-1/fixes").json()["deleted"] == 2
+        assert _sql(url, "SELECT count(*) FROM fix_frames")[0][0] == 0
+        assert_problem(c.get(f"/v1/buildings/lab/fixes/{kept}/frame"), 404)
+
+
+def _opt_in(c: Any) -> None:
+    make_lab(c)
+    r = c.put("/v1/buildings/lab/privacy", json={"fix_log_enabled": True})
+    assert r.status_code == 200, r.text
+
+
+def _stored_hashes(url: str) -> list[str]:
+    return [row[0] for row in _sql(url, "SELECT device_hash FROM fix_log ORDER BY id")]
+
+
+def test_device_pseudonyms_are_keyed_and_old_plain_hashes_still_erased(url: str) -> None:
+    # Issue 13: the plain SHA-256 of a predictable id ("phone-0001") is found by hashing
+    # guesses; a keyed hash needs the server's key, which is kept out of the database.
+    with app_client(url, device_id_key=DEVICE_KEY) as c:
+        _opt_in(c)
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        (stored,) = _stored_hashes(url)
+        assert stored == _keyed(DEVICE_KEY, "phone-0001")
+        assert stored != hashlib.sha256(b"phone-0001").hexdigest()
+        # A row written before pseudonyms were keyed is listed and erased with the new ones.
+        _sql(
+            url,
+            "UPDATE fix_log SET device_hash = :h",
+            h=hashlib.sha256(b"phone-0001").hexdigest(),
+        )
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        page = c.get("/v1/buildings/lab/fixes", params={"device_id": "phone-0001"}).json()
+        assert page["total"] == 2
+        assert c.delete("/v1/devices/phone-0001/fixes").json()["deleted"] == 2
+    with app_client(url, device_id_key="another-key-for-tests-0123456789abcdef") as c:
+        assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "phone-0001"})
+        assert _stored_hashes(url) == [
+            _keyed("another-key-for-tests-0123456789abcdef", "phone-0001")
+        ]
+
+
+def test_without_a_setting_the_device_key_is_generated_once_in_the_data_dir(
+    url: str, tmp_path: Path
+) -> None:
+    data = tmp_path / "data"
+    for _ in range(2):  # a restart keeps the key, so an erasure still finds the old rows
+        with app_client(url, data_dir=data) as c:
+            if not _stored_hashes(url):
+                _opt_in(c)
+            assert c.post("/v1/locate", json=locate_body(), headers={"X-Device-ID": "d"})
+    path = data / "device-id-key"
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    key = path.read_text().strip()
+    assert len(key) >= 32 and _stored_hashes(url) == [_keyed(key, "d")] * 2
+
+
+def test_a_weak_device_key_is_refused_at_start_up(url: str) -> None:
+    from server.device_key import WeakDeviceIdKey
+
+    with (
+        pytest.raises(WeakDeviceIdKey, match="ONELAMP_DEVICE_ID_KEY"),
+        app_client(url, device_id_key="short"),
+    ):
+        pass
+
+
+def test_serve_refuses_a_weak_device_key_with_one_line(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ONELAMP_")}
+    env.update(ONELAMP_DATA_DIR=str(tmp_path), ONELAMP_DEVICE_ID_KEY="short")
+    done = subprocess.run(
+        [sys.executable, "-m", "server", "serve", "--no-demo"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert "ONELAMP_DEVICE_ID_KEY is too weak" in done.stderr and "Traceback" not in done.stderr
+
+
+def _pending(n: int) -> Any:
+    from server.db.base import utcnow
+    from server.services.fixlog import PendingFix
+
+    return PendingFix(
+        building_id="lab",
+        lamp_db_version="v1",
+        request_id=f"r{n}",
+        device_id=None,
+        key_id=None,
+        path="features",
+        outcome="fix",
+        algorithm=None,
+        body={},
+        result=None,
+        created_at=utcnow(),
+    )
+
+
+def _lost(reason: str) -> float:
+    from server.observability.metrics import FIX_LOG_LOST
+
+    return float(FIX_LOG_LOST.labels(reason=reason)._value.get())
+
+
+def test_the_outage_backlog_is_bounded_ordered_and_counts_what_it_loses() -> None:
+    from server.services.fixlog import FixBacklog
+
+    backlog = FixBacklog(capacity=3)
+    full, failed, stopped = _lost("backlog-full"), _lost("write-failed"), _lost("shutdown")
+    assert [backlog.hold(_pending(i)) for i in range(4)] == [True, True, True, False]
+    assert _lost("backlog-full") == full + 1
+    written: list[str] = []
+    assert backlog.drain(lambda fix: written.append(fix.request_id)) == 3
+    assert written == ["r0", "r1", "r2"] and len(backlog) == 0
+
+    # A failing write (the database went again) keeps the fix, at the front, for next time;
+    # one that keeps failing is dropped and counted, so it cannot block the others.
+    backlog.hold(_pending(7))
+    backlog.hold(_pending(8))
+
+    def broken(fix: Any) -> None:
+        raise OSError("down")
+
+    for attempt in range(FixBacklog.MAX_FAILURES):
+        with pytest.raises(OSError):
+            backlog.drain(broken)
+        assert len(backlog) == (2 if attempt < FixBacklog.MAX_FAILURES - 1 else 1)
+    assert _lost("write-failed") == failed + 1
+    assert backlog.abandon() == 1 and _lost("shutdown") == stopped + 1

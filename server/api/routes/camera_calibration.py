@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Request, Response
 from sqlalchemy.orm import Session
 from starlette.datastructures import UploadFile
 
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.db.models import CameraProfile
@@ -99,6 +100,7 @@ IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS
 )
 @route_policy(body="calibration", media=MULTIPART)
 def calibrate_intrinsics(
+    request: Request,
     camera_id: str,
     upload: IntrinsicsUpload,
     session: SessionDep,
@@ -112,8 +114,16 @@ def calibrate_intrinsics(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = calibrate_camera(
-        session, settings, cam, body, [(part.filename, part.file) for part in images]
-    )
+    # Decoding every view is the route's cost: it holds a slot of the "calibration" pool
+    # (server/api/concurrency.py), taken once the upload is in, as the frame route does.
+    with request.app.state.cpu_pools.slot("calibration"):
+        out = calibrate_camera(
+            session,
+            settings,
+            cam,
+            body,
+            [(part.filename, part.file) for part in images],
+            client_present=client_present(request),
+        )
     response.headers["ETag"] = etag(cam.version)
     return out

@@ -19,7 +19,7 @@ from server.api.deps import (
     SettingsDep,
     reach_building,
 )
-from server.api.observe import DeviceIdHeader, FixObserver
+from server.api.observe import DeviceIdHeader, FixObserver, client_present
 from server.api.policy import route_policy
 from server.api.uploads import Part, form_schema, parse_upload, read_whole
 from server.errors import (
@@ -189,10 +189,11 @@ def locate_frame(
     # A bounded pool per worker, taken once the upload is in (a slow upload must not hold
     # it): past it the frame is refused with 503 + Retry-After rather than queued. Then the
     # outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
-    # fix log keeps the echoed features, never the frame (server/services/fixlog.py).
+    # fix log keeps the echoed features, and the frame only for a building that set
+    # store_raw_frames (server/services/fixlog.py).
     with (
         request.app.state.cpu_pools.slot("frame"),
-        FixObserver(request, body, principal, device_id, path="frame") as fix,
+        FixObserver(request, body, principal, device_id, path="frame", frame=frame.image) as fix,
     ):
         started = getattr(request.state, "started", time.perf_counter())
         result = frames.locate_frame(
@@ -204,6 +205,9 @@ def locate_frame(
             request_id=request.state.request_id,
             started=started,
             locate_inputs_epoch=principal.locate_inputs_epoch,
+            # A client that left while the frame queued for its slot, or between stages, is
+            # not decoded for (499, onelamp_abandoned_requests_total).
+            client_present=client_present(request),
         )
         # The body's reception and parsing, up to the route (part of total).
         parsed = getattr(request.state, "upload_parsed", None)

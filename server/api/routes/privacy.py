@@ -118,10 +118,11 @@ def list_fixes(
     rows, total = FixLogRepository(session).list(
         b.id,
         since=since,
-        device_hash=fixlog.device_hash(device_id) if device_id else None,
+        device_hashes=fixlog.device_hashes(device_id) if device_id else None,
         limit=paging.limit,
         offset=paging.offset,
     )
+    framed = FixLogRepository(session).with_frames([r.id for r in rows])
     items = [
         {
             "request_id": r.request_id,
@@ -134,10 +135,35 @@ def list_fixes(
             "inputs": r.inputs,
             "result": r.result,
             "lamp_db_version": r.lamp_db_version,
+            "frame_stored": r.id in framed,
         }
         for r in rows
     ]
     return {"items": items, "total": total}
+
+
+@router.get(
+    "/v1/buildings/{building_id}/fixes/{request_id}/frame",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "The uploaded frame, as it was sent",
+            "content": {t: {} for t in ("image/jpeg", "image/png", "image/webp")},
+        },
+        **responses(*AUTH, NotFound),
+    },
+    summary="The frame kept with a logged frame fix (store_raw_frames)",
+)
+def get_fix_frame(
+    building_id: str,
+    request_id: Annotated[str, Path(max_length=64)],
+    session: SessionDep,
+    settings: SettingsDep,
+    _: SurveyKey,
+) -> Response:
+    b = buildings.get_building(session, building_id)
+    frame = fixlog.stored_frame(session, b, request_id, settings.fix_log_default_retention_days)
+    return Response(frame.data, media_type=frame.media_type)
 
 
 @router.delete(
@@ -151,6 +177,6 @@ def list_fixes(
 def erase_device(device_id: DeviceId, session: SessionDep, principal: LocateKey) -> dict:
     # A building-scoped key erases the device's rows in its own buildings only.
     deleted = FixLogRepository(session).delete_device(
-        fixlog.device_hash(device_id), building_ids=principal.buildings
+        fixlog.device_hashes(device_id), building_ids=principal.buildings
     )
     return {"device_id": device_id, "deleted": deleted}

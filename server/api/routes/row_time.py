@@ -14,11 +14,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Request, Response
 
 from server.api.bodies import parse_part
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
+from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.routes.camera_calibration import (
     CALIBRATION_PROBLEMS,
@@ -47,6 +48,7 @@ RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PART
 )
 @route_policy(body="calibration", media=MULTIPART)
 def calibrate_row_time(
+    request: Request,
     camera_id: str,
     upload: RowTimeUpload,
     session: SessionDep,
@@ -60,8 +62,14 @@ def calibrate_row_time(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    out = row_time_service.calibrate_row_time(
-        session, settings, cam, body, [(part.filename, part.file) for part in images]
-    )
+    with request.app.state.cpu_pools.slot("calibration"):  # as the intrinsics route
+        out = row_time_service.calibrate_row_time(
+            session,
+            settings,
+            cam,
+            body,
+            [(part.filename, part.file) for part in images],
+            client_present=client_present(request),
+        )
     response.headers["ETag"] = etag(cam.version)
     return out
