@@ -120,7 +120,6 @@ COMPLEX_FILES = frozenset(
         "server/app.py",
         "server/positioning/chen.py",
         "server/positioning/fusion.py",
-        "server/positioning/multi.py",
         "server/vision/intrinsics.py",
         "server/vision/shape.py",
     }
