@@ -299,11 +299,11 @@ def _scipy_refine(md: model.Model, C0: np.ndarray, R0: np.ndarray, method: str) 
 
     def fun(x: np.ndarray) -> np.ndarray:
         ev = residuals.evaluate(md, *state(x))
-        return ev[0] if ev is not None else np.full(md.n_rows, 1e6)
+        return ev.r if ev is not None else np.full(md.n_rows, 1e6)
 
     def jac(x: np.ndarray) -> np.ndarray:
         ev = residuals.evaluate(md, *state(x))
-        return ev[1] if ev is not None else np.zeros((md.n_rows, 6 + 3 * md.n))
+        return ev.jacobian(md) if ev is not None else np.zeros((md.n_rows, 6 + 3 * md.n))
 
     res = least_squares(fun, np.zeros(6 + 3 * md.n), jac=jac, method=method, x_scale="jac")
     return float(2.0 * res.cost)

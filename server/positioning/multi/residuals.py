@@ -1,12 +1,14 @@
 """Whitened residuals of the multi-lamp model and their Jacobian (docs/algorithms.md#multi-lamp).
 
 :func:`pose_residuals` evaluates every measurement row for a batch of poses;
-:func:`evaluate` gives the full residual vector (with the lamp priors) and its Jacobian at
-one state, from one batched evaluation of the pose and its 12 central-difference
-perturbations.
+:func:`evaluate` gives the full residual vector (with the lamp priors) at one state and,
+from the same batched evaluation of the pose and its 12 central-difference perturbations,
+its Jacobian on demand.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -112,13 +114,43 @@ def pose_residuals(
     return r, valid & np.all(np.isfinite(r), axis=1)
 
 
-def evaluate(
-    md: Model, C: FloatArray, R: FloatArray, dL: FloatArray
-) -> tuple[FloatArray, FloatArray] | None:
-    """Residual vector and its Jacobian at one state (None where the model is invalid).
+@dataclass(frozen=True)
+class Evaluation:
+    """The residuals at one state, and what its Jacobian is assembled from on demand.
 
-    One batched evaluation of the state and its 12 central-difference pose perturbations;
-    ``d r / d L_i = - d r / d C`` on lamp ``i``'s rows, the lamp priors are linear.
+    Attributes
+    ----------
+    r : ndarray, shape (n_rows,)
+        Whitened residual vector (measurements, IMU prior, lamp priors).
+    batch : ndarray, shape (13, n_meas + IMU rows)
+        Pose rows of the state and of its 12 central-difference perturbations.
+    """
+
+    r: FloatArray
+    batch: FloatArray
+
+    def jacobian(self, md: Model) -> FloatArray:
+        """``d r / d (C, w, dL)``: central differences of the pose; ``d r / d L_i = - d r / d C``
+        on lamp ``i``'s rows; the lamp priors are linear."""
+        rp = self.batch
+        Jp = ((rp[1:13:2] - rp[2:13:2]) / _STEP_2H).T  # (Mp, 6)
+        n, Mm, Mp = md.n, md.n_meas, rp.shape[1]
+        J = np.zeros((Mp + 3 * n, 6 + 3 * n))
+        J[:Mp, :6] = Jp
+        rows = np.arange(Mm)
+        cols = 6 + 3 * md.row_lamp
+        for k in range(3):
+            J[rows, cols + k] = -Jp[:Mm, k]
+        j = np.arange(3 * n)
+        J[Mp + j, 6 + j] = md.lamp_weight
+        return J
+
+
+def evaluate(md: Model, C: FloatArray, R: FloatArray, dL: FloatArray) -> Evaluation | None:
+    """Residuals at one state (None where the model is invalid), with its Jacobian's inputs.
+
+    One batched evaluation of the state and its 12 central-difference pose perturbations; the
+    Jacobian (:meth:`Evaluation.jacobian`) is assembled only for states the solver keeps.
     """
     Cb = np.repeat(C[None], 13, axis=0)
     Cb[1:7] += _C_STEPS
@@ -128,15 +160,4 @@ def evaluate(
         return None
     if not np.all(ok):
         raise SolveError("the pose is at the edge of a lamp's visibility (degenerate geometry)")
-    Jp = ((rp[1:13:2] - rp[2:13:2]) / _STEP_2H).T  # (Mp, 6)
-    n, Mm, Mp = md.n, md.n_meas, rp.shape[1]
-    J = np.zeros((Mp + 3 * n, 6 + 3 * n))
-    J[:Mp, :6] = Jp
-    rows = np.arange(Mm)
-    cols = 6 + 3 * md.row_lamp
-    for k in range(3):
-        J[rows, cols + k] = -Jp[:Mm, k]
-    j = np.arange(3 * n)
-    J[Mp + j, 6 + j] = md.lamp_weight
-    r = np.concatenate([rp[0], dL.ravel() * md.lamp_weight])
-    return r, J
+    return Evaluation(np.concatenate([rp[0], dL.ravel() * md.lamp_weight]), rp)

@@ -16,7 +16,7 @@ import numpy as np
 from ..rotations import rotvec_to_R
 from ..types import FloatArray
 from .model import Model
-from .residuals import evaluate
+from .residuals import Evaluation, evaluate
 
 #: Iteration cap of a full refinement (the search's fallback).
 MAX_ITER = 50
@@ -64,8 +64,8 @@ class Fit:
 
 
 State = tuple[FloatArray, FloatArray, FloatArray]  # (C, R, dL)
-#: An accepted step: new state, its (residuals, Jacobian), cost, the step, the damping used.
-Accepted = tuple[State, tuple[FloatArray, FloatArray], float, FloatArray, float]
+#: An accepted step: new state, its evaluation, cost, the step, the damping used.
+Accepted = tuple[State, Evaluation, float, FloatArray, float]
 
 
 def _damped_step(
@@ -85,7 +85,7 @@ def _damped_step(
         step = np.asarray(step, dtype=np.float64)
         ev = evaluate(md, *new)
         if ev is not None:
-            cn = float(ev[0] @ ev[0])
+            cn = float(ev.r @ ev.r)
             if cn <= cost:
                 return new, ev, cn, step, lam
         lam *= 10.0
@@ -111,7 +111,7 @@ def refine(md: Model, C0: FloatArray, R0: FloatArray, max_iter: int = MAX_ITER) 
     ev = evaluate(md, *state)
     if ev is None:
         return None
-    r, J = ev
+    r, J = ev.r, ev.jacobian(md)
     cost = float(r @ r)
     lam = 1e-4
     it = 0
@@ -123,7 +123,8 @@ def refine(md: Model, C0: FloatArray, R0: FloatArray, max_iter: int = MAX_ITER) 
         out = _damped_step(md, state, A, g, cost, lam)
         if out is None:
             break
-        state, (r, J), cost, step, lam = out
+        state, ev, cost, step, lam = out
+        r, J = ev.r, ev.jacobian(md)  # assembled for accepted steps only
         lam = max(lam * 0.1, 1e-9)
         if np.linalg.norm(step[:3]) < 1e-9 and np.linalg.norm(step[3:6]) < 1e-10:
             break
