@@ -143,7 +143,7 @@ def multi_lamp(
         Which P3P roots of an exact three-point fit (three centre-only lamps, no IMU) are
         refined: ``"all"`` (every root; a root pair merged by noise may then take up to 50
         iterations) or ``"plausible"`` (roots whose reprojection already rules them out are
-        refined only when the others give no consistent fit: about 7x faster on the turned
+        refined only when the others give no consistent fit: 4-7x faster on the turned
         real frames, but the pose among indistinguishable candidates may differ;
         docs/algorithms.md#multi-lamp-solver-structure).
 
