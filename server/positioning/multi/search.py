@@ -65,31 +65,31 @@ def _fit_with_imu(md: Model, R_imu: FloatArray) -> Fit:
     return fit
 
 
-def _p3p_starts(md: Model, starts_rule: Starts) -> tuple[list[Start], list[Start]]:
+def _p3p_starts(md: Model, starts: Starts) -> tuple[list[Start], list[Start]]:
     """Distinct P3P starts split into the plausible ones (best first) and the rest.
 
     A start whose whitened residual exceeds the best start's by more than ``10 c_min + 100``
     (chi-square units) is ruled out by the other measurements. An exact fit (``dof`` 0: three
-    point features, nothing else) has none, so with ``starts_rule="all"`` every root is kept;
+    point features, nothing else) has none, so with ``starts="all"`` every root is kept;
     with ``"plausible"`` the same test runs on the three points themselves (the exact roots
     cost 0, a merged pair's real part far from them is dropped instead of being refined for
     up to :data:`~.solve.MAX_ITER` steps).
     """
-    starts: list[Start] = []
+    found: list[Start] = []
     for Rw, C in starts_p3p(md):  # a merged (complex) pair gives one start twice
-        if all(np.linalg.norm(C - c) > 1e-9 for _, c in starts):
-            starts.append((Rw, C))
-    if len(starts) <= 1 or (md.dof <= 0 and starts_rule == "all"):
-        return starts, []
+        if all(np.linalg.norm(C - c) > 1e-9 for _, c in found):
+            found.append((Rw, C))
+    if len(found) <= 1 or (md.dof <= 0 and starts == "all"):
+        return found, []
     rs, ok = pose_residuals(
-        md, np.array([c for _, c in starts]), np.array([r for r, _ in starts]), np.zeros((md.n, 3))
+        md, np.array([c for _, c in found]), np.array([r for r, _ in found]), np.zeros((md.n, 3))
     )
     c0 = np.where(ok, np.sum(rs * rs, axis=1), np.inf)
     if not np.isfinite(np.min(c0)):
-        return starts, []
+        return found, []
     keep = np.flatnonzero(c0 <= 10.0 * np.min(c0) + 100.0)
-    rest = [s for i, s in enumerate(starts) if i not in keep]
-    return [starts[i] for i in keep[np.argsort(c0[keep])]], rest
+    rest = [s for i, s in enumerate(found) if i not in keep]
+    return [found[i] for i in keep[np.argsort(c0[keep])]], rest
 
 
 def _refined(md: Model, starts: Sequence[Start]) -> list[Fit]:
@@ -131,11 +131,11 @@ def _choose(md: Model, fits: list[Fit], X: FloatArray) -> Fit:
     return chosen
 
 
-def fit_model(md: Model, alpha: float, starts_rule: Starts = "all") -> Fit:
+def fit_model(md: Model, alpha: float, starts: Starts = "all") -> Fit:
     """Closed-form start(s), refinement, choice among candidates; SolveError if none works.
 
     Without the IMU the plausible P3P starts (:func:`_p3p_starts`) are refined; with
-    ``starts_rule="plausible"`` the others too when those give no fit that passes the
+    ``starts="plausible"`` the others too when those give no fit that passes the
     chi-square test at ``alpha`` (with ``"all"`` the ruled-out ones are never refined).
     """
     if md.R_imu is not None:
@@ -151,9 +151,9 @@ def fit_model(md: Model, alpha: float, starts_rule: Starts = "all") -> Fit:
             "the lamps (and beacons) are collinear: the rotation about their line is "
             "undetermined without an orientation (give the IMU orientation or a third lamp)"
         )
-    plausible, rest = _p3p_starts(md, starts_rule)
+    plausible, rest = _p3p_starts(md, starts)
     fits = _refined(md, plausible)
-    if starts_rule == "plausible" and rest and (not fits or not consistent(fits[0], alpha)):
+    if starts == "plausible" and rest and (not fits or not consistent(fits[0], alpha)):
         fits = sorted([*fits, *_refined(md, rest)], key=lambda f: f.cost)  # the fallback
     if not fits:
         raise Inconsistent("no camera pose sees these lamps in front of it (check their identity)")
@@ -174,7 +174,7 @@ def _best_without_one(
     build: Callable[[list[int]], Model],
     imu: bool,
     alpha: float,
-    starts_rule: Starts,
+    starts: Starts,
 ) -> tuple[int, Fit] | None:
     """The lamp of ``active`` whose removal leaves the most consistent fit, and that fit."""
     best: tuple[float, float, int, Fit] | None = None
@@ -183,7 +183,7 @@ def _best_without_one(
         if md.dof < 1 or not _can_solve(md, imu):
             continue
         try:
-            f = fit_model(md, alpha, starts_rule)
+            f = fit_model(md, alpha, starts)
         except SolveError:
             continue
         key = (float(chdtrc(md.dof, f.cost)), -f.cost / md.dof)
@@ -197,7 +197,7 @@ def reject_outliers(
     build: Callable[[list[int]], Model],
     imu: bool,
     alpha: float,
-    starts_rule: Starts = "all",
+    starts: Starts = "all",
 ) -> tuple[list[int], Fit] | None:
     """Backward elimination: leave out the lamp whose removal leaves the most consistent fit,
     until a fit passes the test or no redundancy is left to show it.
@@ -206,7 +206,7 @@ def reject_outliers(
     """
     active = list(range(n_lamps))
     while True:
-        step = _best_without_one(active, build, imu, alpha, starts_rule)
+        step = _best_without_one(active, build, imu, alpha, starts)
         if step is None:
             return None
         active.remove(step[0])
