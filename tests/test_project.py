@@ -141,7 +141,6 @@ COMPLEX_FILES = frozenset(
         "server/api/idempotency.py",
         "server/positioning/chen.py",
         "server/positioning/fusion.py",
-        "server/positioning/multi.py",
         "server/vision/intrinsics.py",
         "server/vision/shape.py",
     }
