@@ -52,6 +52,10 @@ from client.models import (
     Page,
     Problem,
     Reference,
+    Track,
+    TrackDetail,
+    TrackEpoch,
+    TrackEpochResult,
 )
 
 __all__ = [
@@ -91,6 +95,10 @@ __all__ = [
     "RetryPolicy",
     "ServerError",
     "ServiceUnavailableError",
+    "Track",
+    "TrackDetail",
+    "TrackEpoch",
+    "TrackEpochResult",
     "TransportError",
     "UndecodableFrameError",
     "UnexpectedResponseError",

@@ -63,6 +63,10 @@ from client.models import (
     RssFitReport,
     SurveyCheck,
     TaggedResponse,
+    Track,
+    TrackDetail,
+    TrackEpoch,
+    TrackEpochResult,
 )
 
 Body = Mapping[str, Any]
@@ -705,25 +709,35 @@ class Endpoints:
         *,
         device_id: str | None = None,
         idempotency_key: str | None = None,
-    ) -> dict[str, Any]:
-        """Open a track (``POST /v1/tracks``); the answer's ``track_id`` names it."""
+    ) -> Track:
+        """Open a track (``POST /v1/tracks``); the answer's ``track_id`` names it.
+
+        ``device_id`` (the app installation's pseudonymous id, as ``X-Device-ID`` of the locate
+        routes) makes the track erasable with :meth:`erase_device`.
+        """
         body: dict[str, Any] = {"building_id": building_id, "camera_id": camera_id}
         if device_id is not None:
             body["device_id"] = device_id
-        call = Call("POST", "/v1/tracks", parse_json, json=body, idempotency_key=idempotency_key)
+        call = Call(
+            "POST", "/v1/tracks", parse_model(Track), json=body, idempotency_key=idempotency_key
+        )
         return self._run(call)
 
-    def post_track_epoch(self, track_id: str, epoch: Body) -> dict[str, Any]:
+    def post_track_epoch(self, track_id: str, epoch: TrackEpoch | Body) -> TrackEpochResult:
         """Apply one epoch (``POST /v1/tracks/{id}/epochs``): its ``sequence`` must be the
         track's last plus one. Never retried: a lost answer's retry would be a stale sequence
         (409); read the track to see whether it was applied."""
-        return self._run(
-            Call("POST", path("tracks", track_id, "epochs"), parse_json, json=as_body(epoch))
+        call = Call(
+            "POST",
+            path("tracks", track_id, "epochs"),
+            parse_model(TrackEpochResult),
+            json=as_body(epoch),
         )
+        return self._run(call)
 
-    def get_track(self, track_id: str) -> dict[str, Any]:
+    def get_track(self, track_id: str) -> TrackDetail:
         """The track's state and its trajectory, filtered and smoothed."""
-        return self._run(Call("GET", path("tracks", track_id), parse_json))
+        return self._run(Call("GET", path("tracks", track_id), parse_model(TrackDetail)))
 
     def delete_track(self, track_id: str) -> None:
         """Delete a track and everything stored of it."""

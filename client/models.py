@@ -865,3 +865,144 @@ class RowTimeCalibration(TaggedResponse):
     applied: bool = False
     version: int | None = None
     calibrated_at: datetime | None = None
+
+
+# --- tracks (docs/tracking.md#the-api) ----------------------------------------------------------
+
+
+class TrackObservation(Observation):
+    """A lamp observation of a track epoch: an :class:`Observation` with its time (s, the
+    phone's clock) and the IMU orientation of its frame."""
+
+    t: float
+    orientation: Orientation
+    sigmas: Sigmas | None = None
+
+
+class ImuSamples(RequestModel):
+    """Raw IMU samples in device axes, one row per sample, times strictly increasing:
+    accelerometer (m/s², specific force) and gyroscope (rad/s)."""
+
+    t: list[float] = Field(min_length=1)
+    accel: list[Vector3] = Field(min_length=1)
+    gyro: list[Vector3] = Field(min_length=1)
+
+
+class StepEvent(RequestModel):
+    """A step the phone detected itself, with its heading (degrees, world frame) and length
+    when it has them."""
+
+    t: float
+    heading_deg: float | None = None
+    heading_sigma_deg: float | None = None
+    length_m: float | None = None
+    length_sigma_m: float | None = None
+
+
+class BarometerReading(RequestModel):
+    """One barometer reading, pascals."""
+
+    t: float
+    pressure_pa: float
+
+
+class TrackEpoch(RequestModel):
+    """Body of ``POST /v1/tracks/{id}/epochs``: one ordered batch; ``sequence`` is the
+    previous epoch's plus one."""
+
+    sequence: int
+    observations: list[TrackObservation] = Field(default_factory=list)
+    imu: ImuSamples | None = None
+    steps: list[StepEvent] = Field(default_factory=list)
+    barometer: list[BarometerReading] = Field(default_factory=list)
+
+    def to_body(self) -> dict[str, Any]:
+        """JSON-ready body without absent fields and empty lists."""
+        return {k: v for k, v in super().to_body().items() if v != []}
+
+
+class TrackLevel(ResponseModel):
+    """The level a track is on (from the lamps it used)."""
+
+    ordinal: int
+    short_name: str | None = None
+
+
+class TrackAccuracy(ResponseModel):
+    """The radius (m) holding the true horizontal position with ``confidence``."""
+
+    horizontal_m: float
+    confidence: float = 0.95
+
+
+class TrackCovariance(ResponseModel):
+    """Position covariance, m², rows and columns in ``order``."""
+
+    order: list[str]
+    matrix: list[list[float]]
+
+
+class TrackState(ResponseModel):
+    """The filtered state at ``t``: position, velocity (m/s, ``x``/``y``), heading (degrees,
+    counter-clockwise from +x as in docs/conventions.md), level and uncertainty."""
+
+    t: float
+    position: FixPosition
+    velocity: dict[str, float]
+    speed_m_s: float
+    heading_deg: float
+    heading_sigma_deg: float
+    level: TrackLevel | None
+    accuracy: TrackAccuracy
+    covariance: TrackCovariance
+    step_length_m: float
+
+
+class TrackMeasurement(ResponseModel):
+    """What became of one measurement of an epoch: ``used``, or the ``reason`` it was not
+    (a gated lamp also gives its Mahalanobis distance² and the gate)."""
+
+    kind: str
+    t: float
+    used: bool
+    lamp_id: str | None = None
+    reason: str | None = None
+    mahalanobis_d2: float | None = None
+    gate_d2: float | None = None
+
+
+class TrackEpochResult(ResponseModel):
+    """Answer of ``POST /v1/tracks/{id}/epochs``: the state at the epoch's last stamp."""
+
+    track_id: str
+    sequence: int
+    state: TrackState | None
+    measurements: list[TrackMeasurement]
+
+
+class Track(ResponseModel):
+    """A track: its building, camera profile, last applied ``sequence`` and current state."""
+
+    track_id: str
+    building_id: str
+    camera_id: str
+    sequence: int
+    created_at: datetime
+    expires_at: datetime
+    state: TrackState | None
+
+
+class TrajectoryPoint(ResponseModel):
+    """One node of a trajectory with its 95 % horizontal radius."""
+
+    t: float
+    position: FixPosition
+    horizontal_m: float
+
+
+class TrackDetail(Track):
+    """Answer of ``GET /v1/tracks/{id}``: the track and its trajectory, filtered (causal)
+    and smoothed (fixed-interval, over the stored epochs)."""
+
+    filtered: list[TrajectoryPoint]
+    smoothed: list[TrajectoryPoint]

@@ -28,6 +28,9 @@ from client.models import (
     LocateResponse,
     Page,
     Resource,
+    Track,
+    TrackDetail,
+    TrackEpochResult,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,6 +52,9 @@ ROUTES: dict[tuple[str, str], type[BaseModel]] = {
     ("get", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("put", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("patch", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
+    ("post", "/v1/tracks"): Track,
+    ("post", "/v1/tracks/{track_id}/epochs"): TrackEpochResult,
+    ("get", "/v1/tracks/{track_id}"): TrackDetail,
 }
 
 

@@ -38,6 +38,10 @@ from client.models import (
     RssFitReport,
     SurveyCheck,
     TaggedResponse,
+    Track,
+    TrackDetail,
+    TrackEpoch,
+    TrackEpochResult,
 )
 from tests.support.answers import estimate, import_report
 
@@ -174,7 +178,22 @@ class Case:
 
 
 TRACK_ID = "0123456789abcdef0123456789abcdef"
-TRACK = {"track_id": TRACK_ID, "sequence": 0}
+TRACK_STATE = {
+    "t": 0.5, "position": {"x": 1.0, "y": 2.0, "z": 1.3, "frame": "building:lab", "unit": "m"},
+    "velocity": {"x": 1.0, "y": 0.0}, "speed_m_s": 1.0, "heading_deg": 0.0,
+    "heading_sigma_deg": 2.0, "level": {"ordinal": 0, "short_name": "G"},
+    "accuracy": {"horizontal_m": 0.4, "confidence": 0.95},
+    "covariance": {"order": ["x", "y", "z"], "matrix": [[0.02, 0, 0], [0, 0.02, 0], [0, 0, 0.01]]},
+    "step_length_m": 0.7,
+}  # fmt: skip
+TRACK = {"track_id": TRACK_ID, "building_id": "lab", "camera_id": "cam-1", "sequence": 0,
+         "created_at": "2026-12-19T10:00:00Z", "expires_at": "2026-12-19T11:00:00Z",
+         "state": None}  # fmt: skip
+POINT = {"t": 0.5, "position": TRACK_STATE["position"], "horizontal_m": 0.4}
+TRACK_DETAIL = {**TRACK, "sequence": 1, "state": TRACK_STATE, "filtered": [POINT],
+                "smoothed": [POINT]}  # fmt: skip
+EPOCH_RESULT = {"track_id": TRACK_ID, "sequence": 1, "state": TRACK_STATE,
+                "measurements": [{"kind": "step", "t": 0.5, "used": True}]}  # fmt: skip
 EPOCH = {"sequence": 1, "steps": [{"t": 0.5, "heading_deg": 90.0}]}
 # Routes of resources without versions: no If-Match.
 UNVERSIONED = ("revoke_key", "delete_track")
@@ -308,17 +327,17 @@ CASES: dict[str, Case] = {
         lambda c: c.locate(LOCATE_BODY), "POST", "/v1/locate", (200, FIX), LocateResponse,
         body=LOCATE_BODY,
     ),
-    # Tracks answer plain JSON objects (docs/tracking.md): the client hands them on as dicts.
     "create_track": Case(
         lambda c: c.create_track("lab", "cam-1", device_id="phone-1"), "POST", "/v1/tracks",
-        (201, TRACK), dict, body={"building_id": "lab", "camera_id": "cam-1", "device_id": "phone-1"},
+        (201, TRACK), Track, body={"building_id": "lab", "camera_id": "cam-1", "device_id": "phone-1"},
     ),
     "post_track_epoch": Case(
-        lambda c: c.post_track_epoch(TRACK_ID, EPOCH), "POST", f"/v1/tracks/{TRACK_ID}/epochs",
-        (200, TRACK), dict, body=EPOCH,
+        lambda c: c.post_track_epoch(TRACK_ID, TrackEpoch.model_validate(EPOCH)), "POST",
+        f"/v1/tracks/{TRACK_ID}/epochs", (200, EPOCH_RESULT), TrackEpochResult, body=EPOCH,
     ),
     "get_track": Case(
-        lambda c: c.get_track(TRACK_ID), "GET", f"/v1/tracks/{TRACK_ID}", (200, TRACK), dict
+        lambda c: c.get_track(TRACK_ID), "GET", f"/v1/tracks/{TRACK_ID}", (200, TRACK_DETAIL),
+        TrackDetail,
     ),
     "delete_track": Case(
         lambda c: c.delete_track(TRACK_ID), "DELETE", f"/v1/tracks/{TRACK_ID}", (204, None), None

@@ -84,16 +84,17 @@ def test_the_python_client_drives_a_track(replicas: tuple[str, str]) -> None:
         for lamp in walk.lamps:
             ol.create_lamp("hq", lamp.to_body())
         ol.create_camera(walk.camera.to_body())
-        track = ol.create_track("hq", walk.camera.camera_id, device_id="phone-2")["track_id"]
+        track = ol.create_track("hq", walk.camera.camera_id, device_id="phone-2").track_id
         epochs = _epochs(walk)
         for body in epochs:
             answer = ol.post_track_epoch(track, body)
-        assert answer["sequence"] == len(epochs)
+        assert answer.sequence == len(epochs)
         with pytest.raises(OneLampError) as err:
             ol.post_track_epoch(track, epochs[-1])
         assert err.value.status == 409
         detail = ol.get_track(track)
-        assert len(detail["smoothed"]) == len(detail["filtered"])
+        assert len(detail.smoothed) == len(detail.filtered) > 0
+        assert detail.state is not None and detail.state.accuracy.horizontal_m > 0
         ol.delete_track(track)
         with pytest.raises(OneLampError) as err:
             ol.get_track(track)
