@@ -4518,9 +4518,10 @@ paths:
     delete:
       tags:
       - privacy
-      summary: Erase one device's fix history in every building
-      description: The device is the `X-Device-ID` an app sent with its locate requests. Answers how many
-        rows were deleted (0 when there were none).
+      summary: Erase one device's fix history and tracks in every building
+      description: The device is the `X-Device-ID` an app sent with its locate requests and the `device_id`
+        it opened tracks with. Answers how many fix log rows (`deleted`) and tracks (`tracks_deleted`)
+        were deleted (0 when there were none).
       operationId: eraseDevice
       security:
       - APIKeyHeader: []
@@ -5251,6 +5252,10 @@ components:
         deleted:
           type: integer
           title: Deleted
+        tracks_deleted:
+          type: integer
+          title: Tracks Deleted
+          default: 0
       type: object
       required:
       - device_id
@@ -8308,8 +8313,7 @@ components:
         device_id:
           anyOf:
           - type: string
-            maxLength: 128
-            minLength: 1
+            pattern: ^[A-Za-z0-9._:-]{1,64}$
           - type: 'null'
           title: Device Id
       additionalProperties: false

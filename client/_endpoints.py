@@ -47,6 +47,7 @@ from client.models import (
     CalibrationReference,
     Camera,
     CreatedKey,
+    DeviceErased,
     FrameMeta,
     Georeference,
     GeoreferenceResult,
@@ -742,6 +743,12 @@ class Endpoints:
     def delete_track(self, track_id: str) -> None:
         """Delete a track and everything stored of it."""
         return self._run(_delete(path("tracks", track_id)))
+
+    def erase_device(self, device_id: str) -> DeviceErased:
+        """Erase a device's history (``DELETE /v1/devices/{id}/fixes``): its fix log rows and
+        the tracks opened with its ``device_id``, in every building the key reaches."""
+        call = Call("DELETE", path("devices", device_id, "fixes"), parse_model(DeviceErased))
+        return self._run(call)
 
     # --- escape hatch -------------------------------------------------------------------------
 

@@ -867,7 +867,7 @@ class RowTimeCalibration(TaggedResponse):
     calibrated_at: datetime | None = None
 
 
-# --- tracks (docs/tracking.md#the-api) ----------------------------------------------------------
+# --- tracks (docs/tracking.md#api-scope-locate) ---------------------------------------------------
 
 
 class TrackObservation(Observation):
@@ -1006,3 +1006,12 @@ class TrackDetail(Track):
 
     filtered: list[TrajectoryPoint]
     smoothed: list[TrajectoryPoint]
+
+
+class DeviceErased(ResponseModel):
+    """Answer of ``DELETE /v1/devices/{id}/fixes``: the fix log rows (``deleted``) and the
+    tracks (``tracks_deleted``) of the device that were deleted."""
+
+    device_id: str
+    deleted: int
+    tracks_deleted: int = 0

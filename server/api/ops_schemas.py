@@ -43,7 +43,9 @@ class FixPage(BaseModel):
 
 class DeviceErased(BaseModel):
     device_id: str
+    # Fix log rows deleted, and tracks (each with its epochs).
     deleted: int
+    tracks_deleted: int = 0
 
 
 class Pong(BaseModel):

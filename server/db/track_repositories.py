@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from datetime import datetime
 from typing import Any
 
@@ -33,43 +33,60 @@ class TrackRepository:
             .values(**values)
             .execution_options(synchronize_session=False)
         )
-        return int(getattr(result, "rowcount", 0) or 0) > 0
+        return _rowcount(result) > 0
 
     def add_epoch(self, row: TrackEpochRecord) -> None:
         self.session.add(row)
         self.session.flush()
 
-    def epochs(self, track_id: str, limit: int) -> Sequence[TrackEpochRecord]:
+    def epochs(self, track_id: str, limit: int, since: datetime) -> Sequence[TrackEpochRecord]:
+        """The track's epochs stored at or after ``since``, in sequence order."""
         return self.session.scalars(
             select(TrackEpochRecord)
-            .where(TrackEpochRecord.track_id == track_id)
+            .where(TrackEpochRecord.track_id == track_id, TrackEpochRecord.created_at >= since)
             .order_by(TrackEpochRecord.sequence)
             .limit(limit)
         ).all()
 
-    def delete(self, track_id: str) -> bool:
-        self.session.execute(
-            delete(TrackEpochRecord)
-            .where(TrackEpochRecord.track_id == track_id)
-            .execution_options(synchronize_session=False)
-        )
+    def purge_epochs_before(self, track_id: str, cutoff: datetime) -> int:
+        """Delete the track's epochs stored before ``cutoff`` (its retention)."""
         result = self.session.execute(
-            delete(TrackRecord)
-            .where(TrackRecord.id == track_id)
+            delete(TrackEpochRecord)
+            .where(TrackEpochRecord.track_id == track_id, TrackEpochRecord.created_at < cutoff)
             .execution_options(synchronize_session=False)
         )
-        return int(getattr(result, "rowcount", 0) or 0) > 0
+        return _rowcount(result)
+
+    def delete(self, track_id: str) -> bool:
+        return self._delete(TrackRecord.id == track_id) > 0
+
+    def delete_device(self, device_hash: str, building_ids: Collection[str] | None) -> int:
+        """Delete a device's tracks and their epochs: in the buildings named, or everywhere."""
+        cond = [TrackRecord.device_hash == device_hash]
+        if building_ids is not None:
+            cond.append(TrackRecord.building_id.in_(sorted(building_ids)))
+        return self._delete(*cond)
 
     def purge_expired(self, now: datetime) -> int:
-        expired = select(TrackRecord.id).where(TrackRecord.expires_at < now)
+        return self._delete(TrackRecord.expires_at < now)
+
+    def purge_idle_before(self, building_pk: int, cutoff: datetime) -> int:
+        """Delete the building's tracks last advanced before ``cutoff`` (its retention)."""
+        return self._delete(TrackRecord.building_pk == building_pk, TrackRecord.updated_at < cutoff)
+
+    def _delete(self, *where: Any) -> int:
+        """Delete the tracks matching ``where`` and their epochs; how many tracks."""
+        ids = select(TrackRecord.id).where(*where)
         self.session.execute(
             delete(TrackEpochRecord)
-            .where(TrackEpochRecord.track_id.in_(expired))
+            .where(TrackEpochRecord.track_id.in_(ids.scalar_subquery()))
             .execution_options(synchronize_session=False)
         )
         result = self.session.execute(
-            delete(TrackRecord)
-            .where(TrackRecord.expires_at < now)
-            .execution_options(synchronize_session=False)
+            delete(TrackRecord).where(*where).execution_options(synchronize_session=False)
         )
-        return int(getattr(result, "rowcount", 0) or 0)
+        return _rowcount(result)
+
+
+def _rowcount(result: Any) -> int:
+    return int(getattr(result, "rowcount", 0) or 0)

@@ -5,7 +5,7 @@ on every locate request against it is logged: request id, time, the key id, a ps
 device id, the inputs (the request's features — never a frame), and the result or the
 problem's slug. Rows older than the building's ``fix_log_retention_days`` are never listed
 and are purged as new rows arrive. ``DELETE /v1/devices/{device_id}/fixes`` erases one
-device's history in every building.
+device's history in every building (its fix log rows and its tracks, docs/tracking.md).
 
 **Device id.** An app that wants its users' histories to be erasable sends
 ``X-Device-ID``: an opaque id it chooses per installation (1–64 characters
@@ -56,6 +56,13 @@ def policy_of(session: Session, building: Building, default_retention_days: int)
     return Policy(
         building.id, row.fix_log_enabled, row.fix_log_retention_days, row.store_raw_frames
     )
+
+
+def retention_days(session: Session, building_pk: int, default_retention_days: int) -> int:
+    """How long the building keeps what it stores of a device (its fix log and its tracks):
+    its ``fix_log_retention_days``, or the default while it has never set one."""
+    row = PrivacyRepository(session).get(building_pk)
+    return default_retention_days if row is None else row.fix_log_retention_days
 
 
 def set_privacy(

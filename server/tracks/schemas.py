@@ -8,6 +8,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, Field, model_validator
 
 from server.api.schemas import ObservationIn, Orientation, Request, Sigmas, Slug
+from server.services.fixlog import DEVICE_ID_PATTERN
 
 # Seconds on the phone's clock; any origin, one per track.
 Stamp = Annotated[float, Field(ge=-1e9, le=1e9, strict=False)]
@@ -20,7 +21,8 @@ MAX_STEPS = 64
 class TrackCreate(Request):
     building_id: Slug
     camera_id: Slug
-    device_id: Annotated[str, Field(min_length=1, max_length=128)] | None = None
+    # The X-Device-ID of the locate routes: the same id erases both (docs/tracking.md#retention).
+    device_id: Annotated[str, Field(pattern=DEVICE_ID_PATTERN)] | None = None
 
 
 class TrackObservation(ObservationIn):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import uuid
+from collections.abc import Collection
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
@@ -36,6 +37,7 @@ from server.positioning.tracking import (
 )
 from server.positioning.tracking.ekf import estimate_of
 from server.positioning.types import CameraIntrinsics
+from server.services import fixlog
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.fixlog import device_hash
 from server.services.identify import Tolerances, identify, load_for_locate
@@ -62,15 +64,30 @@ class _Context:
     tolerances: Tolerances
 
 
-def _expiry(settings: Settings) -> timedelta:
-    return timedelta(seconds=settings.track_idle_expiry_s)
+def _retention(session: Session, settings: Settings, building_pk: int) -> timedelta:
+    """The building's fix-log retention, which its tracks follow (docs/tracking.md#retention)."""
+    days = fixlog.retention_days(session, building_pk, settings.fix_log_default_retention_days)
+    return timedelta(days=days)
 
 
-def _live(repo: TrackRepository, track_id: str) -> TrackRecord:
+def _expiry(settings: Settings, retention: timedelta) -> timedelta:
+    # A track idle for longer than the retention would keep a position past it.
+    return min(timedelta(seconds=settings.track_idle_expiry_s), retention)
+
+
+def _live(
+    session: Session, settings: Settings, repo: TrackRepository, track_id: str
+) -> tuple[TrackRecord, timedelta]:
+    """The track and its building's retention; 404 when it is gone, expired or idle for
+    longer than the retention (which the building may have shortened since)."""
     row = repo.get(track_id)
-    if row is None or row.expires_at < utcnow():
+    now = utcnow()
+    if row is None or row.expires_at < now:
         raise NotFound(f"Track '{track_id}' does not exist or has expired.")
-    return row
+    retention = _retention(session, settings, row.building_pk)
+    if row.updated_at < now - retention:
+        raise NotFound(f"Track '{track_id}' does not exist or has expired.")
+    return row, retention
 
 
 def _context(
@@ -135,7 +152,9 @@ def open_track(
     ctx = _context(session, cache, settings, body.building_id, body.camera_id)
     repo = TrackRepository(session)
     now = utcnow()
+    retention = _retention(session, settings, ctx.snap.building_pk)
     repo.purge_expired(now)
+    repo.purge_idle_before(ctx.snap.building_pk, now - retention)
     row = repo.add(
         TrackRecord(
             id=uuid.uuid4().hex,
@@ -149,7 +168,7 @@ def open_track(
             level_ordinal=None,
             created_at=now,
             updated_at=now,
-            expires_at=now + _expiry(settings),
+            expires_at=now + _expiry(settings, retention),
         )
     )
     return _view(row, body.building_id, None)
@@ -256,7 +275,7 @@ def post_epoch(
 ) -> schemas.EpochOut:
     """Apply one epoch and answer the filtered state at its last stamp."""
     repo = TrackRepository(session)
-    row = _live(repo, track_id)
+    row, retention = _live(session, settings, repo, track_id)
     if body.sequence != row.sequence + 1:
         raise StaleSequence(
             f"Track '{track_id}' is at sequence {row.sequence}; send {row.sequence + 1}."
@@ -292,10 +311,11 @@ def post_epoch(
         "state": filt.to_dict(),
         "level_ordinal": level,
         "updated_at": now,
-        "expires_at": now + _expiry(settings),
+        "expires_at": now + _expiry(settings, retention),
     }
     if not repo.advance(track_id, row.sequence, values):
         raise StaleSequence(f"Another epoch {body.sequence} of track '{track_id}' came first.")
+    repo.purge_epochs_before(track_id, now - retention)
     repo.add_epoch(
         TrackEpochRecord(
             track_id=track_id,
@@ -324,10 +344,11 @@ def get_track(
 ) -> schemas.TrackDetail:
     """The track, its current state and its trajectory, filtered and smoothed."""
     repo = TrackRepository(session)
-    row = _live(repo, track_id)
+    row, retention = _live(session, settings, repo, track_id)
     building_id = row.building_id
     ctx = _context(session, cache, settings, building_id, row.camera_id)
-    nodes = [_node(d) for e in repo.epochs(track_id, MAX_EPOCHS_READ) for d in e.nodes]
+    since = utcnow() - retention
+    nodes = [_node(d) for e in repo.epochs(track_id, MAX_EPOCHS_READ, since) for d in e.nodes]
     smoothed = rts_smooth(nodes)
 
     def point(t: float, x: np.ndarray, P: np.ndarray) -> schemas.TrajectoryPoint:
@@ -354,10 +375,17 @@ def delete_track(session: Session, track_id: str) -> None:
         raise NotFound(f"Track '{track_id}' does not exist.")
 
 
+def erase_device(session: Session, device_id: str, building_ids: Collection[str] | None) -> int:
+    """Delete every track opened with ``device_id`` (in ``building_ids`` when given, a
+    building-scoped key's reach); how many (docs/api.md#privacy-and-fix-log)."""
+    return TrackRepository(session).delete_device(device_hash(device_id), building_ids)
+
+
 __all__ = [
     "EpochOutOfOrder",
     "StaleSequence",
     "delete_track",
+    "erase_device",
     "get_track",
     "open_track",
     "post_epoch",

@@ -30,6 +30,7 @@ from client import (
 )
 from client.models import (
     CalibrationReference,
+    DeviceErased,
     FrameMeta,
     GeoreferenceResult,
     GeoreferenceTestResult,
@@ -196,7 +197,7 @@ EPOCH_RESULT = {"track_id": TRACK_ID, "sequence": 1, "state": TRACK_STATE,
                 "measurements": [{"kind": "step", "t": 0.5, "used": True}]}  # fmt: skip
 EPOCH = {"sequence": 1, "steps": [{"t": 0.5, "heading_deg": 90.0}]}
 # Routes of resources without versions: no If-Match.
-UNVERSIONED = ("revoke_key", "delete_track")
+UNVERSIONED = ("revoke_key", "delete_track", "erase_device")
 
 CASES: dict[str, Case] = {
     "create_building": Case(
@@ -341,6 +342,10 @@ CASES: dict[str, Case] = {
     ),
     "delete_track": Case(
         lambda c: c.delete_track(TRACK_ID), "DELETE", f"/v1/tracks/{TRACK_ID}", (204, None), None
+    ),
+    "erase_device": Case(
+        lambda c: c.erase_device("phone-1"), "DELETE", "/v1/devices/phone-1/fixes",
+        (200, {"device_id": "phone-1", "deleted": 3, "tracks_deleted": 1}), DeviceErased,
     ),
     "check_survey": Case(
         lambda c: c.check_survey("lab", receiver_height_m=1.2), "GET", "/v1/buildings/lab/survey:check",

@@ -101,7 +101,11 @@ def test_fix_log_records_erases_a_device_and_applies_retention(url: str) -> None
 
         # Erase one device's history (a locate key may: the app offers "forget me").
         r = c.delete("/v1/devices/dev-1/fixes", headers=ph)
-        assert r.status_code == 200 and r.json() == {"device_id": "dev-1", "deleted": 3}
+        assert r.status_code == 200 and r.json() == {
+            "device_id": "dev-1",
+            "deleted": 3,
+            "tracks_deleted": 0,
+        }
         assert c.get("/v1/buildings/lab/fixes").json()["total"] == 1
         assert c.delete("/v1/devices/dev-1/fixes", headers=ph).json()["deleted"] == 0
 

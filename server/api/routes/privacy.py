@@ -22,6 +22,7 @@ from server.errors import (
 )
 from server.services import admin, fixlog
 from server.services.views import check_if_match, etag
+from server.tracks import service as track_service
 
 router = APIRouter(tags=["privacy"])
 
@@ -143,13 +144,15 @@ def list_fixes(
     "/v1/devices/{device_id}/fixes",
     response_model=ops_schemas.DeviceErased,
     responses=responses(*AUTH),
-    summary="Erase one device's fix history in every building",
-    description="The device is the `X-Device-ID` an app sent with its locate requests. "
-    "Answers how many rows were deleted (0 when there were none).",
+    summary="Erase one device's fix history and tracks in every building",
+    description="The device is the `X-Device-ID` an app sent with its locate requests and "
+    "the `device_id` it opened tracks with. Answers how many fix log rows (`deleted`) and "
+    "tracks (`tracks_deleted`) were deleted (0 when there were none).",
 )
 def erase_device(device_id: DeviceId, session: SessionDep, principal: LocateKey) -> dict:
     # A building-scoped key erases the device's rows in its own buildings only.
     deleted = FixLogRepository(session).delete_device(
         fixlog.device_hash(device_id), building_ids=principal.buildings
     )
-    return {"device_id": device_id, "deleted": deleted}
+    tracks = track_service.erase_device(session, device_id, principal.buildings)
+    return {"device_id": device_id, "deleted": deleted, "tracks_deleted": tracks}
