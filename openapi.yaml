@@ -4081,6 +4081,129 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+  /v1/tracks/{track_id}/epochs:frames:
+    post:
+      tags:
+      - tracks
+      summary: Apply an epoch whose lamp observations come from camera frames
+      description: 'Multipart: `epoch` (the JSON of `/epochs` plus `frames`, one entry per `frame` part:
+        its time stamp and orientation) and the `frame` images. Each frame runs the frame path of `/v1/locate/frame`;
+        the lamps it identifies enter the filter as observations at the frame''s time, and a frame without
+        one is reported as a `frame` measurement with the problem''s slug as its reason.'
+      operationId: postFrameEpoch
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{32}$
+          title: Track Id
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: 'Makes a retried POST safe: the first answer is stored and replayed (Idempotent-Replayed:
+          true) for the same key and request; the same key with another request is 422.'
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 255
+          pattern: ^[ -~]+$
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EpochOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The epoch's sequence number is not the next
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required:
+              - epoch
+              - frame
+              properties:
+                epoch:
+                  type: string
+                  description: 'FramedEpochIn as JSON: the epoch, with one `frames` entry per frame part'
+                frame:
+                  type: array
+                  items:
+                    type: string
+                    format: binary
+                    contentMediaType: application/octet-stream
+                  description: 'The epoch''s frames in the order of `frames`: JPEG, PNG or WebP'
+              additionalProperties: false
   /v1/tracks/{track_id}:
     get:
       tags:
@@ -6980,6 +7103,7 @@ components:
           - heading
           - step
           - barometer
+          - frame
           title: Kind
         t:
           type: number

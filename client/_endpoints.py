@@ -68,6 +68,7 @@ from client.models import (
     TrackDetail,
     TrackEpoch,
     TrackEpochResult,
+    TrackFrame,
 )
 
 Body = Mapping[str, Any]
@@ -733,6 +734,27 @@ class Endpoints:
             path("tracks", track_id, "epochs"),
             parse_model(TrackEpochResult),
             json=as_body(epoch),
+        )
+        return self._run(call)
+
+    def post_track_frames(
+        self,
+        track_id: str,
+        epoch: TrackEpoch | Body,
+        frames: Sequence[tuple[TrackFrame | Body, bytes | Path]],
+    ) -> TrackEpochResult:
+        """Apply an epoch with camera frames (``POST /v1/tracks/{id}/epochs:frames``,
+        multipart): each ``(frame, image)`` runs the frame path of ``/v1/locate/frame`` at the
+        frame's time and orientation, and the lamps it identifies enter the filter. Never
+        retried, as :meth:`post_track_epoch`."""
+        body = {**as_body(epoch), "frames": [as_body(frame) for frame, _ in frames]}
+        files = [("frame", image_part(image, None, None)) for _, image in frames]
+        call = Call(
+            "POST",
+            path("tracks", track_id) + "/epochs:frames",
+            parse_model(TrackEpochResult),
+            data={"epoch": json.dumps(body, allow_nan=False)},
+            files=files,
         )
         return self._run(call)
 

@@ -921,6 +921,17 @@ class TrackEpoch(RequestModel):
         return {k: v for k, v in super().to_body().items() if v != []}
 
 
+class TrackFrame(RequestModel):
+    """One camera frame of an epoch (``POST /v1/tracks/{id}/epochs:frames``): its time, the
+    IMU orientation, and the frame path's options of ``/v1/locate/frame``."""
+
+    t: float
+    orientation: Orientation
+    sigmas: Sigmas | None = None
+    lamp_hint: str | None = None
+    rolling_axis: Literal["rows", "columns"] | None = None
+
+
 class TrackLevel(ResponseModel):
     """The level a track is on (from the lamps it used)."""
 

@@ -148,7 +148,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             # The image plus its multipart envelope and meta (a reference may be a frame;
             # its JSON form is held to max_json_bytes by the route).
             return settings.max_image_bytes + settings.max_json_bytes
-        if path.endswith(":calibrate"):
+        if path.endswith((":calibrate", "/epochs:frames")):
             return settings.max_calibration_bytes
         if path.endswith((":import", "/rss-model:fit")):
             return settings.max_import_bytes
@@ -157,7 +157,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def body_media(path: str) -> tuple[str, ...]:
         if path.endswith(":import"):
             return ("application/json", "text/csv", "application/geo+json")
-        if path.endswith(":calibrate"):
+        if path.endswith((":calibrate", "/epochs:frames")):
             return ("multipart/form-data",)
         if path.endswith("/locate/frame") or path.endswith("/references"):
             return ("application/json", "multipart/form-data")

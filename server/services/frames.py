@@ -262,16 +262,27 @@ def _no_lamp_problem(
     )
 
 
-def locate_frame(
+@dataclass(frozen=True)
+class FrameFeatures:
+    """What the frame pipeline read of one frame: the ``/v1/locate`` observations of the lamps
+    it identified, the detections it could not use, its flags and its timings (ms)."""
+
+    observations: list[dict[str, Any]]
+    unidentified: list[dict[str, Any]]
+    flags: list[str]
+    decode_ms: float
+    vision_ms: float
+
+
+def frame_features(
     session: Session,
     cache: LampCache,
     settings: Settings,
     meta: schemas.FrameMeta,
     image: bytes,
-    *,
-    request_id: str,
-    started: float,
-) -> dict[str, Any]:
+) -> FrameFeatures:
+    """Decode ``image``, find its lamps and identify them (docs/algorithms.md#frame-pipeline);
+    the problem of ``/v1/locate/frame`` when no lamp is identified."""
     snap, stored = load_for_locate(session, cache, meta.building_id, meta.camera_id)
     intrinsics = _frame_camera(meta, stored)
     camera = resolve_camera(session, meta)
@@ -334,6 +345,21 @@ def locate_frame(
     ]
     if not observations:
         raise _no_lamp_problem(found.lamps, unidentified, meta.building_id)
+    return FrameFeatures(observations, unidentified, flags, decode_ms, vision_ms)
+
+
+def locate_frame(
+    session: Session,
+    cache: LampCache,
+    settings: Settings,
+    meta: schemas.FrameMeta,
+    image: bytes,
+    *,
+    request_id: str,
+    started: float,
+) -> dict[str, Any]:
+    seen = frame_features(session, cache, settings, meta, image)
+    observations = seen.observations
     if meta.rss is not None and len(observations) == 1:
         # One photodiode sees every lamp at once: its reading belongs to a lamp only when alone.
         observations[0]["rss"] = meta.rss
@@ -352,11 +378,11 @@ def locate_frame(
         body,
         request_id=request_id,
         started=started,
-        extra_timing={"decode": decode_ms, "vision": vision_ms},
+        extra_timing={"decode": seen.decode_ms, "vision": seen.vision_ms},
         features=request_body,
     )
-    out["quality_flags"] = [*flags, *out["quality_flags"]]
-    out["unidentified"] = unidentified
+    out["quality_flags"] = [*seen.flags, *out["quality_flags"]]
+    out["unidentified"] = seen.unidentified
     return out
 
 

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Response
+from fastapi import APIRouter, Depends, Path, Request, Response
 
+from server.api.bodies import parse_part
 from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
     Forbidden,
     NotFound,
     PayloadTooLarge,
     Unauthorized,
+    UnsupportedMediaType,
     ValidationFailed,
     responses,
 )
@@ -64,6 +67,57 @@ def post_epoch(
     _: LocateKey,
 ) -> schemas.EpochOut:
     return service.post_epoch(session, cache, settings, track_id, body)
+
+
+EPOCH_PARTS = (
+    Part("epoch", "FramedEpochIn as JSON: the epoch, with one `frames` entry per frame part"),
+    Part("frame", "The epoch's frames in the order of `frames`: JPEG, PNG or WebP", True, True),
+)
+EpochUpload = Annotated[Upload, Depends(upload_after(LocateKey, *EPOCH_PARTS))]
+
+
+@router.post(
+    "/{track_id}/epochs:frames",
+    response_model=schemas.EpochOut,
+    responses=responses(
+        *AUTH,
+        NotFound,
+        PayloadTooLarge,
+        UnsupportedMediaType,
+        service.StaleSequence,
+        service.EpochOutOfOrder,
+    ),
+    summary="Apply an epoch whose lamp observations come from camera frames",
+    description="Multipart: `epoch` (the JSON of `/epochs` plus `frames`, one entry per "
+    "`frame` part: its time stamp and orientation) and the `frame` images. Each frame runs "
+    "the frame path of `/v1/locate/frame`; the lamps it identifies enter the filter as "
+    "observations at the frame's time, and a frame without one is reported as a `frame` "
+    "measurement with the problem's slug as its reason.",
+    openapi_extra=openapi_body(*EPOCH_PARTS),
+)
+def post_frame_epoch(
+    request: Request,
+    track_id: TrackId,
+    session: SessionDep,
+    settings: SettingsDep,
+    cache: LampCacheDep,
+    upload: EpochUpload,
+) -> schemas.EpochOut:
+    body = parse_part(upload.text("epoch"), schemas.FramedEpochIn)
+    files = upload.files("frame")
+    if len(files) != len(body.frames):
+        raise ValidationFailed(
+            f"{len(body.frames)} frames described but {len(files)} frame parts sent."
+        )
+    images = []
+    for f in files:
+        data = f.file.read(settings.max_image_bytes + 1)
+        if len(data) > settings.max_image_bytes:
+            raise PayloadTooLarge(f"A frame exceeds {settings.max_image_bytes} bytes.")
+        images.append(data)
+    # The frame pool, as /v1/locate/frame: taken once the upload is in.
+    with request.app.state.cpu_pools.slot("frame"):
+        return service.post_epoch(session, cache, settings, track_id, body, images)
 
 
 @router.get(

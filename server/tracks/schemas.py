@@ -16,6 +16,8 @@ Vec3 = Annotated[list[Annotated[float, Field(ge=-1e4, le=1e4)]], Field(min_lengt
 MAX_IMU_SAMPLES = 4000
 MAX_TRACK_OBSERVATIONS = 64
 MAX_STEPS = 64
+# Frames per epoch: a 0.5 s epoch at the 10 Hz the walking scenario's camera reaches at most.
+MAX_EPOCH_FRAMES = 8
 
 
 class TrackCreate(Request):
@@ -77,6 +79,25 @@ class EpochIn(Request):
     barometer: Annotated[list[BarometerIn], Field(default_factory=list, max_length=64)]
 
 
+class FrameIn(Request):
+    """One frame of an epoch with frames: its time and IMU orientation, and the frame path's
+    options of ``/v1/locate/frame``; the image is the epoch's ``frame`` part of the same
+    index."""
+
+    t: Stamp
+    orientation: Orientation
+    sigmas: Sigmas | None = None
+    lamp_hint: Slug | None = None
+    rolling_axis: Literal["rows", "columns"] | None = None
+
+
+class FramedEpochIn(EpochIn):
+    """The ``epoch`` part of ``POST /v1/tracks/{id}/epochs:frames``: an epoch whose lamp
+    observations come (also) from frames, one ``frames`` entry per ``frame`` part."""
+
+    frames: Annotated[list[FrameIn], Field(min_length=1, max_length=MAX_EPOCH_FRAMES)]
+
+
 class Position(BaseModel):
     x: float
     y: float
@@ -114,7 +135,8 @@ class TrackState(BaseModel):
 
 
 class MeasurementOut(BaseModel):
-    kind: Literal["lamp", "heading", "step", "barometer"]
+    # "frame": a frame in which no lamp was identified (its reason is the problem's slug).
+    kind: Literal["lamp", "heading", "step", "barometer", "frame"]
     t: float
     used: bool
     lamp_id: str | None = None

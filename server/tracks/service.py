@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import uuid
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from server.api import schemas as api_schemas
 from server.db.base import utcnow
 from server.db.track_models import TrackEpochRecord, TrackRecord
 from server.db.track_repositories import TrackRepository
@@ -38,6 +39,7 @@ from server.positioning.tracking import (
 from server.positioning.tracking.ekf import estimate_of
 from server.positioning.types import CameraIntrinsics
 from server.services import fixlog
+from server.services import frames as frame_path
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.fixlog import device_hash
 from server.services.identify import Tolerances, identify, load_for_locate
@@ -232,8 +234,48 @@ def _steps(body: schemas.EpochIn) -> list[StepEvent]:
     ]
 
 
+def _frames(body: schemas.EpochIn) -> list[schemas.FrameIn]:
+    return body.frames if isinstance(body, schemas.FramedEpochIn) else []
+
+
+def _frame_observations(
+    session: Session,
+    cache: LampCache,
+    settings: Settings,
+    row: TrackRecord,
+    frames: list[schemas.FrameIn],
+    images: Sequence[bytes],
+) -> tuple[list[schemas.TrackObservation], list[MeasurementOutcome]]:
+    """Each frame through the frame path of ``/v1/locate/frame``
+    (docs/algorithms.md#frame-pipeline): the lamps it identified become observations at its
+    time and orientation, a frame without one an outcome with the problem's slug."""
+    out: list[schemas.TrackObservation] = []
+    failed: list[MeasurementOutcome] = []
+    for frame, image in zip(frames, images, strict=True):
+        pose = frame.model_dump(mode="json", exclude_none=True, include={"orientation", "sigmas"})
+        meta = api_schemas.FrameMeta.model_validate(
+            {
+                **frame.model_dump(mode="json", exclude_none=True, exclude={"t"}),
+                "building_id": row.building_id,
+                "camera_id": row.camera_id,
+                "level": row.level_ordinal,
+            }
+        )
+        try:
+            seen = frame_path.frame_features(session, cache, settings, meta, image)
+        except OneLampError as exc:
+            failed.append(MeasurementOutcome("frame", frame.t, False, reason=exc.slug))
+            continue
+        out += [
+            schemas.TrackObservation.model_validate({**obs, **pose, "t": frame.t})
+            for obs in seen.observations
+        ]
+    return out, failed
+
+
 def _check_order(filt: TrackFilter, body: schemas.EpochIn) -> None:
     stamps = [o.t for o in body.observations] + [s.t for s in body.steps]
+    stamps += [f.t for f in _frames(body)]
     if body.imu is not None:
         stamps.append(body.imu.t[0])
     if filt.t is not None and stamps and min(stamps) < filt.t:
@@ -272,8 +314,13 @@ def post_epoch(
     settings: Settings,
     track_id: str,
     body: schemas.EpochIn,
+    images: Sequence[bytes] = (),
 ) -> schemas.EpochOut:
-    """Apply one epoch and answer the filtered state at its last stamp."""
+    """Apply one epoch and answer the filtered state at its last stamp.
+
+    An epoch with frames (:class:`~server.tracks.schemas.FramedEpochIn`) brings ``images``,
+    one per ``frames`` entry; they are read only once the sequence and the stamps are checked.
+    """
     repo = TrackRepository(session)
     row, retention = _live(session, settings, repo, track_id)
     if body.sequence != row.sequence + 1:
@@ -284,8 +331,9 @@ def post_epoch(
     ctx = _context(session, cache, settings, building_id, row.camera_id)
     filt = TrackFilter.from_dict(row.state)
     _check_order(filt, body)
-    lamps, early, level = [], [], row.level_ordinal
-    for obs in sorted(body.observations, key=lambda o: o.t):
+    seen, early = _frame_observations(session, cache, settings, row, _frames(body), images)
+    lamps, level = [], row.level_ordinal
+    for obs in sorted([*body.observations, *seen], key=lambda o: o.t):
         m, outcome, lamp_level = _measurement(ctx, obs, level)
         if m is not None:
             lamps.append(m)

@@ -415,7 +415,10 @@ def test_request_shape_and_answer(name: str, fake, onelamp: OneLampClient) -> No
 def test_every_public_method_has_a_request_case() -> None:
     """A new endpoint method needs a row in CASES (or one of the dedicated tests below)."""
     # Multipart uploads: test_client_survey.py, test_client_row_time.py.
-    dedicated = {"locate_frame", "close", "calibrate_camera", "calibrate_row_time"}
+    # Multipart epochs with frames: test_client_tracks.py.
+    dedicated = {
+        "locate_frame", "close", "calibrate_camera", "calibrate_row_time", "post_track_frames"
+    }  # fmt: skip
     public = {
         name
         for name in dir(OneLampClient)
