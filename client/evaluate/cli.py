@@ -305,6 +305,78 @@ def eval_command(
         typer.echo(str(file))
 
 
+class AreaChoice(StrEnum):
+    """``--area`` of ``eval-walk``: the ``building`` scenario's corridor or office."""
+
+    corridor = "corridor"
+    office = "office"
+
+
+def eval_walk_command(
+    ctx: typer.Context,
+    seeds: Annotated[
+        list[int] | None, typer.Option("--seed", help="Walk seed (repeat for several; default 1).")
+    ] = None,
+    duration: Annotated[float, typer.Option(min=5.0, max=3600.0, help="Walk length, s.")] = 240.0,
+    area: Annotated[AreaChoice, typer.Option(help="Where the walk goes.")] = AreaChoice.corridor,
+    misid: Annotated[
+        float,
+        typer.Option(min=0.0, max=1.0, help="Share of lamp observations naming a wrong lamp."),
+    ] = 0.0,
+    building: Annotated[str, typer.Option(help="Building id on the server.")] = "walk",
+    server: Annotated[
+        str | None, typer.Option("--server", help="Server URL (default: the global --server).")
+    ] = None,
+    key: Annotated[
+        str | None, typer.Option("--key", help="API key (default: the global --key).")
+    ] = None,
+    setup: Annotated[
+        bool,
+        typer.Option(
+            "--setup/--no-setup",
+            help="First create the building, level, lamps and camera (a survey or admin key).",
+        ),
+    ] = False,
+) -> None:
+    """Simulate walks and replay them through the tracks API: trajectory error of the filter,
+    the smoother and two baselines (docs/tracking.md#evaluation-through-the-api)."""
+    import json
+    from dataclasses import replace
+
+    from client import OneLampClient
+    from client.evaluate.tracks import replay_walk, setup_walk, summarize_walks
+    from client.sim.walk import WalkConfig, simulate_walk
+
+    url, api_key = _server_and_key(ctx, server, key)
+    factory = getattr(ctx.find_root().obj, "client_factory", OneLampClient)
+    config = replace(WalkConfig(), duration_s=duration, area=area.value, misid_rate=misid)
+    runs = []
+    with factory(url, api_key) as onelamp:
+        for seed in seeds or [1]:
+            walk = simulate_walk(config, seed)
+            if setup:
+                setup_walk(onelamp, walk, building)
+            runs.append(replay_walk(onelamp, walk, building))
+            typer.echo(
+                f"seed {seed}: {runs[-1].t.size} epochs scored, lamps seen "
+                f"{walk.seen_fraction:.1%} of the time, {runs[-1].lamps_used} lamp observations "
+                f"used, {runs[-1].lamps_rejected} not"
+            )
+    if not any(r.t.size for r in runs):
+        typer.echo("No epoch could be scored: no lamp was fixed on any walk.", err=True)
+        raise typer.Exit(1)
+    table = summarize_walks([r for r in runs if r.t.size])
+    typer.echo(f"{'method':16s} {'mean m':>8s} {'p90 m':>8s} {'max m':>8s} {'<=0.5 m':>8s} cover95")
+    for method, row in table.items():
+        cover = f"{row['coverage_95']:7.1%}" if "coverage_95" in row else "      -"
+        typer.echo(
+            f"{method:16s} {row['mean']:8.3f} {row['p90']:8.3f} {row['max']:8.3f} "
+            f"{row['within_0.5m']:8.1%} {cover}"
+        )
+    typer.echo(json.dumps({"seeds": seeds or [1], "area": area.value, "methods": table}))
+
+
 def register(app: typer.Typer) -> None:
-    """Add the ``eval`` command to ``app``."""
+    """Add the ``eval`` and ``eval-walk`` commands to ``app``."""
     app.command("eval")(eval_command)
+    app.command("eval-walk")(eval_walk_command)
