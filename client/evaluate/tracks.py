@@ -8,7 +8,7 @@ smoothed trajectory of :meth:`~client.OneLampClient.get_track` at the same insta
 baselines come from the same data through the same server:
 
 - ``hold_last``: every lamp observation sent alone to ``POST /v1/locate``
-  (``ellipse-pinhole``, the single-lamp fix of docs/algorithms.md#ellipse-pinhole), the last
+  (``ellipse-pinhole``, the single-lamp fix of docs/algorithms.md#cheng-ellipse-pinhole), the last
   fix held until the next;
 - ``dead_reckoning``: a second track given the same epochs, but no lamp once it has a state.
 
