@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from server.positioning.tracking import FilterConfig, MotionNoise
 from tests.tracking.walk_driver import (
     Run,
     coverage,
@@ -92,6 +94,15 @@ def _plot(run: Run, walk_t: np.ndarray, path: Path) -> None:
     print(f"plot: {path}")
 
 
+def _config(overrides: list[str]) -> FilterConfig:
+    noise = MotionNoise()
+    for item in overrides:
+        name, value = item.split("=", 1)
+        kind = type(getattr(noise, name))
+        noise = replace(noise, **{name: kind(float(value))})
+    return FilterConfig(noise=noise)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
@@ -99,13 +110,21 @@ def main() -> None:
     ap.add_argument("--area", choices=("corridor", "office"), default="corridor")
     ap.add_argument("--misid", type=float, default=0.02)
     ap.add_argument("--plot", type=Path, default=None)
+    ap.add_argument(
+        "--noise",
+        nargs="*",
+        default=[],
+        metavar="NAME=VALUE",
+        help="MotionNoise overrides for an experiment, e.g. transient_steps=2",
+    )
     args = ap.parse_args()
+    config = _config(args.noise)
     clean, wrong = [], []
     for seed in args.seeds:
         walk = simulate(seed, duration_s=args.duration, area=args.area)
-        clean.append(run_walk(walk))
+        clean.append(run_walk(walk, config))
         bad = simulate(seed, duration_s=args.duration, area=args.area, misid_rate=args.misid)
-        wrong.append(run_walk(bad))
+        wrong.append(run_walk(bad, config))
         r, b = clean[-1], wrong[-1]
         print(f"seed {seed}: lamps seen {walk.seen_fraction:.1%} of the time, "
               f"{len(walk.frames)} lamp observations ({r.lamps_used} used, {r.lamps_rejected} "

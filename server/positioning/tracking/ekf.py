@@ -208,6 +208,8 @@ class TrackFilter:
             g = 1.0 - n.cadence_slope + n.cadence_slope / (m["interval"] * n.cadence_ref_hz)
             length = L * g
             along_var = n.step_along**2 + n.step_miss_rate * length * length
+            if m.get("walk_steps", n.transient_steps) < n.transient_steps:
+                along_var += (n.transient_along_rel * length) ** 2
             F[IX, IL], F[IY, IL] = frac * g * c, frac * g * s
         F[IX, IPSI], F[IY, IPSI] = -frac * length * s, frac * length * c
         F[IX, IDL], F[IY, IDL] = F[IX, IPSI], F[IY, IPSI]
@@ -241,6 +243,7 @@ class TrackFilter:
             interval=interval,
             length=ev.length_m,
             length_var=ev.length_sigma_m**2,
+            walk_steps=0 if starting else int(m.get("walk_steps", 0)) + 1,
         )
         self.P[IL, IL] += self.config.noise.step_length_walk**2
         if starting:

@@ -54,6 +54,10 @@ class MotionNoise:
     step_miss_rate : float
         Probability of a missed, false or short (starting, stopping) step; adds ``rate * L^2``
         along the track. 0.06 was chosen on walk seeds 1-4 (coverage), see docs/tracking.md.
+    transient_steps, transient_along_rel : int, float
+        The first ``transient_steps`` steps of a walk (after a stop or a gap) are shorter than
+        the cadence model says (the walker sets off); each adds ``(rel * L)^2`` along the
+        track. ``0`` is off.
     position_walk : float
         Horizontal motion no step explains (sway, shuffling), m/sqrt(s).
     height_walk : float
@@ -75,6 +79,8 @@ class MotionNoise:
     walk_offset_sigma0: float = math.radians(5.0)
     walk_offset_walk: float = math.radians(0.8)
     step_miss_rate: float = 0.06
+    transient_steps: int = 0
+    transient_along_rel: float = 0.0
     position_walk: float = 0.01
     height_walk: float = 0.02
 
