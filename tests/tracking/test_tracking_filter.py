@@ -255,3 +255,30 @@ def test_measurement_helper_uses_the_surveyed_lamp() -> None:
     lamp = next(lp for lp in w.lamps if lp.lamp_id == w.frames[0]["lamp_id"])
     np.testing.assert_array_equal(m.lamp_position, lamp.position)
     assert IY == 1
+
+
+def test_a_walks_first_steps_add_along_track_variance_only_when_configured() -> None:
+    """``MotionNoise.transient_steps``: the first steps of a walk (and of the walk after a stop)
+    are less certain along the track; later steps are not affected."""
+    from dataclasses import replace
+
+    n = FilterConfig().noise
+    transient = FilterConfig(noise=replace(n, transient_steps=3, transient_along_rel=0.5))
+    plain, inflated = _started(), _started(transient)
+
+    def along_var(f: TrackFilter) -> float:
+        c, s = math.cos(float(f.x[IPSI])), math.sin(float(f.x[IPSI]))
+        u = np.array([c, s])
+        return float(u @ f.P[np.ix_([IX, IY], [IX, IY])] @ u)
+
+    gaps = []
+    for k in range(8):
+        before = (along_var(plain), along_var(inflated))
+        end = 0.5 * (k + 1)
+        for f in (plain, inflated):
+            f.process(steps=[StepEvent(end - 0.25)], until=end)
+        gaps.append((along_var(inflated) - before[1]) - (along_var(plain) - before[0]))
+    # Steps 0-2 of the walk add more along the track; from step 4 on the two grow alike (step 3
+    # walks the rest of step 2's length).
+    assert all(g > 1e-4 for g in gaps[:3])
+    assert all(abs(g) < 2e-3 * along_var(plain) for g in gaps[5:])
