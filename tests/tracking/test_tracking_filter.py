@@ -257,14 +257,15 @@ def test_measurement_helper_uses_the_surveyed_lamp() -> None:
     assert IY == 1
 
 
-def test_a_walks_first_steps_add_along_track_variance_only_when_configured() -> None:
+def test_a_walks_first_steps_add_along_track_variance() -> None:
     """``MotionNoise.transient_steps``: the first steps of a walk (and of the walk after a stop)
     are less certain along the track; later steps are not affected."""
     from dataclasses import replace
 
     n = FilterConfig().noise
     transient = FilterConfig(noise=replace(n, transient_steps=3, transient_along_rel=0.5))
-    plain, inflated = _started(), _started(transient)
+    plain = _started(FilterConfig(noise=replace(n, transient_steps=0)))
+    inflated = _started(transient)
 
     def along_var(f: TrackFilter) -> float:
         c, s = math.cos(float(f.x[IPSI])), math.sin(float(f.x[IPSI]))

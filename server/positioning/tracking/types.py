@@ -57,7 +57,8 @@ class MotionNoise:
     transient_steps, transient_along_rel : int, float
         The first ``transient_steps`` steps of a walk (after a stop or a gap) are shorter than
         the cadence model says (the walker sets off); each adds ``(rel * L)^2`` along the
-        track. ``0`` is off.
+        track. ``0`` is off; 3 and 0.5 were chosen on office walk seeds 1-6 (coverage), see
+        docs/tracking.md#measured-2026-12-20.
     position_walk : float
         Horizontal motion no step explains (sway, shuffling), m/sqrt(s).
     height_walk : float
@@ -79,8 +80,8 @@ class MotionNoise:
     walk_offset_sigma0: float = math.radians(5.0)
     walk_offset_walk: float = math.radians(0.8)
     step_miss_rate: float = 0.06
-    transient_steps: int = 0
-    transient_along_rel: float = 0.0
+    transient_steps: int = 3
+    transient_along_rel: float = 0.5
     position_walk: float = 0.01
     height_walk: float = 0.02
 
