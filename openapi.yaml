@@ -4107,6 +4107,129 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+  /v1/tracks/{track_id}/epochs:frames:
+    post:
+      tags:
+      - tracks
+      summary: Apply an epoch whose lamp observations come from camera frames
+      description: 'Multipart: `epoch` (the JSON of `/epochs` plus `frames`, one entry per `frame` part:
+        its time stamp and orientation) and the `frame` images. Each frame runs the frame path of `/v1/locate/frame`;
+        the lamps it identifies enter the filter as observations at the frame''s time, and a frame without
+        one is reported as a `frame` measurement with the problem''s slug as its reason.'
+      operationId: postFrameEpoch
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: track_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{32}$
+          title: Track Id
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: 'Makes a retried POST safe: the first answer is stored and replayed (Idempotent-Replayed:
+          true) for the same key and request; the same key with another request is 422.'
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 255
+          pattern: ^[ -~]+$
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EpochOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The epoch's sequence number is not the next
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required:
+              - epoch
+              - frame
+              properties:
+                epoch:
+                  type: string
+                  description: 'FramedEpochIn as JSON: the epoch, with one `frames` entry per frame part'
+                frame:
+                  type: array
+                  items:
+                    type: string
+                    format: binary
+                    contentMediaType: application/octet-stream
+                  description: 'The epoch''s frames in the order of `frames`: JPEG, PNG or WebP'
+              additionalProperties: false
   /v1/tracks/{track_id}:
     get:
       tags:
@@ -5147,9 +5270,10 @@ paths:
     delete:
       tags:
       - privacy
-      summary: Erase one device's fix history in every building
-      description: The device is the `X-Device-ID` an app sent with its locate requests. Answers how many
-        rows were deleted (0 when there were none).
+      summary: Erase one device's fix history and tracks in every building
+      description: The device is the `X-Device-ID` an app sent with its locate requests and the `device_id`
+        it opened tracks with. Answers how many fix log rows (`deleted`) and tracks (`tracks_deleted`)
+        were deleted (0 when there were none).
       operationId: eraseDevice
       security:
       - APIKeyHeader: []
@@ -5897,6 +6021,10 @@ components:
         deleted:
           type: integer
           title: Deleted
+        tracks_deleted:
+          type: integer
+          title: Tracks Deleted
+          default: 0
       type: object
       required:
       - device_id
@@ -7679,6 +7807,7 @@ components:
           - heading
           - step
           - barometer
+          - frame
           title: Kind
         t:
           type: number
@@ -9092,8 +9221,7 @@ components:
         device_id:
           anyOf:
           - type: string
-            maxLength: 128
-            minLength: 1
+            pattern: ^[A-Za-z0-9._:-]{1,64}$
           - type: 'null'
           title: Device Id
       additionalProperties: false

@@ -48,6 +48,7 @@ from client.models import (
     CalibrationReference,
     Camera,
     CreatedKey,
+    DeviceErased,
     FrameMeta,
     Georeference,
     GeoreferenceResult,
@@ -64,6 +65,11 @@ from client.models import (
     RssFitReport,
     SurveyCheck,
     TaggedResponse,
+    Track,
+    TrackDetail,
+    TrackEpoch,
+    TrackEpochResult,
+    TrackFrame,
 )
 
 Body = Mapping[str, Any]
@@ -713,29 +719,66 @@ class Endpoints:
         *,
         device_id: str | None = None,
         idempotency_key: str | None = None,
-    ) -> dict[str, Any]:
-        """Open a track (``POST /v1/tracks``); the answer's ``track_id`` names it."""
+    ) -> Track:
+        """Open a track (``POST /v1/tracks``); the answer's ``track_id`` names it.
+
+        ``device_id`` (the app installation's pseudonymous id, as ``X-Device-ID`` of the locate
+        routes) makes the track erasable with :meth:`erase_device`.
+        """
         body: dict[str, Any] = {"building_id": building_id, "camera_id": camera_id}
         if device_id is not None:
             body["device_id"] = device_id
-        call = Call("POST", "/v1/tracks", parse_json, json=body, idempotency_key=idempotency_key)
+        call = Call(
+            "POST", "/v1/tracks", parse_model(Track), json=body, idempotency_key=idempotency_key
+        )
         return self._run(call)
 
-    def post_track_epoch(self, track_id: str, epoch: Body) -> dict[str, Any]:
+    def post_track_epoch(self, track_id: str, epoch: TrackEpoch | Body) -> TrackEpochResult:
         """Apply one epoch (``POST /v1/tracks/{id}/epochs``): its ``sequence`` must be the
         track's last plus one. Never retried: a lost answer's retry would be a stale sequence
         (409); read the track to see whether it was applied."""
-        return self._run(
-            Call("POST", path("tracks", track_id, "epochs"), parse_json, json=as_body(epoch))
+        call = Call(
+            "POST",
+            path("tracks", track_id, "epochs"),
+            parse_model(TrackEpochResult),
+            json=as_body(epoch),
         )
+        return self._run(call)
 
-    def get_track(self, track_id: str) -> dict[str, Any]:
+    def post_track_frames(
+        self,
+        track_id: str,
+        epoch: TrackEpoch | Body,
+        frames: Sequence[tuple[TrackFrame | Body, bytes | Path]],
+    ) -> TrackEpochResult:
+        """Apply an epoch with camera frames (``POST /v1/tracks/{id}/epochs:frames``,
+        multipart): each ``(frame, image)`` runs the frame path of ``/v1/locate/frame`` at the
+        frame's time and orientation, and the lamps it identifies enter the filter. Never
+        retried, as :meth:`post_track_epoch`."""
+        body = {**as_body(epoch), "frames": [as_body(frame) for frame, _ in frames]}
+        files = [("frame", image_part(image, None, None)) for _, image in frames]
+        call = Call(
+            "POST",
+            path("tracks", track_id) + "/epochs:frames",
+            parse_model(TrackEpochResult),
+            data={"epoch": json.dumps(body, allow_nan=False)},
+            files=files,
+        )
+        return self._run(call)
+
+    def get_track(self, track_id: str) -> TrackDetail:
         """The track's state and its trajectory, filtered and smoothed."""
-        return self._run(Call("GET", path("tracks", track_id), parse_json))
+        return self._run(Call("GET", path("tracks", track_id), parse_model(TrackDetail)))
 
     def delete_track(self, track_id: str) -> None:
         """Delete a track and everything stored of it."""
         return self._run(_delete(path("tracks", track_id)))
+
+    def erase_device(self, device_id: str) -> DeviceErased:
+        """Erase a device's history (``DELETE /v1/devices/{id}/fixes``): its fix log rows and
+        the tracks opened with its ``device_id``, in every building the key reaches."""
+        call = Call("DELETE", path("devices", device_id, "fixes"), parse_model(DeviceErased))
+        return self._run(call)
 
     # --- escape hatch -------------------------------------------------------------------------
 

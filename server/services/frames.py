@@ -285,27 +285,40 @@ def _no_lamp_problem(
     )
 
 
-def locate_frame(
+@dataclass(frozen=True)
+class FrameFeatures:
+    """What the frame pipeline read of one frame: the ``/v1/locate`` observations of the lamps
+    it identified, the detections it could not use, its flags, each identified lamp's decode
+    margin and its timings (ms)."""
+
+    observations: list[dict[str, Any]]
+    unidentified: list[dict[str, Any]]
+    flags: list[str]
+    decode_ms: float
+    vision_ms: float
+    margins: dict[str, float | None]
+
+
+def frame_features(
     session: Session,
     cache: LampCache,
     settings: Settings,
     meta: schemas.FrameMeta,
     image: bytes,
     *,
-    request_id: str,
-    started: float,
     locate_inputs_epoch: int | None = None,
     client_present: ClientPresent = always_present,
-) -> dict[str, Any]:
-    """Locate from one frame (see the module notes); ``locate_inputs_epoch`` as for
-    /v1/locate (the building and camera reads are skipped while it holds,
-    :func:`load_for_locate`).
+) -> FrameFeatures:
+    """Decode ``image``, find its lamps and identify them (docs/algorithms.md#frame-pipeline);
+    the problem of ``/v1/locate/frame`` when no lamp is identified.
 
-    ``client_present`` says whether the client still waits for the answer; it is asked
-    between the stages (before the decode, before the vision, between the two turns of a
-    turned frame, before the fix), and a client that left gets ``ClientGone`` instead of the
-    rest of the work (:mod:`server.services.abandon`). A stage that has started runs to its
-    end: the decode and the vision are bounded (docs/api.md#request-bounds), not interruptible.
+    ``locate_inputs_epoch`` as for /v1/locate (the building and camera reads are skipped while
+    it holds, :func:`load_for_locate`). ``client_present`` says whether the client still waits
+    for the answer; it is asked between the stages (before the decode, before the vision,
+    between the two turns of a turned frame), and a client that left gets ``ClientGone``
+    instead of the rest of the work (:mod:`server.services.abandon`). A stage that has
+    started runs to its end: the decode and the vision are bounded
+    (docs/api.md#request-bounds), not interruptible.
     """
     abandon_if_gone(client_present, "frame", "before-decode")
     snap, stored = load_for_locate(
@@ -375,6 +388,34 @@ def locate_frame(
     ]
     if not observations:
         raise _no_lamp_problem(found.lamps, unidentified, meta.building_id)
+    margins = {lamp_id: _decode_margin(found.lamps[i]) for i, lamp_id in association.assigned}
+    return FrameFeatures(observations, unidentified, flags, decode_ms, vision_ms, margins)
+
+
+def locate_frame(
+    session: Session,
+    cache: LampCache,
+    settings: Settings,
+    meta: schemas.FrameMeta,
+    image: bytes,
+    *,
+    request_id: str,
+    started: float,
+    locate_inputs_epoch: int | None = None,
+    client_present: ClientPresent = always_present,
+) -> dict[str, Any]:
+    """Locate from one frame (see the module notes): :func:`frame_features`, then the
+    ``/v1/locate`` service on them (a client that left before it gets ``ClientGone``)."""
+    seen = frame_features(
+        session,
+        cache,
+        settings,
+        meta,
+        image,
+        locate_inputs_epoch=locate_inputs_epoch,
+        client_present=client_present,
+    )
+    observations = seen.observations
     if meta.rss is not None and len(observations) == 1:
         # One photodiode sees every lamp at once: its reading belongs to a lamp only when alone.
         observations[0]["rss"] = meta.rss
@@ -394,15 +435,14 @@ def locate_frame(
         body,
         request_id=request_id,
         started=started,
-        extra_timing={"decode": decode_ms, "vision": vision_ms},
+        extra_timing={"decode": seen.decode_ms, "vision": seen.vision_ms},
         features=request_body,
         locate_inputs_epoch=locate_inputs_epoch,
     )
-    out["quality_flags"] = [*flags, *out["quality_flags"]]
-    margins = {lamp_id: _decode_margin(found.lamps[i]) for i, lamp_id in association.assigned}
+    out["quality_flags"] = [*seen.flags, *out["quality_flags"]]
     for used in out["lamps"]:
-        used["decode_margin"] = margins.get(used["lamp_id"])
-    out["unidentified"] = unidentified
+        used["decode_margin"] = seen.margins.get(used["lamp_id"])
+    out["unidentified"] = seen.unidentified
     return out
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import uuid
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from server.api import schemas as api_schemas
 from server.db.base import utcnow
 from server.db.track_models import TrackEpochRecord, TrackRecord
 from server.db.track_repositories import TrackRepository
@@ -36,6 +38,8 @@ from server.positioning.tracking import (
 )
 from server.positioning.tracking.ekf import estimate_of
 from server.positioning.types import CameraIntrinsics
+from server.services import fixlog
+from server.services import frames as frame_path
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.fixlog import device_hash
 from server.services.identify import Tolerances, identify, load_for_locate
@@ -62,15 +66,30 @@ class _Context:
     tolerances: Tolerances
 
 
-def _expiry(settings: Settings) -> timedelta:
-    return timedelta(seconds=settings.track_idle_expiry_s)
+def _retention(session: Session, settings: Settings, building_pk: int) -> timedelta:
+    """The building's fix-log retention, which its tracks follow (docs/tracking.md#retention)."""
+    days = fixlog.retention_days(session, building_pk, settings.fix_log_default_retention_days)
+    return timedelta(days=days)
 
 
-def _live(repo: TrackRepository, track_id: str) -> TrackRecord:
+def _expiry(settings: Settings, retention: timedelta) -> timedelta:
+    # A track idle for longer than the retention would keep a position past it.
+    return min(timedelta(seconds=settings.track_idle_expiry_s), retention)
+
+
+def _live(
+    session: Session, settings: Settings, repo: TrackRepository, track_id: str
+) -> tuple[TrackRecord, timedelta]:
+    """The track and its building's retention; 404 when it is gone, expired or idle for
+    longer than the retention (which the building may have shortened since)."""
     row = repo.get(track_id)
-    if row is None or row.expires_at < utcnow():
+    now = utcnow()
+    if row is None or row.expires_at < now:
         raise NotFound(f"Track '{track_id}' does not exist or has expired.")
-    return row
+    retention = _retention(session, settings, row.building_pk)
+    if row.updated_at < now - retention:
+        raise NotFound(f"Track '{track_id}' does not exist or has expired.")
+    return row, retention
 
 
 def _context(
@@ -135,7 +154,9 @@ def open_track(
     ctx = _context(session, cache, settings, body.building_id, body.camera_id)
     repo = TrackRepository(session)
     now = utcnow()
+    retention = _retention(session, settings, ctx.snap.building_pk)
     repo.purge_expired(now)
+    repo.purge_idle_before(ctx.snap.building_pk, now - retention)
     row = repo.add(
         TrackRecord(
             id=uuid.uuid4().hex,
@@ -149,7 +170,7 @@ def open_track(
             level_ordinal=None,
             created_at=now,
             updated_at=now,
-            expires_at=now + _expiry(settings),
+            expires_at=now + _expiry(settings, retention),
         )
     )
     return _view(row, body.building_id, None)
@@ -213,8 +234,48 @@ def _steps(body: schemas.EpochIn) -> list[StepEvent]:
     ]
 
 
+def _frames(body: schemas.EpochIn) -> list[schemas.FrameIn]:
+    return body.frames if isinstance(body, schemas.FramedEpochIn) else []
+
+
+def _frame_observations(
+    session: Session,
+    cache: LampCache,
+    settings: Settings,
+    row: TrackRecord,
+    frames: list[schemas.FrameIn],
+    images: Sequence[bytes],
+) -> tuple[list[schemas.TrackObservation], list[MeasurementOutcome]]:
+    """Each frame through the frame path of ``/v1/locate/frame``
+    (docs/algorithms.md#frame-pipeline): the lamps it identified become observations at its
+    time and orientation, a frame without one an outcome with the problem's slug."""
+    out: list[schemas.TrackObservation] = []
+    failed: list[MeasurementOutcome] = []
+    for frame, image in zip(frames, images, strict=True):
+        pose = frame.model_dump(mode="json", exclude_none=True, include={"orientation", "sigmas"})
+        meta = api_schemas.FrameMeta.model_validate(
+            {
+                **frame.model_dump(mode="json", exclude_none=True, exclude={"t"}),
+                "building_id": row.building_id,
+                "camera_id": row.camera_id,
+                "level": row.level_ordinal,
+            }
+        )
+        try:
+            seen = frame_path.frame_features(session, cache, settings, meta, image)
+        except OneLampError as exc:
+            failed.append(MeasurementOutcome("frame", frame.t, False, reason=exc.slug))
+            continue
+        out += [
+            schemas.TrackObservation.model_validate({**obs, **pose, "t": frame.t})
+            for obs in seen.observations
+        ]
+    return out, failed
+
+
 def _check_order(filt: TrackFilter, body: schemas.EpochIn) -> None:
     stamps = [o.t for o in body.observations] + [s.t for s in body.steps]
+    stamps += [f.t for f in _frames(body)]
     if body.imu is not None:
         stamps.append(body.imu.t[0])
     if filt.t is not None and stamps and min(stamps) < filt.t:
@@ -253,10 +314,15 @@ def post_epoch(
     settings: Settings,
     track_id: str,
     body: schemas.EpochIn,
+    images: Sequence[bytes] = (),
 ) -> schemas.EpochOut:
-    """Apply one epoch and answer the filtered state at its last stamp."""
+    """Apply one epoch and answer the filtered state at its last stamp.
+
+    An epoch with frames (:class:`~server.tracks.schemas.FramedEpochIn`) brings ``images``,
+    one per ``frames`` entry; they are read only once the sequence and the stamps are checked.
+    """
     repo = TrackRepository(session)
-    row = _live(repo, track_id)
+    row, retention = _live(session, settings, repo, track_id)
     if body.sequence != row.sequence + 1:
         raise StaleSequence(
             f"Track '{track_id}' is at sequence {row.sequence}; send {row.sequence + 1}."
@@ -265,8 +331,9 @@ def post_epoch(
     ctx = _context(session, cache, settings, building_id, row.camera_id)
     filt = TrackFilter.from_dict(row.state)
     _check_order(filt, body)
-    lamps, early, level = [], [], row.level_ordinal
-    for obs in sorted(body.observations, key=lambda o: o.t):
+    seen, early = _frame_observations(session, cache, settings, row, _frames(body), images)
+    lamps, level = [], row.level_ordinal
+    for obs in sorted([*body.observations, *seen], key=lambda o: o.t):
         m, outcome, lamp_level = _measurement(ctx, obs, level)
         if m is not None:
             lamps.append(m)
@@ -292,10 +359,11 @@ def post_epoch(
         "state": filt.to_dict(),
         "level_ordinal": level,
         "updated_at": now,
-        "expires_at": now + _expiry(settings),
+        "expires_at": now + _expiry(settings, retention),
     }
     if not repo.advance(track_id, row.sequence, values):
         raise StaleSequence(f"Another epoch {body.sequence} of track '{track_id}' came first.")
+    repo.purge_epochs_before(track_id, now - retention)
     repo.add_epoch(
         TrackEpochRecord(
             track_id=track_id,
@@ -324,10 +392,11 @@ def get_track(
 ) -> schemas.TrackDetail:
     """The track, its current state and its trajectory, filtered and smoothed."""
     repo = TrackRepository(session)
-    row = _live(repo, track_id)
+    row, retention = _live(session, settings, repo, track_id)
     building_id = row.building_id
     ctx = _context(session, cache, settings, building_id, row.camera_id)
-    nodes = [_node(d) for e in repo.epochs(track_id, MAX_EPOCHS_READ) for d in e.nodes]
+    since = utcnow() - retention
+    nodes = [_node(d) for e in repo.epochs(track_id, MAX_EPOCHS_READ, since) for d in e.nodes]
     smoothed = rts_smooth(nodes)
 
     def point(t: float, x: np.ndarray, P: np.ndarray) -> schemas.TrajectoryPoint:
@@ -354,10 +423,17 @@ def delete_track(session: Session, track_id: str) -> None:
         raise NotFound(f"Track '{track_id}' does not exist.")
 
 
+def erase_device(session: Session, device_id: str, building_ids: Collection[str] | None) -> int:
+    """Delete every track opened with ``device_id`` (in ``building_ids`` when given, a
+    building-scoped key's reach); how many (docs/api.md#privacy-and-fix-log)."""
+    return TrackRepository(session).delete_device(device_hash(device_id), building_ids)
+
+
 __all__ = [
     "EpochOutOfOrder",
     "StaleSequence",
     "delete_track",
+    "erase_device",
     "get_track",
     "open_track",
     "post_epoch",

@@ -22,12 +22,16 @@ from client.models import (
     ALGORITHM_CHOICES,
     ALGORITHMS,
     Building,
+    DeviceErased,
     ImportReport,
     Lamp,
     Level,
     LocateResponse,
     Page,
     Resource,
+    Track,
+    TrackDetail,
+    TrackEpochResult,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,6 +53,10 @@ ROUTES: dict[tuple[str, str], type[BaseModel]] = {
     ("get", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("put", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("patch", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
+    ("delete", "/v1/devices/{device_id}/fixes"): DeviceErased,
+    ("post", "/v1/tracks"): Track,
+    ("post", "/v1/tracks/{track_id}/epochs"): TrackEpochResult,
+    ("get", "/v1/tracks/{track_id}"): TrackDetail,
 }
 
 
