@@ -16,6 +16,7 @@ from server.api.audit import AuditMiddleware
 from server.api.concurrency import InFlightLimit
 from server.api.conditional import NotModifiedMiddleware
 from server.api.docs import install_docs, operation_id
+from server.api.problem_types import install_problem_pages
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.routes import (
@@ -193,6 +194,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # routes added to the app itself included.
     app.router.route_class = KeyFirstRoute
     install_docs(app)
+    install_problem_pages(app)
     for module in (health, buildings, lamps, cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
     for module in (survey, camera_calibration, row_time, tracks):
