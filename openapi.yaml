@@ -3200,25 +3200,32 @@ paths:
           - local
           - wgs84
           type: string
-          description: 'GeoJSON coordinates: the building''s frame, or WGS84 lon/lat/alt.'
+          description: 'GeoJSON coordinates: the building''s frame (served as application/json, since
+            RFC 7946 GeoJSON is WGS84 only), or WGS84 lon/lat/alt (application/geo+json).'
           default: local
           title: Crs
-        description: 'GeoJSON coordinates: the building''s frame, or WGS84 lon/lat/alt.'
+        description: 'GeoJSON coordinates: the building''s frame (served as application/json, since RFC
+          7946 GeoJSON is WGS84 only), or WGS84 lon/lat/alt (application/geo+json).'
       responses:
         '200':
           description: The building's lamps
           content:
             application/json:
               schema:
-                type: array
-                items:
-                  $ref: '#/components/schemas/LampCreate'
+                oneOf:
+                - type: array
+                  items:
+                    $ref: '#/components/schemas/LampCreate'
+                - type: object
+                  description: 'format=geojson, crs=local: a FeatureCollection in the building''s frame
+                    (not RFC 7946 GeoJSON).'
             text/csv:
               schema:
                 type: string
             application/geo+json:
               schema:
                 type: object
+                description: 'format=geojson, crs=wgs84: RFC 7946 GeoJSON.'
         '401':
           description: Missing or invalid API key
           content:

@@ -25,6 +25,7 @@ def escape(text: str) -> str:
     """Text for an HTML element's content (quotes stay readable; no attribute takes it)."""
     return _escape(text, quote=False)
 
+
 # Nothing on these pages is fetched from anywhere, and no one may frame them.
 _HEADERS = {
     "Content-Security-Policy": "default-src 'none'; frame-ancestors 'none'",
@@ -273,7 +274,7 @@ CATALOGUE: dict[str, ProblemType] = {
 
 def _page(title: str, body: str) -> HTMLResponse:
     html = (
-        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<!doctype html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{escape(title)} · OneLamp</title></head><body>\n{body}\n</body></html>\n"
     )
     return HTMLResponse(html, headers=_HEADERS)
@@ -283,7 +284,7 @@ def _describe(slug: str, problem: ProblemType) -> str:
     status = str(problem.status) if problem.status else "any other"
     return (
         f"<h1>{escape(problem.title)}</h1>\n"
-        f"<p><code>type: \"{PROBLEMS_PATH}/{escape(slug)}\"</code>, HTTP status {status}.</p>\n"
+        f'<p><code>type: "{PROBLEMS_PATH}/{escape(slug)}"</code>, HTTP status {status}.</p>\n'
         f"<h2>When</h2>\n<p>{escape(problem.when)}</p>\n"
         f"<h2>What to do</h2>\n<p>{escape(problem.remedy)}</p>\n"
         "<p>Every problem is RFC 9457 <code>application/problem+json</code> with "

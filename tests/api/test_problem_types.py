@@ -160,4 +160,4 @@ def test_docs_list_the_same_types() -> None:
     text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
     section = text.split("### Problem types", 1)[1].split("\n## ", 1)[0]
     listed = set(re.findall(r"`/problems/([a-z-]+)`", section))
-    assert listed == set(CATALOGUE), (listed ^ set(CATALOGUE))
+    assert listed == set(CATALOGUE), listed ^ set(CATALOGUE)

@@ -51,16 +51,21 @@ def _export(client, building: str = "lab", **params: str):
 
 
 @pytest.mark.parametrize(
-    ("fmt", "media"),
-    [("json", "application/json"), ("csv", "text/csv"), ("geojson", "application/geo+json")],
+    ("fmt", "media", "filename"),
+    [
+        ("json", "application/json", "lab-lamps.json"),
+        ("csv", "text/csv", "lab-lamps.csv"),
+        # Building-frame features are not RFC 7946 GeoJSON (WGS84 only): plain JSON.
+        ("geojson", "application/json", "lab-lamps.local.json"),
+    ],
 )
-def test_export_imports_back_unchanged(client, fmt: str, media: str) -> None:
+def test_export_imports_back_unchanged(client, fmt: str, media: str, filename: str) -> None:
     _lab(client)
     r = client.post("/v1/buildings/lab/lamps:import", json=[ITF_LAMP, PWM_LAMP, SURVEYED])
     assert r.status_code == 200, r.text
     exported = _export(client, format=fmt)
     assert exported.headers["content-type"].startswith(media)
-    assert f'filename="lab-lamps.{fmt}"' in exported.headers["content-disposition"]
+    assert f'filename="{filename}"' in exported.headers["content-disposition"]
     _lab(client, "copy")
     r = client.post(
         "/v1/buildings/copy/lamps:import",
@@ -78,6 +83,19 @@ def test_csv_export_has_the_import_columns_and_keeps_itf_leading_zeros(client) -
     rows = list(csv.DictReader(io.StringIO(_export(client, format="csv").text)))
     assert rows[0]["code"] == "0042" and rows[0]["surveyed_by"] == "ana"
     assert rows[0]["x"] == "-3.25" and rows[0]["rss_form"] == "optical"
+
+
+def test_only_wgs84_features_are_served_as_geojson(client) -> None:
+    # RFC 7946 section 4: GeoJSON coordinates are WGS84 lon/lat; building metres are not.
+    _lab(client, georeference=ORIGIN)
+    client.post("/v1/buildings/lab/lamps:import", json=[ITF_LAMP])
+    local = _export(client, format="geojson", crs="local")
+    assert local.headers["content-type"] == "application/json"
+    assert local.json()["frame"] == "building:lab"
+    wgs84 = _export(client, format="geojson", crs="wgs84")
+    assert wgs84.headers["content-type"] == "application/geo+json"
+    assert 'filename="lab-lamps.geojson"' in wgs84.headers["content-disposition"]
+    assert "crs" not in wgs84.json()  # RFC 7946 section 4 removed the crs member
 
 
 def test_geojson_in_wgs84_goes_through_the_georeference(client) -> None:

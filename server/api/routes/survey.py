@@ -83,12 +83,26 @@ def check_survey(
             "content": {
                 "application/json": {
                     "schema": {
-                        "type": "array",
-                        "items": {"$ref": "#/components/schemas/LampCreate"},
+                        "oneOf": [
+                            {
+                                "type": "array",
+                                "items": {"$ref": "#/components/schemas/LampCreate"},
+                            },
+                            {
+                                "type": "object",
+                                "description": "format=geojson, crs=local: a FeatureCollection "
+                                "in the building's frame (not RFC 7946 GeoJSON).",
+                            },
+                        ]
                     }
                 },
                 "text/csv": {"schema": {"type": "string"}},
-                lamp_import.GEOJSON_MEDIA_TYPE: {"schema": {"type": "object"}},
+                lamp_import.GEOJSON_MEDIA_TYPE: {
+                    "schema": {
+                        "type": "object",
+                        "description": "format=geojson, crs=wgs84: RFC 7946 GeoJSON.",
+                    }
+                },
             },
         },
         **responses(*AUTH, georef.NoGeoreference),
@@ -102,7 +116,11 @@ def export_lamps(
     format: Annotated[Literal["json", "csv", "geojson"], Query()] = "json",
     crs: Annotated[
         Literal["local", "wgs84"],
-        Query(description="GeoJSON coordinates: the building's frame, or WGS84 lon/lat/alt."),
+        Query(
+            description="GeoJSON coordinates: the building's frame (served as "
+            "application/json, since RFC 7946 GeoJSON is WGS84 only), or WGS84 lon/lat/alt "
+            "(application/geo+json)."
+        ),
     ] = "local",
 ) -> Response:
     b = admin.get_building(session, building_id)
@@ -119,12 +137,16 @@ def export_lamps(
     else:
         geo = georef.require_georeference(b) if crs == "wgs84" else None
         content = lamp_import.export_geojson(b, lamps, geo)
-    ext = "geojson" if format == "geojson" else format
+    # RFC 7946 section 4: GeoJSON coordinates are WGS84. A FeatureCollection in the building's
+    # frame is plain JSON (docs/api.md#lamps), so no GeoJSON reader takes metres for degrees.
+    local_features = format == "geojson" and crs == "local"
+    media = _EXPORT_MEDIA["json"] if local_features else _EXPORT_MEDIA[format]
+    ext = {"json": "json", "csv": "csv", "geojson": "local.json" if local_features else "geojson"}
     return Response(
         content=content,
-        media_type=_EXPORT_MEDIA[format],
+        media_type=media,
         headers={
-            "Content-Disposition": f'attachment; filename="{building_id}-lamps.{ext}"',
+            "Content-Disposition": f'attachment; filename="{building_id}-lamps.{ext[format]}"',
             "X-Lamp-DB-Version": b.lamp_db_version,
         },
     )
