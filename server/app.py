@@ -16,9 +16,9 @@ from server.api.audit import AuditMiddleware
 from server.api.concurrency import InFlightLimit
 from server.api.conditional import NotModifiedMiddleware
 from server.api.docs import install_docs, operation_id
-from server.api.problem_types import install_problem_pages
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
+from server.api.problem_types import install_problem_pages
 from server.api.routes import (
     audit,
     buildings,

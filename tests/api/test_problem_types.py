@@ -31,9 +31,9 @@ def _status(node: ast.AST) -> bool:
 
 def _class_slugs(node: ast.ClassDef) -> Iterator[str]:
     for stmt in node.body:
-        if isinstance(stmt, ast.AnnAssign) and getattr(stmt.target, "id", None) == "slug":
-            if stmt.value is not None and (s := _str(stmt.value)):
-                yield s
+        annotated = isinstance(stmt, ast.AnnAssign) and stmt.value is not None
+        if annotated and getattr(stmt.target, "id", None) == "slug" and (s := _str(stmt.value)):
+            yield s
         if not isinstance(stmt, ast.Assign):
             continue
         for target in stmt.targets:
@@ -64,9 +64,9 @@ def _call_slugs(node: ast.Call) -> Iterator[str]:
 def _dict_slugs(node: ast.Dict) -> Iterator[str]:
     # {404: ("not-found", "Not found"), ...}: a status table.
     for key, value in zip(node.keys, node.values, strict=True):
-        if key is not None and _status(key) and isinstance(value, ast.Tuple) and value.elts:
-            if s := _str(value.elts[0]):
-                yield s
+        row = key is not None and _status(key) and isinstance(value, ast.Tuple) and value.elts
+        if row and (s := _str(value.elts[0])):
+            yield s
 
 
 def emitted_slugs(tree_root: Path) -> dict[str, str]:
