@@ -2893,6 +2893,64 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/LocateRequest'
+            examples:
+              beacon:
+                summary: 'One lamp and its beacon: a level phone at (0.2, 0.3, 0.0) m'
+                description: The demo's ITF lamp L-ITF-47 and its beacon, 2 m above the phone, as the
+                  README's first call. `all` returns every algorithm these features allow; the answer
+                  is `beacon-linear`'s.
+                value:
+                  building_id: demo
+                  camera_id: demo-phone
+                  observations:
+                  - signal:
+                      scheme: itf
+                      code: '47'
+                    center_px:
+                    - 2615.15
+                    - 1916.6
+                    beacon_px:
+                    - 2766.92
+                    - 1916.6
+                    rss: 4.18e-06
+                    ellipse:
+                      center_px:
+                      - 2615.15
+                      - 1916.6
+                      major_px: 249.97
+                      minor_px: 249.97
+                  orientation:
+                    euler_deg:
+                      yaw: 0
+                      pitch: 0
+                      roll: 0
+                  algorithm: all
+              two-lamps:
+                summary: 'Two lamps in view: a level phone at (1.5, 0.6, 0.0) m'
+                description: 'Both demo lamps'' centres, one named by its ITF code and one by its PWM
+                  frequency, with the phone''s orientation: `multi-lamp`.'
+                value:
+                  building_id: demo
+                  camera_id: demo-phone
+                  observations:
+                  - signal:
+                      scheme: itf
+                      code: '47'
+                    center_px:
+                    - 294.0
+                    - 1380.95
+                  - signal:
+                      scheme: pwm
+                      frequency_hz: 2000
+                    center_px:
+                    - 3865.0
+                    - 1380.95
+                  orientation:
+                    euler_deg:
+                      yaw: 0
+                      pitch: 0
+                      roll: 0
+                  algorithm: multi-lamp
       responses:
         '200':
           description: Successful Response
@@ -3078,6 +3136,15 @@ paths:
                   type: string
                   description: 'FrameMeta as JSON: the locate request without observations'
               additionalProperties: false
+            examples:
+              demo-frame:
+                summary: The frame `onelamp demo-frame` renders, with the demo's camera
+                description: '`image` is the JPEG file (`-F image=@demo-frame.jpg`); `meta` the locate
+                  request without observations, as JSON text. The answer is the phone''s position, (0.2,
+                  0.3, 0.0) m, and the `features` the pipeline measured.'
+                value:
+                  image: demo-frame.jpg (binary)
+                  meta: '{"building_id": "demo", "camera_id": "demo-phone"}'
   /v1/buildings/{building_id}/survey:check:
     get:
       tags:

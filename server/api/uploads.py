@@ -59,14 +59,13 @@ def form_schema(parts: tuple[Part, ...]) -> dict[str, Any]:
     }
 
 
-def openapi_body(*parts: Part) -> dict[str, Any]:
-    """The route's ``openapi_extra``: the body FastAPI would have inferred from File/Form."""
-    return {
-        "requestBody": {
-            "required": True,
-            "content": {"multipart/form-data": {"schema": form_schema(parts)}},
-        }
-    }
+def openapi_body(*parts: Part, examples: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The route's ``openapi_extra``: the body FastAPI would have inferred from File/Form,
+    with the media type's named ``examples`` (OpenAPI Example Objects) when given."""
+    media: dict[str, Any] = {"schema": form_schema(parts)}
+    if examples:
+        media["examples"] = examples
+    return {"requestBody": {"required": True, "content": {"multipart/form-data": media}}}
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from server.api import schemas
 from server.api.bodies import parse_part
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.examples import FRAME_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
@@ -54,7 +55,7 @@ FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
         locate_service.NoFix,
     ),
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
-    openapi_extra=openapi_body(*FRAME_PARTS),
+    openapi_extra=openapi_body(*FRAME_PARTS, examples=FRAME_EXAMPLES),
 )
 def locate_frame(
     request: Request,

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import time
+from typing import Annotated
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, Body, Request, Response
 
 from server.api import schemas
 from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.examples import LOCATE_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.errors import (
     AmbiguousLamp,
@@ -46,7 +48,7 @@ router = APIRouter(prefix="/v1", tags=["locate"])
 # Bounded CPU work per worker: past the pool's size, 503 + Retry-After (not a queue).
 @cpu_bound("locate")
 def locate(
-    body: schemas.LocateRequest,
+    body: Annotated[schemas.LocateRequest, Body(openapi_examples=LOCATE_EXAMPLES)],
     request: Request,
     session: SessionDep,
     settings: SettingsDep,
