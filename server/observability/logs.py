@@ -132,6 +132,7 @@ def uvicorn_log_config(fmt: str, level: str) -> dict[str, Any]:
         else {"()": "server.observability.logs.TextFormatter"}
     )
     lvl = level.upper()
+    quiet = lvl if lvl == "DEBUG" else "WARNING"
     return {
         "version": 1,
         "disable_existing_loggers": False,
@@ -148,5 +149,8 @@ def uvicorn_log_config(fmt: str, level: str) -> dict[str, Any]:
             "uvicorn": {"handlers": [], "level": lvl, "propagate": True},
             "uvicorn.error": {"handlers": [], "level": lvl, "propagate": True},
             "uvicorn.access": {"handlers": [], "level": "WARNING", "propagate": False},
+            # Alembic >= 1.18 announces each of its built-in autogenerate plugins at info on
+            # every start ("setup plugin ..."): start-up noise, kept for debug.
+            "alembic.runtime.plugins": {"handlers": [], "level": quiet, "propagate": True},
         },
     }

@@ -99,6 +99,7 @@ def test_auto_on_a_pipe_is_json_with_alembic_inside(tmp_path: Path) -> None:
     assert alembic, records
     assert any(str(r["msg"]).startswith("Running upgrade") for r in alembic)
     assert {r["level"] for r in alembic} == {"info"}
+    assert not [r for r in alembic if str(r["msg"]).startswith("setup plugin")], records
 
 
 @pytest.mark.slow
@@ -145,7 +146,7 @@ def test_unknown_format_is_refused_at_start_up(monkeypatch: pytest.MonkeyPatch) 
 
 @pytest.fixture
 def restore_logging() -> Iterator[None]:
-    names = ["", "uvicorn", "uvicorn.error", "uvicorn.access"]
+    names = ["", "uvicorn", "uvicorn.error", "uvicorn.access", "alembic.runtime.plugins"]
     saved = {
         n: (
             list(logging.getLogger(n).handlers),
@@ -173,6 +174,22 @@ def test_uvicorn_lines_take_the_service_formatter(capsys: pytest.CaptureFixture[
     assert [(r["logger"], r["msg"]) for r in records] == [
         ("uvicorn.error", "Started server process [42]")
     ]
+
+
+@pytest.mark.usefixtures("restore_logging")
+def test_alembic_plugin_announcements_are_quiet_unless_debugging(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from alembic.runtime.plugins import Plugin
+
+    def announced(level: str) -> list[str]:
+        configure_logging("json", level)
+        Plugin("onelamp.test-plugin").remove()  # logs "setup plugin ..." at info
+        logging.getLogger("alembic.runtime.migration").info("Running upgrade x -> y")
+        return [str(r["msg"]) for r in _json_records(capsys.readouterr().err.splitlines())]
+
+    assert announced("info") == ["Running upgrade x -> y"]
+    assert announced("debug") == ["setup plugin onelamp.test-plugin", "Running upgrade x -> y"]
 
 
 def test_uvicorn_config_resolves_auto_once(monkeypatch: pytest.MonkeyPatch) -> None:
