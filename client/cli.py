@@ -17,7 +17,9 @@ Tests inject a client factory as the root context object::
 import csv
 import importlib
 import importlib.metadata
+import io
 import json
+import math
 import os
 import random
 import subprocess
@@ -368,6 +370,280 @@ def list_cameras(ctx: typer.Context, as_json: JsonFlag = False) -> None:
     )
 
 
+# --- the installer's workflow: buildings, levels, lamps, georeference -----------------------
+
+
+def create_building(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id (letters, digits, - and _).")],
+    name: Annotated[str, typer.Option("--name", help="A readable name.")],
+) -> None:
+    """Create a building (POST /v1/buildings)."""
+    with open_client(ctx) as onelamp:
+        created = onelamp.create_building(building, name)
+    typer.echo(f"created building {created.building_id} ({created.name})")
+
+
+def list_levels(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    as_json: JsonFlag = False,
+) -> None:
+    """List a building's levels."""
+    with open_client(ctx) as onelamp:
+        levels = list(onelamp.iter_levels(building))
+    _show(
+        levels,
+        as_json,
+        f"Levels of {building}",
+        ("ordinal", "short_name", "elevation_m"),
+        lambda lv: (lv.ordinal, lv.short_name, lv.elevation_m),
+    )
+
+
+def create_level(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    ordinal: Annotated[int, typer.Argument(help="0 for the ground floor, negative below it.")],
+    short_name: Annotated[str, typer.Option("--name", help="Short name, e.g. G or B1.")],
+    elevation: Annotated[
+        float, typer.Option("--elevation", help="Floor height in the building frame, metres.")
+    ] = 0.0,
+) -> None:
+    """Add a level to a building."""
+    with open_client(ctx) as onelamp:
+        level = onelamp.create_level(building, ordinal, short_name, elevation)
+    typer.echo(f"created level {level.ordinal} ({level.short_name}) of {building}")
+
+
+def list_lamps(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    as_json: JsonFlag = False,
+) -> None:
+    """List a building's lamps."""
+    with open_client(ctx) as onelamp:
+        lamps = list(onelamp.iter_lamps(building))
+    _show(
+        lamps,
+        as_json,
+        f"Lamps of {building}",
+        ("lamp_id", "level", "x", "y", "z", "signal"),
+        lambda lamp: (
+            lamp.lamp_id,
+            lamp.level,
+            lamp.position.x,
+            lamp.position.y,
+            lamp.position.z,
+            _signal_text(lamp.modulation.model_dump(mode="json", exclude_none=True)),
+        ),
+    )
+
+
+def _signal_text(modulation: dict[str, Any]) -> str:
+    if modulation.get("scheme") == "pwm":
+        return f"pwm {modulation.get('frequency_hz')} Hz"
+    if modulation.get("scheme") == "itf":
+        return f"itf {modulation.get('code')}"
+    return str(modulation.get("scheme"))
+
+
+def create_lamp(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    lamp: Annotated[Path, typer.Argument(help="One lamp body as JSON; - = stdin.")],
+) -> None:
+    """Add one lamp from a JSON body (the fields of a row of 'onelamp lamps template')."""
+    body = _read_json(lamp)
+    if not isinstance(body, dict):
+        raise typer.BadParameter(f"{lamp}: one lamp is a JSON object", param_hint="LAMP")
+    with open_client(ctx) as onelamp:
+        created = onelamp.create_lamp(building, body)
+    typer.echo(f"created lamp {created.lamp_id} in {building}")
+
+
+# The columns of a CSV lamp import (docs/api.md#lamps), with one example of each signal
+# scheme; the two rows import as they are into a building with level 0.
+LAMP_CSV_COLUMNS = (
+    "lamp_id",
+    "level",
+    "x",
+    "y",
+    "z",
+    "diameter_m",
+    "normal_x",
+    "normal_y",
+    "normal_z",
+    "lambertian_order",
+    "half_power_semi_angle_deg",
+    "optical_power_w",
+    "scheme",
+    "frequency_hz",
+    "duty",
+    "code",
+    "unit_hz",
+    "wide_ratio",
+    "quiet_units",
+    "beacon_dx",
+    "beacon_dy",
+    "beacon_diameter_m",
+    "rss_form",
+    "rss_c",
+    "rss_a",
+    "rss_lambertian_order",
+    "rss_receiver_exponent",
+    "position_sigma_m",
+    "surveyed_by",
+    "surveyed_at",
+)
+LAMP_CSV_EXAMPLES = (
+    {
+        "lamp_id": "L-001",
+        "level": "0",
+        "x": "1.20",
+        "y": "3.40",
+        "z": "2.80",
+        "diameter_m": "0.174",
+        "lambertian_order": "1",
+        "scheme": "pwm",
+        "frequency_hz": "2000",
+        "duty": "0.5",
+        "position_sigma_m": "0.01",
+        "surveyed_by": "installer",
+        "surveyed_at": "2026-01-15T10:00:00Z",
+    },
+    {
+        "lamp_id": "L-002",
+        "level": "0",
+        "x": "4.20",
+        "y": "3.40",
+        "z": "2.80",
+        "diameter_m": "0.14",
+        "lambertian_order": "1",
+        "scheme": "itf",
+        "code": "0047",
+        "unit_hz": "20000",
+        "wide_ratio": "3",
+        "quiet_units": "10",
+        "beacon_dx": "0.085",
+        "beacon_dy": "0",
+        "beacon_diameter_m": "0.012",
+        "rss_form": "electrical",
+        "rss_c": "7.6e-05",
+        "rss_lambertian_order": "1",
+    },
+)
+
+
+def lamp_csv_template() -> str:
+    """The CSV a lamp import takes: the header and one example row per signal scheme."""
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=LAMP_CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(LAMP_CSV_EXAMPLES)
+    return out.getvalue()
+
+
+def lamps_template() -> None:
+    """Print a CSV lamp template (header and two example rows) for 'onelamp lamps import'."""
+    sys.stdout.write(lamp_csv_template())
+    _error_console().print(
+        "Replace the example rows with your lamps (one row each; the level must exist, "
+        "'onelamp levels create'), then: onelamp lamps import BUILDING lamps.csv",
+        markup=False,
+    )
+
+
+def _point(text: str, names: Sequence[str]) -> dict[str, float]:
+    """``"1.5,2,0"`` as ``{"x": 1.5, "y": 2.0, "z": 0.0}`` (the third value optional: 0)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) == len(names) - 1:
+        parts.append("0")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != len(names) or not all(math.isfinite(v) for v in values):
+        raise typer.BadParameter(f"{text!r}: expected {','.join(n.upper() for n in names)}")
+    return dict(zip(names, values, strict=True))
+
+
+def set_georeference(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    lat: Annotated[
+        float | None, typer.Option(help="Latitude of the frame's origin, degrees.")
+    ] = None,
+    lon: Annotated[float | None, typer.Option(help="Longitude of the origin, degrees.")] = None,
+    alt: Annotated[float, typer.Option(help="Origin's height above the WGS84 ellipsoid, m.")] = 0.0,
+    rotation: Annotated[
+        float, typer.Option(help="Bearing of the building's +y axis, clockwise from north.")
+    ] = 0.0,
+    control_points: Annotated[
+        Path | None,
+        typer.Option(
+            help='JSON list of {"local": {x, y, z}, "wgs84": {lat, lon, alt}} (three or more) '
+            "to fit origin and rotation from, instead of --lat/--lon."
+        ),
+    ] = None,
+) -> None:
+    """Set where the building sits on the Earth (origin and rotation, or control points)."""
+    if control_points is not None:
+        if lat is not None or lon is not None:
+            raise typer.BadParameter("give --control-points or --lat/--lon, not both")
+        body: dict[str, Any] = {"control_points": _read_json(control_points)}
+    elif lat is None or lon is None:
+        raise typer.BadParameter("give --lat and --lon, or --control-points FILE")
+    else:
+        body = {"origin_lat": lat, "origin_lon": lon, "origin_alt_m": alt, "rotation_deg": rotation}
+    with open_client(ctx) as onelamp:
+        # Read the building's ETag first: the write is refused if someone changed it since.
+        etag = onelamp.get_building(building).etag or "*"
+        result = onelamp.set_georeference(building, body, if_match=etag)
+    typer.echo(f"georeference of {building} set ({result.method})")
+    if result.rms_m is not None:
+        typer.echo(f"control point residuals: rms {result.rms_m:.3f} m, max {result.max_m:.3f} m")
+
+
+def try_georeference(
+    ctx: typer.Context,
+    building: Annotated[str, typer.Argument(help="Building id.")],
+    local: Annotated[
+        list[str] | None, typer.Option("--local", help="X,Y[,Z] in metres; repeatable.")
+    ] = None,
+    wgs84: Annotated[
+        list[str] | None, typer.Option("--wgs84", help="LAT,LON[,ALT]; repeatable.")
+    ] = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """Convert points with the building's georeference: local to WGS84 and WGS84 to local."""
+    if not local and not wgs84:
+        raise typer.BadParameter("give --local X,Y,Z and/or --wgs84 LAT,LON,ALT")
+    points = [_point(p, ("x", "y", "z")) for p in local or []]
+    geodetic = [_point(p, ("lat", "lon", "alt")) for p in wgs84 or []]
+    with open_client(ctx) as onelamp:
+        result = onelamp.try_georeference(building, local=points, wgs84=geodetic)
+    if as_json:
+        _echo_json(result)
+        return
+    rows = [
+        (_xyz(r["local"], "xyz"), _xyz(r["wgs84"], ("lat", "lon", "alt")), r["round_trip_m"])
+        for r in result.local_to_wgs84
+    ] + [
+        (_xyz(r["local"], "xyz"), _xyz(r["wgs84"], ("lat", "lon", "alt")), r["round_trip_m"])
+        for r in result.wgs84_to_local
+    ]
+    _print_table(
+        f"Georeference of {building}",
+        ("local x, y, z (m)", "lat, lon, alt", "round trip (m)"),
+        rows,
+    )
+
+
+def _xyz(point: dict[str, float], names: Sequence[str]) -> str:
+    return ", ".join(f"{point[n]:.9g}" for n in names)
+
+
 # --- keys -------------------------------------------------------------------------------------
 
 
@@ -694,7 +970,27 @@ def build_app() -> typer.Typer:
 
     buildings = typer.Typer(help="Buildings.", no_args_is_help=True)
     buildings.command("list")(list_buildings)
+    buildings.command("create")(create_building)
     app.add_typer(buildings, name="buildings")
+
+    levels = typer.Typer(help="A building's levels (floors).", no_args_is_help=True)
+    levels.command("list")(list_levels)
+    levels.command("create")(create_level)
+    app.add_typer(levels, name="levels")
+
+    lamps = typer.Typer(help="A building's lamps.", no_args_is_help=True)
+    lamps.command("list")(list_lamps)
+    lamps.command("create")(create_lamp)
+    lamps.command("import")(import_lamps)
+    lamps.command("template")(lamps_template)
+    app.add_typer(lamps, name="lamps")
+
+    georeference = typer.Typer(
+        help="Where a building sits on the Earth (WGS84).", no_args_is_help=True
+    )
+    georeference.command("set")(set_georeference)
+    georeference.command("test")(try_georeference)
+    app.add_typer(georeference, name="georeference")
 
     cameras = typer.Typer(help="Camera profiles and their calibration.", no_args_is_help=True)
     cameras.command("list")(list_cameras)
