@@ -36,6 +36,7 @@ import typer
 from pydantic import BaseModel
 from rich.console import Console
 from rich.table import Table
+from typer.core import TyperCommand, TyperGroup
 
 from client._client import OneLampClient
 from client._extras import require_extra
@@ -958,9 +959,61 @@ def camera_row_time(
 # --- assembly ---------------------------------------------------------------------------------
 
 
+def _format_without_type_tags(
+    command: TyperCommand | TyperGroup, ctx: Any, format_help: Callable[[], None]
+) -> None:
+    """Help without ``<str>``/``<float>``/``<bool>`` beside each parameter: the help text says
+    what a value is. Choices (``<json|csv|geojson>``) are kept: they list what is accepted.
+
+    Typer 0.29 prints a type beside every parameter; this shadows its ``display_type_rich``
+    while the help is drawn. Arguments (no ``is_flag``) show their name already: no label."""
+    hidden = [
+        p
+        for p in command.get_params(ctx)
+        if not getattr(getattr(p, "type_descriptor", None), "is_choice", False)
+    ]
+    for param in hidden:
+        # A value option shows its name as the placeholder (--lat LAT); a flag or an argument
+        # shows nothing more.
+        label = None if getattr(param, "is_flag", True) else (param.name or "").upper()
+        setattr(param, "display_type_rich", lambda ctx, label=label: label)  # noqa: B010
+    try:
+        format_help()
+    finally:
+        for param in hidden:
+            delattr(param, "display_type_rich")
+
+
+class PlainHelpCommand(TyperCommand):
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        _format_without_type_tags(
+            self, ctx, lambda: super(PlainHelpCommand, self).format_help(ctx, formatter)
+        )
+
+
+class PlainHelpGroup(TyperGroup):
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        _format_without_type_tags(
+            self, ctx, lambda: super(PlainHelpGroup, self).format_help(ctx, formatter)
+        )
+
+
+def _plain_help(app: typer.Typer) -> None:
+    """Give every command and group of ``app`` (extensions' too) the help without type tags."""
+    for command in app.registered_commands:
+        if command.cls in (None, TyperCommand):  # typer's default, not a command's own
+            command.cls = PlainHelpCommand
+    for group in app.registered_groups:
+        group.cls = PlainHelpGroup
+        if group.typer_instance is not None:
+            _plain_help(group.typer_instance)
+
+
 def build_app() -> typer.Typer:
     """The ``onelamp`` application, with the extension commands registered."""
-    app = typer.Typer(name="onelamp", no_args_is_help=True, add_completion=False)
+    app = typer.Typer(
+        name="onelamp", no_args_is_help=True, add_completion=False, cls=PlainHelpGroup
+    )
     app.callback()(_root)
     passthrough = {"allow_extra_args": True, "ignore_unknown_options": True}
     app.command("serve", context_settings=passthrough)(serve)
@@ -1014,6 +1067,7 @@ def build_app() -> typer.Typer:
     app.add_typer(rss, name="rss")
 
     register_extensions(app)
+    _plain_help(app)
     return app
 
 

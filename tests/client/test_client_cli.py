@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -335,3 +336,23 @@ def test_the_real_extension_slots_are_the_sim_and_evaluate_modules() -> None:
         g.name for g in cli.app.registered_groups
     }
     assert {"serve", "import-lamps", "locate", "keys", "buildings", "cameras"} <= names
+
+
+def _command_paths(command, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    paths = [prefix]
+    for name, sub in getattr(command, "commands", {}).items():
+        paths += _command_paths(sub, (*prefix, name))
+    return paths
+
+
+def test_help_has_no_type_tags_but_keeps_choices() -> None:
+    runner = CliRunner()
+    paths = _command_paths(typer.main.get_command(cli.app))
+    assert ("georeference", "set") in paths and ("simulate",) in paths  # extensions too
+    for path in paths:
+        result = runner.invoke(cli.app, [*path, "--help"], env={"COLUMNS": "200"})
+        assert result.exit_code == 0, (path, result.output)
+        tags = re.findall(r"<(?:str|int|float|bool|path|list\[\w+\])>", result.output)
+        assert not tags, (path, tags)
+    export = runner.invoke(cli.app, ["survey", "export", "--help"], env={"COLUMNS": "200"})
+    assert "<json|csv|geojson>" in export.output and "OUTPUT" in export.output
