@@ -191,7 +191,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_BuildingOut_'
+                $ref: '#/components/schemas/BuildingPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -630,7 +630,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_LevelOut_'
+                $ref: '#/components/schemas/LevelPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -1095,7 +1095,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_LampOut_'
+                $ref: '#/components/schemas/LampPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -1775,7 +1775,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_CameraOut_'
+                $ref: '#/components/schemas/CameraPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2283,7 +2283,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_ReferenceOut_'
+                $ref: '#/components/schemas/ReferencePage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2481,7 +2481,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_CalibrationOut_'
+                $ref: '#/components/schemas/CalibrationPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2640,7 +2640,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_KeyOut_'
+                $ref: '#/components/schemas/KeyPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -7223,7 +7223,7 @@ components:
       description: '``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles
 
         (docs/conventions.md#orientation).'
-    Page_BuildingOut_:
+    BuildingPage:
       properties:
         items:
           items:
@@ -7237,8 +7237,8 @@ components:
       required:
       - items
       - total
-      title: Page[BuildingOut]
-    Page_CalibrationOut_:
+      title: BuildingPage
+    CalibrationPage:
       properties:
         items:
           items:
@@ -7252,8 +7252,8 @@ components:
       required:
       - items
       - total
-      title: Page[CalibrationOut]
-    Page_CameraOut_:
+      title: CalibrationPage
+    CameraPage:
       properties:
         items:
           items:
@@ -7267,8 +7267,8 @@ components:
       required:
       - items
       - total
-      title: Page[CameraOut]
-    Page_KeyOut_:
+      title: CameraPage
+    KeyPage:
       properties:
         items:
           items:
@@ -7282,8 +7282,8 @@ components:
       required:
       - items
       - total
-      title: Page[KeyOut]
-    Page_LampOut_:
+      title: KeyPage
+    LampPage:
       properties:
         items:
           items:
@@ -7297,8 +7297,8 @@ components:
       required:
       - items
       - total
-      title: Page[LampOut]
-    Page_LevelOut_:
+      title: LampPage
+    LevelPage:
       properties:
         items:
           items:
@@ -7312,8 +7312,8 @@ components:
       required:
       - items
       - total
-      title: Page[LevelOut]
-    Page_ReferenceOut_:
+      title: LevelPage
+    ReferencePage:
       properties:
         items:
           items:
@@ -7327,7 +7327,7 @@ components:
       required:
       - items
       - total
-      title: Page[ReferenceOut]
+      title: ReferencePage
     Photodiode:
       properties:
         offset_m:

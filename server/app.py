@@ -15,7 +15,7 @@ from server.api import operations
 from server.api.audit import AuditMiddleware
 from server.api.concurrency import InFlightLimit
 from server.api.conditional import NotModifiedMiddleware
-from server.api.docs import install_docs, operation_id
+from server.api.docs import install_docs, operation_id, readable_schema_names
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.problem_types import install_problem_pages
@@ -132,7 +132,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def openapi() -> dict:
         if app.openapi_schema is None:
             doc = add_problem_schemas(get_openapi_document(app))
-            app.openapi_schema = operations.document(doc)
+            app.openapi_schema = readable_schema_names(operations.document(doc))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import yaml
@@ -42,3 +44,15 @@ def test_every_route_declares_its_problems_and_contract_paths_exist() -> None:
             assert "401" in op["responses"] and "403" in op["responses"], (method, path)
             problem = op["responses"]["401"]["content"]
             assert "application/problem+json" in problem, (method, path)
+
+
+def test_schema_names_are_readable_and_every_ref_resolves() -> None:
+    # Generated SDKs name their classes after these (docs/api.md#stable-contract).
+    doc = openapi_document()
+    schemas = doc["components"]["schemas"]
+    odd = [name for name in schemas if not re.fullmatch(r"[A-Z][A-Za-z0-9]*", name)]
+    assert not odd, odd
+    assert {"BuildingPage", "LampPage", "LevelPage"} <= set(schemas)
+    assert schemas["LampPage"]["title"] == "LampPage"
+    refs = set(re.findall(r'"\$ref": "#/components/schemas/([^"]+)"', json.dumps(doc)))
+    assert refs <= set(schemas), refs - set(schemas)
