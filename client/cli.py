@@ -169,11 +169,13 @@ def report_error(error: OneLampError, state: CliState | None = None) -> None:
         console.print(f"error: {error}", markup=False)
         return
     console.print(f"error: {error.status} {error.title}", markup=False)
-    if error.detail:
+    fields = [f"{'.'.join(str(part) for part in e.loc) or '(body)'}: {e.msg}" for e in error.errors]
+    # A validation problem's detail is its first field error ("body.x: ... (and 2 more)"):
+    # the field lines below say it, so each error is printed once.
+    if error.detail and not (fields and error.detail.startswith(fields[0])):
         console.print(f"  {error.detail}", markup=False)
-    for field_error in error.errors:
-        where = ".".join(str(part) for part in field_error.loc) or "(body)"
-        console.print(f"  {where}: {field_error.msg}", markup=False)
+    for line in fields:
+        console.print(f"  {line}", markup=False)
     if isinstance(error, ImportRejectedError):
         for row in error.error_rows:
             reasons = "; ".join(

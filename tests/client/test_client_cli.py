@@ -221,6 +221,26 @@ def test_api_errors_print_title_detail_and_exit_1(run, fake, tmp_path: Path) -> 
     assert result.stdout == ""
 
 
+def test_validation_errors_are_printed_once(run, fake, tmp_path: Path) -> None:
+    # As the server words it: the detail is the first field error and a count of the rest.
+    errors = [
+        {"loc": ["body", "building_id"], "msg": "Field required", "type": "missing"},
+        {"loc": ["body", "observations"], "msg": "Field required", "type": "missing"},
+    ]
+    fake.problem(
+        422,
+        "validation-error",
+        errors=errors,
+        detail="body.building_id: Field required (and 1 more)",
+    )
+    request = tmp_path / "r.json"
+    request.write_text("{}")
+    result = run("locate", str(request))
+    assert result.exit_code == 1
+    assert result.stderr.count("building_id") == 1, result.stderr
+    assert result.stderr.count("body.observations: Field required") == 1, result.stderr
+
+
 def test_transport_errors_exit_1(run, fake) -> None:
     fake.fail(httpx.ConnectError("connection refused"))
     result = run("buildings", "list")
