@@ -23,9 +23,14 @@ from server.services.resilience import Fallbacks
 from server.settings import Settings
 
 # Routes that need no key (the route-table test allows exactly these).
-PUBLIC_PATHS = frozenset(
-    {"/healthz", "/readyz", "/metrics", "/docs", "/docs/assets", "/openapi.json"}
-) | {"/console", "/console/{asset:path}"}  # the console's static files (server/console)
+PUBLIC_PATHS = (
+    frozenset({"/healthz", "/readyz", "/metrics", "/docs", "/docs/assets", "/openapi.json"})
+    | {"/console", "/console/{asset:path}"}  # the console's static files (server/console)
+    | {
+        "/problems",
+        "/problems/{slug}",
+    }  # what each problem type means (server/api/problem_types.py)
+)
 
 
 def install_state(app: FastAPI, settings: Settings) -> None:
