@@ -191,7 +191,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_BuildingOut_'
+                $ref: '#/components/schemas/BuildingPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -630,7 +630,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_LevelOut_'
+                $ref: '#/components/schemas/LevelPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -1095,7 +1095,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_LampOut_'
+                $ref: '#/components/schemas/LampPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -1775,7 +1775,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_CameraOut_'
+                $ref: '#/components/schemas/CameraPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2283,7 +2283,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_ReferenceOut_'
+                $ref: '#/components/schemas/ReferencePage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2481,7 +2481,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_CalibrationOut_'
+                $ref: '#/components/schemas/CalibrationPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2640,7 +2640,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_KeyOut_'
+                $ref: '#/components/schemas/KeyPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -2895,6 +2895,64 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/LocateRequest'
+            examples:
+              beacon:
+                summary: 'One lamp and its beacon: a level phone at (0.2, 0.3, 0.0) m'
+                description: The demo's ITF lamp L-ITF-47 and its beacon, 2 m above the phone, as the
+                  README's first call. `all` returns every algorithm these features allow; the answer
+                  is `beacon-linear`'s.
+                value:
+                  building_id: demo
+                  camera_id: demo-phone
+                  observations:
+                  - signal:
+                      scheme: itf
+                      code: '47'
+                    center_px:
+                    - 2615.15
+                    - 1916.6
+                    beacon_px:
+                    - 2766.92
+                    - 1916.6
+                    rss: 4.18e-06
+                    ellipse:
+                      center_px:
+                      - 2615.15
+                      - 1916.6
+                      major_px: 249.97
+                      minor_px: 249.97
+                  orientation:
+                    euler_deg:
+                      yaw: 0
+                      pitch: 0
+                      roll: 0
+                  algorithm: all
+              two-lamps:
+                summary: 'Two lamps in view: a level phone at (1.5, 0.6, 0.0) m'
+                description: 'Both demo lamps'' centres, one named by its ITF code and one by its PWM
+                  frequency, with the phone''s orientation: `multi-lamp`.'
+                value:
+                  building_id: demo
+                  camera_id: demo-phone
+                  observations:
+                  - signal:
+                      scheme: itf
+                      code: '47'
+                    center_px:
+                    - 294.0
+                    - 1380.95
+                  - signal:
+                      scheme: pwm
+                      frequency_hz: 2000
+                    center_px:
+                    - 3865.0
+                    - 1380.95
+                  orientation:
+                    euler_deg:
+                      yaw: 0
+                      pitch: 0
+                      roll: 0
+                  algorithm: multi-lamp
       responses:
         '200':
           description: Successful Response
@@ -3103,6 +3161,15 @@ paths:
                   type: string
                   description: 'FrameMeta as JSON: the locate request without observations'
               additionalProperties: false
+            examples:
+              demo-frame:
+                summary: The frame `onelamp demo-frame` renders, with the demo's camera
+                description: '`image` is the JPEG file (`-F image=@demo-frame.jpg`); `meta` the locate
+                  request without observations, as JSON text. The answer is the phone''s position, (0.2,
+                  0.3, 0.0) m, and the `features` the pipeline measured.'
+                value:
+                  image: demo-frame.jpg (binary)
+                  meta: '{"building_id": "demo", "camera_id": "demo-phone"}'
       x-onelamp-retry-safe: true
   /v1/buildings/{building_id}/survey:check:
     get:
@@ -3226,25 +3293,32 @@ paths:
           - local
           - wgs84
           type: string
-          description: 'GeoJSON coordinates: the building''s frame, or WGS84 lon/lat/alt.'
+          description: 'GeoJSON coordinates: the building''s frame (served as application/json, since
+            RFC 7946 GeoJSON is WGS84 only), or WGS84 lon/lat/alt (application/geo+json).'
           default: local
           title: Crs
-        description: 'GeoJSON coordinates: the building''s frame, or WGS84 lon/lat/alt.'
+        description: 'GeoJSON coordinates: the building''s frame (served as application/json, since RFC
+          7946 GeoJSON is WGS84 only), or WGS84 lon/lat/alt (application/geo+json).'
       responses:
         '200':
           description: The building's lamps
           content:
             application/json:
               schema:
-                type: array
-                items:
-                  $ref: '#/components/schemas/LampCreate'
+                oneOf:
+                - type: array
+                  items:
+                    $ref: '#/components/schemas/LampCreate'
+                - type: object
+                  description: 'format=geojson, crs=local: a FeatureCollection in the building''s frame
+                    (not RFC 7946 GeoJSON).'
             text/csv:
               schema:
                 type: string
             application/geo+json:
               schema:
                 type: object
+                description: 'format=geojson, crs=wgs84: RFC 7946 GeoJSON.'
         '401':
           description: Missing or invalid API key
           content:
@@ -4374,7 +4448,7 @@ paths:
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_FloorPlanOut_'
+                $ref: '#/components/schemas/FloorPlanPage'
         '401':
           description: Missing or invalid API key
           content:
@@ -7982,7 +8056,7 @@ components:
       description: '``R_wc`` as a unit quaternion ``[w, x, y, z]`` or Euler angles
 
         (docs/conventions.md#orientation).'
-    Page_BuildingOut_:
+    BuildingPage:
       properties:
         items:
           items:
@@ -7996,8 +8070,8 @@ components:
       required:
       - items
       - total
-      title: Page[BuildingOut]
-    Page_CalibrationOut_:
+      title: BuildingPage
+    CalibrationPage:
       properties:
         items:
           items:
@@ -8011,8 +8085,8 @@ components:
       required:
       - items
       - total
-      title: Page[CalibrationOut]
-    Page_CameraOut_:
+      title: CalibrationPage
+    CameraPage:
       properties:
         items:
           items:
@@ -8026,8 +8100,8 @@ components:
       required:
       - items
       - total
-      title: Page[CameraOut]
-    Page_FloorPlanOut_:
+      title: CameraPage
+    FloorPlanPage:
       properties:
         items:
           items:
@@ -8041,8 +8115,8 @@ components:
       required:
       - items
       - total
-      title: Page[FloorPlanOut]
-    Page_KeyOut_:
+      title: FloorPlanPage
+    KeyPage:
       properties:
         items:
           items:
@@ -8056,8 +8130,8 @@ components:
       required:
       - items
       - total
-      title: Page[KeyOut]
-    Page_LampOut_:
+      title: KeyPage
+    LampPage:
       properties:
         items:
           items:
@@ -8071,8 +8145,8 @@ components:
       required:
       - items
       - total
-      title: Page[LampOut]
-    Page_LevelOut_:
+      title: LampPage
+    LevelPage:
       properties:
         items:
           items:
@@ -8086,8 +8160,8 @@ components:
       required:
       - items
       - total
-      title: Page[LevelOut]
-    Page_ReferenceOut_:
+      title: LevelPage
+    ReferencePage:
       properties:
         items:
           items:
@@ -8101,7 +8175,7 @@ components:
       required:
       - items
       - total
-      title: Page[ReferenceOut]
+      title: ReferencePage
     Photodiode:
       properties:
         offset_m:

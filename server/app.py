@@ -15,10 +15,11 @@ from server.api import operations
 from server.api.audit import AuditMiddleware
 from server.api.concurrency import InFlightLimit
 from server.api.conditional import NotModifiedMiddleware
-from server.api.docs import install_docs, operation_id
+from server.api.docs import install_docs, operation_id, readable_schema_names
 from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.policy import RoutePolicies
+from server.api.problem_types import install_problem_pages
 from server.api.routes import (
     audit,
     calibrations,
@@ -135,7 +136,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def openapi() -> dict:
         if app.openapi_schema is None:
             doc = add_problem_schemas(get_openapi_document(app))
-            app.openapi_schema = operations.document(doc, app.state.route_policies)
+            app.openapi_schema = readable_schema_names(
+                operations.document(doc, app.state.route_policies)
+            )
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
@@ -183,6 +186,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # routes added to the app itself included.
     app.router.route_class = KeyFirstRoute
     install_docs(app)
+    install_problem_pages(app)
     app.include_router(key_first(health.router))
     for router in (buildings.router, buildings.lamps_router):
         app.include_router(key_first(router))

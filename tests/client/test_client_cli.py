@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -223,6 +224,26 @@ def test_api_errors_print_title_detail_and_exit_1(run, fake, tmp_path: Path) -> 
     assert result.stdout == ""
 
 
+def test_validation_errors_are_printed_once(run, fake, tmp_path: Path) -> None:
+    # As the server words it: the detail is the first field error and a count of the rest.
+    errors = [
+        {"loc": ["body", "building_id"], "msg": "Field required", "type": "missing"},
+        {"loc": ["body", "observations"], "msg": "Field required", "type": "missing"},
+    ]
+    fake.problem(
+        422,
+        "validation-error",
+        errors=errors,
+        detail="body.building_id: Field required (and 1 more)",
+    )
+    request = tmp_path / "r.json"
+    request.write_text("{}")
+    result = run("locate", str(request))
+    assert result.exit_code == 1
+    assert result.stderr.count("building_id") == 1, result.stderr
+    assert result.stderr.count("body.observations: Field required") == 1, result.stderr
+
+
 def test_transport_errors_exit_1(run, fake) -> None:
     fake.fail(httpx.ConnectError("connection refused"))
     result = run("buildings", "list")
@@ -338,3 +359,23 @@ def test_the_real_extension_slots_are_the_sim_and_evaluate_modules() -> None:
         g.name for g in cli.app.registered_groups
     }
     assert {"serve", "import-lamps", "locate", "keys", "buildings", "cameras"} <= names
+
+
+def _command_paths(command, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    paths = [prefix]
+    for name, sub in getattr(command, "commands", {}).items():
+        paths += _command_paths(sub, (*prefix, name))
+    return paths
+
+
+def test_help_has_no_type_tags_but_keeps_choices() -> None:
+    runner = CliRunner()
+    paths = _command_paths(typer.main.get_command(cli.app))
+    assert ("georeference", "set") in paths and ("simulate",) in paths  # extensions too
+    for path in paths:
+        result = runner.invoke(cli.app, [*path, "--help"], env={"COLUMNS": "200"})
+        assert result.exit_code == 0, (path, result.output)
+        tags = re.findall(r"<(?:str|int|float|bool|path|list\[\w+\])>", result.output)
+        assert not tags, (path, tags)
+    export = runner.invoke(cli.app, ["survey", "export", "--help"], env={"COLUMNS": "200"})
+    assert "<json|csv|geojson>" in export.output and "OUTPUT" in export.output

@@ -19,6 +19,7 @@ from server.api.deps import (
     SettingsDep,
     reach_building,
 )
+from server.api.examples import FRAME_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver, client_present
 from server.api.policy import route_policy
 from server.api.uploads import Part, form_schema, parse_upload, read_whole
@@ -61,7 +62,10 @@ def _openapi_body() -> dict[str, Any]:
             "required": True,
             "content": {
                 **{media: binary for media in FRAME_MEDIA_TYPES},
-                "multipart/form-data": {"schema": form_schema(FRAME_PARTS)},
+                "multipart/form-data": {
+                    "schema": form_schema(FRAME_PARTS),
+                    "examples": FRAME_EXAMPLES,
+                },
             },
         },
         "parameters": [
