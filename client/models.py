@@ -645,6 +645,9 @@ class LampMatch(ResponseModel):
     lamp_id: str
     center_px: Pixel
     decode_score: float | None = None
+    #: Frame path: nats by which the best reading beat the runner-up; None on /v1/locate or
+    #: when no second registered signal competed.
+    decode_margin: float | None = None
 
 
 class LampCandidate(ResponseModel):
@@ -661,6 +664,8 @@ class UnidentifiedLamp(ResponseModel):
     reason: str
     signal: dict[str, Any] | None = None
     decode_score: float | None = None
+    #: As in :class:`LampMatch`.
+    decode_margin: float | None = None
     candidates: list[LampCandidate] = Field(default_factory=list)
 
 

@@ -130,7 +130,11 @@ class FrameServer:
     def __call__(self, request: httpx.Request) -> httpx.Response:
         if request.url.path == "/v1/ping":
             return _ping({"locate": 4, "frame": self.pool})(request)
-        if not request.content.startswith(b"--"):  # the frame-route probe: no upload
+        # The frame-route probe sends no upload (neither a multipart body nor an image body).
+        upload = request.content.startswith(b"--") or request.headers.get(
+            "content-type", ""
+        ).startswith("image/")
+        if not upload:
             return _problem(422, "validation-error")
         with self.lock:
             if self.in_flight >= self.pool:

@@ -206,8 +206,10 @@ def test_frame_path_sends_the_image_and_meta(tmp_path: Path) -> None:
     with OneLampClient(BASE, transport=httpx.MockTransport(handler)) as client:
         result = send_sync(client, task)
     assert result.ok and seen[0].url.path == "/v1/locate/frame"
-    body = seen[0].read()
-    assert b'name="meta"' in body and b"image/png" in body and b'"building_id": "b"' in body
+    # The frame as the whole body, its meta in a header (docs/api.md#frame-uploads).
+    assert seen[0].read() == image.read_bytes()
+    assert seen[0].headers["content-type"] == "image/png"
+    assert json.loads(seen[0].headers["x-frame-meta"])["building_id"] == "b"
 
 
 def _mock_shard_runner(shard: Shard) -> list[FrameResult]:
