@@ -4681,6 +4681,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/FloorPlanOut'
+        '201':
+          description: 'Created: the level had no plan.'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/FloorPlanOut'
         '401':
           description: Missing or invalid API key
           content:
@@ -5997,35 +6003,18 @@ components:
       - cx
       - cy
       title: CameraPut
-    ControlPoint-Output:
+    ControlPoint:
       properties:
-        pixel:
-          items:
-            type: number
-            maximum: 1000000.0
-            minimum: -1000000.0
-          type: array
-          maxItems: 2
-          minItems: 2
-          title: Pixel
-        position:
-          items:
-            type: number
-            maximum: 100000.0
-            minimum: -100000.0
-          type: array
-          maxItems: 2
-          minItems: 2
-          title: Position
+        local:
+          $ref: '#/components/schemas/Point3'
+        wgs84:
+          $ref: '#/components/schemas/GeodeticPoint'
       additionalProperties: false
       type: object
       required:
-      - pixel
-      - position
+      - local
+      - wgs84
       title: ControlPoint
-      description: 'One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
-
-        and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame).'
     ControlPointResidual:
       properties:
         local:
@@ -6443,6 +6432,53 @@ components:
       - items
       - total
       title: FixPage
+    FloorPlanControlPoint:
+      properties:
+        pixel:
+          items:
+            type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Pixel
+        position:
+          items:
+            type: number
+            maximum: 100000.0
+            minimum: -100000.0
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Position
+      additionalProperties: false
+      type: object
+      required:
+      - pixel
+      - position
+      title: FloorPlanControlPoint
+      description: 'One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
+
+        and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame).'
+    FloorPlanControlPointOut:
+      properties:
+        pixel:
+          items:
+            type: number
+          type: array
+          title: Pixel
+        position:
+          items:
+            type: number
+          type: array
+          title: Position
+      type: object
+      required:
+      - pixel
+      - position
+      title: FloorPlanControlPointOut
+      description: A stored control point, as :class:`FloorPlanControlPoint` was given.
     FloorPlanOut:
       properties:
         building_id:
@@ -6468,7 +6504,7 @@ components:
           title: Sha256
         control_points:
           items:
-            $ref: '#/components/schemas/ControlPoint-Output'
+            $ref: '#/components/schemas/FloorPlanControlPointOut'
           type: array
           title: Control Points
         fit:
@@ -6644,7 +6680,7 @@ components:
         control_points:
           anyOf:
           - items:
-              $ref: '#/components/schemas/server__api__survey_schemas__ControlPoint'
+              $ref: '#/components/schemas/ControlPoint'
             type: array
             maxItems: 100
             minItems: 3
@@ -8306,7 +8342,7 @@ components:
       properties:
         control_points:
           items:
-            $ref: '#/components/schemas/server__floorplans__schemas__ControlPoint'
+            $ref: '#/components/schemas/FloorPlanControlPoint'
           type: array
           maxItems: 32
           minItems: 2
@@ -9591,47 +9627,6 @@ components:
       - local
       - round_trip_m
       title: Wgs84ToLocal
-    server__api__survey_schemas__ControlPoint:
-      properties:
-        local:
-          $ref: '#/components/schemas/Point3'
-        wgs84:
-          $ref: '#/components/schemas/GeodeticPoint'
-      additionalProperties: false
-      type: object
-      required:
-      - local
-      - wgs84
-      title: ControlPoint
-    server__floorplans__schemas__ControlPoint:
-      properties:
-        pixel:
-          items:
-            type: number
-            maximum: 1000000.0
-            minimum: -1000000.0
-          type: array
-          maxItems: 2
-          minItems: 2
-          title: Pixel
-        position:
-          items:
-            type: number
-            maximum: 100000.0
-            minimum: -100000.0
-          type: array
-          maxItems: 2
-          minItems: 2
-          title: Position
-      additionalProperties: false
-      type: object
-      required:
-      - pixel
-      - position
-      title: ControlPoint
-      description: 'One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
-
-        and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame).'
     ProblemError:
       properties:
         loc:

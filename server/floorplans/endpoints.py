@@ -82,7 +82,10 @@ def get_floor_plan(
 @router.put(
     f"{PLAN}/image",
     response_model=schemas.FloorPlanOut,
-    responses=responses(*WRITE, PayloadTooLarge, UnsupportedMediaType),
+    responses={
+        201: {"model": schemas.FloorPlanOut, "description": "Created: the level had no plan."},
+        **responses(*WRITE, PayloadTooLarge, UnsupportedMediaType),
+    },
     summary="Store the level's floor-plan image (PNG, JPEG or WebP)",
     description="Creates the floor plan (201) or replaces its image (200, If-Match required); "
     "a new image drops the control points, which named the old one's pixels.",

@@ -9,7 +9,14 @@ from pydantic import BaseModel, Field
 
 from server.api.schemas import Page, Request
 
-__all__ = ["ControlPoint", "FloorPlanOut", "Page", "PlacementFit", "PlacementIn"]
+__all__ = [
+    "FloorPlanControlPoint",
+    "FloorPlanControlPointOut",
+    "FloorPlanOut",
+    "Page",
+    "PlacementFit",
+    "PlacementIn",
+]
 
 #: Most control points a placement takes: a handful fix it, more only average the clicks.
 MAX_CONTROL_POINTS = 32
@@ -18,7 +25,7 @@ Metres = Annotated[float, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]
 FitModel = Literal["similarity", "affine"]
 
 
-class ControlPoint(Request):
+class FloorPlanControlPoint(Request):
     """One point seen on the image (pixel ``u`` right, ``v`` down, from its top-left corner)
     and where it is in the building (metres, x east, y north: docs/conventions.md#world-frame)."""
 
@@ -28,7 +35,7 @@ class ControlPoint(Request):
 
 class PlacementIn(Request):
     control_points: Annotated[
-        list[ControlPoint], Field(min_length=2, max_length=MAX_CONTROL_POINTS)
+        list[FloorPlanControlPoint], Field(min_length=2, max_length=MAX_CONTROL_POINTS)
     ]
     # similarity: rotation, one scale and a shift (>= 2 points); affine: a scale per axis
     # and shear too (>= 3 points not on one line).
@@ -50,6 +57,13 @@ class PlacementFit(BaseModel):
     redundancy: int
 
 
+class FloorPlanControlPointOut(BaseModel):
+    """A stored control point, as :class:`FloorPlanControlPoint` was given."""
+
+    pixel: list[float]
+    position: list[float]
+
+
 class FloorPlanOut(BaseModel):
     building_id: str
     level: int
@@ -58,7 +72,7 @@ class FloorPlanOut(BaseModel):
     height_px: int
     bytes: int
     sha256: str
-    control_points: list[ControlPoint]
+    control_points: list[FloorPlanControlPointOut]
     # The placement's fit, or null until control points are given.
     fit: PlacementFit | None
     updated_at: datetime

@@ -94,12 +94,12 @@ def _matrix(model: str, p: np.ndarray) -> np.ndarray:
     return p.reshape(2, 3)
 
 
-def fit_placement(points: list[schemas.ControlPoint], model: str) -> Fit:
+def fit_placement(points: list[schemas.FloorPlanControlPoint], model: str) -> Fit:
     """Fit the pixel -> building map to the control points (module docstring).
 
     Parameters
     ----------
-    points : list of ControlPoint
+    points : list of FloorPlanControlPoint
         At least two (three for ``affine``).
     model : {"similarity", "affine"}
 
@@ -146,7 +146,7 @@ def _image_problem(exc: ImageError) -> Exception:
 
 
 def view(row: FloorPlanRecord, building_id: str, ordinal: int) -> dict[str, Any]:
-    points = [schemas.ControlPoint.model_validate(p) for p in row.control_points]
+    points = [schemas.FloorPlanControlPoint.model_validate(p) for p in row.control_points]
     fit = fit_placement(points, row.model).as_dict() if row.model and points else None
     return {
         "building_id": building_id,

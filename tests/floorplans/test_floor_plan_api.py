@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from server.app import create_app
-from server.floorplans.schemas import ControlPoint
+from server.floorplans.schemas import FloorPlanControlPoint
 from server.floorplans.service import fit_placement
 from server.settings import Settings
 from tests.api.bodies import BUILDING, LEVEL, assert_problem
@@ -182,7 +182,8 @@ def test_the_fit_recovers_a_known_affine_map_from_noisy_points() -> None:
     pixels = rng.uniform(0, 2000, (12, 2))
     xy = pixels @ true[:, :2].T + true[:, 2] + rng.normal(0, 0.01, (12, 2))
     points = [
-        ControlPoint(pixel=list(p), position=list(q)) for p, q in zip(pixels, xy, strict=True)
+        FloorPlanControlPoint(pixel=list(p), position=list(q))
+        for p, q in zip(pixels, xy, strict=True)
     ]
     fit = fit_placement(points, "affine")
     assert np.abs(fit.matrix - true).max() < 0.02
