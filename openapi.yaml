@@ -6354,7 +6354,9 @@ components:
       - lon
       - alt
       title: FixGeoOut
-      description: A fix in WGS84, at the precision of the position (1e-9 degrees, 0.1 mm).
+      description: 'A fix (or a converted point) in WGS84, at the precision of a position (1e-9 degrees,
+
+        0.1 mm).'
     FixOut:
       properties:
         request_id:
@@ -7709,7 +7711,7 @@ components:
           type: object
           title: Local
         wgs84:
-          $ref: '#/components/schemas/GeoOut'
+          $ref: '#/components/schemas/FixGeoOut'
         round_trip_m:
           type: number
           title: Round Trip M
@@ -9612,7 +9614,7 @@ components:
     Wgs84ToLocal:
       properties:
         wgs84:
-          $ref: '#/components/schemas/GeoOut'
+          $ref: '#/components/schemas/FixGeoOut'
         local:
           additionalProperties:
             type: number

@@ -230,7 +230,7 @@ def _clean_validation_errors(errs: Sequence[Any]) -> list[dict[str, Any]]:
 _HTTP_SLUGS = {
     400: ("bad-request", "Bad request"),
     401: ("unauthorized", "Missing or invalid API key"),
-    403: ("forbidden", "Forbidden"),
+    403: ("forbidden", Forbidden.title),  # one title per type
     404: ("not-found", "Not found"),
     405: ("method-not-allowed", "Method not allowed"),
     406: ("not-acceptable", "Not acceptable"),

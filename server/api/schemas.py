@@ -450,7 +450,8 @@ class GeoOut(BaseModel):
 
 
 class FixGeoOut(GeoOut):
-    """A fix in WGS84, at the precision of the position (1e-9 degrees, 0.1 mm)."""
+    """A fix (or a converted point) in WGS84, at the precision of a position (1e-9 degrees,
+    0.1 mm)."""
 
     lat: DegreesOut
     lon: DegreesOut

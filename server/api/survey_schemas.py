@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, Field, model_validator
 
-from server.api.schemas import GeoOut, Point3, Request, UnitVector
+from server.api.schemas import FixGeoOut, GeoOut, MetresOut, Point3, Request, UnitVector
 
 Latitude = Annotated[float, Field(ge=-90, le=90)]
 Longitude = Annotated[float, Field(ge=-180, le=180)]
@@ -107,14 +107,15 @@ class GeoreferenceTest(Request):
 
 
 class LocalToWgs84(BaseModel):
-    local: dict[str, float]
-    wgs84: GeoOut
+    # Converted points at the precision of an answered position (0.1 mm, 1e-9 degrees).
+    local: dict[str, MetresOut]
+    wgs84: FixGeoOut
     round_trip_m: float
 
 
 class Wgs84ToLocal(BaseModel):
-    wgs84: GeoOut
-    local: dict[str, float]
+    wgs84: FixGeoOut
+    local: dict[str, MetresOut]
     round_trip_m: float
 
 

@@ -161,3 +161,21 @@ def test_docs_list_the_same_types() -> None:
     section = text.split("### Problem types", 1)[1].split("\n## ", 1)[0]
     listed = set(re.findall(r"`/problems/([a-z-]+)`", section))
     assert listed == set(CATALOGUE), listed ^ set(CATALOGUE)
+
+
+def test_each_problem_type_has_one_title() -> None:
+    # docs/api.md#problems: a type's title is fixed; only its detail varies.
+    from server import errors
+
+    titles: dict[str, set[str]] = {}
+    stack = list(errors.OneLampError.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        stack += cls.__subclasses__()
+        if isinstance(getattr(cls, "slug", None), str) and isinstance(
+            getattr(cls, "title", None), str
+        ):
+            titles.setdefault(cls.slug, set()).add(cls.title)
+    for slug, title in errors._HTTP_SLUGS.values():
+        titles.setdefault(slug, set()).add(title)
+    assert {slug: t for slug, t in titles.items() if len(t) > 1} == {}

@@ -172,11 +172,12 @@ def test_georeference_test_converts_both_ways(client) -> None:
     assert out["max_round_trip_m"] < 1e-6
     want = ZURICH.local_to_geodetic([1.0, 2.0, 3.0])
     got = out["local_to_wgs84"][0]["wgs84"]
-    assert [got["lat"], got["lon"], got["alt"]] == pytest.approx(list(want), abs=1e-10)
+    # At the precision of an answered position: 1e-9 degrees and 0.1 mm, not solver noise.
+    assert [got["lat"], got["lon"]] == [round(want[0], 9), round(want[1], 9)]
+    assert got["alt"] == round(want[2], 4)
     local = out["wgs84_to_local"][0]["local"]
-    assert [local["x"], local["y"], local["z"]] == pytest.approx(
-        list(ZURICH.geodetic_to_local([47.377, 8.5418, 410])), abs=1e-7
-    )
+    back = ZURICH.geodetic_to_local([47.377, 8.5418, 410])
+    assert [local["x"], local["y"], local["z"]] == [round(float(v), 4) + 0.0 for v in back]
     assert client.get("/v1/buildings/lab").json()["georeference"] is None  # a candidate only
     assert_problem(client.post("/v1/buildings/lab/georeference:test", json={}), 422)
     too_many = {"local": [{"x": 0, "y": 0, "z": 0}] * 1001, "georeference": ORIGIN}
