@@ -164,7 +164,7 @@ def test_docs_list_the_same_types() -> None:
 
 
 def test_each_problem_type_has_one_title() -> None:
-    # docs/api.md#problems: a type's title is fixed; only its detail varies.
+    # docs/api.md#problem-types: a type's title is fixed; only its detail varies.
     from server import errors
 
     titles: dict[str, set[str]] = {}
