@@ -109,7 +109,10 @@ def test_geojson_in_wgs84_goes_through_the_georeference(client) -> None:
     test = client.post(
         "/v1/buildings/lab/georeference:test", json={"local": [ITF_LAMP["position"]]}
     ).json()["local_to_wgs84"][0]["wgs84"]
-    assert (lat, lon, alt) == pytest.approx((test["lat"], test["lon"], test["alt"]), abs=1e-12)
+    # georeference:test answers at a position's precision (1e-9 degrees, 0.1 mm); the export
+    # keeps full precision, so that a re-import gives the positions back to < 1 um.
+    assert (lat, lon) == pytest.approx((test["lat"], test["lon"]), abs=5e-10)
+    assert alt == pytest.approx(test["alt"], abs=5e-5)
     assert "position" not in feature["properties"]
 
     # Into another building with the same georeference: positions back to < 1 µm.
