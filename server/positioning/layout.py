@@ -37,16 +37,15 @@ def _anchor_pair(seen: np.ndarray) -> tuple[int, int]:
 def _pairs(
     layout: np.ndarray, tree: cKDTree, span: float, scales: tuple[float, float], tol: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Layout lamp pairs (c, d) whose horizontal distance is ``span`` times a scale in range."""
+    """Layout lamp pairs (c, d), both orders, whose horizontal distance is ``span`` times a
+    scale in range."""
     lo, hi = scales[0] * span - tol, scales[1] * span + tol
-    cs: list[int] = []
-    ds: list[int] = []
-    for c, near in enumerate(tree.query_ball_point(layout[:, :2], hi)):
-        for d in near:
-            if d != c and np.hypot(*(layout[d, :2] - layout[c, :2])) >= lo:
-                cs.append(c)
-                ds.append(d)
-    return np.asarray(cs, dtype=int), np.asarray(ds, dtype=int)
+    pairs = tree.query_pairs(hi, output_type="ndarray")
+    if pairs.size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    far = np.linalg.norm(layout[pairs[:, 0], :2] - layout[pairs[:, 1], :2], axis=1) >= lo
+    pairs = pairs[far]
+    return np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
 
 
 def rigid_rivals(seen: np.ndarray, layout: np.ndarray, tol: float = 0.05) -> list[np.ndarray]:

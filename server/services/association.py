@@ -200,8 +200,7 @@ def _gate_px(det: Detection, core_residual_px: float) -> float:
 
 
 def _predicted(est: PoseEstimate, lamp: CachedLamp, camera: CameraIntrinsics) -> np.ndarray:
-    assert est.position is not None and est.R_wc is not None
-    return project_points(lamp.model.position, est.position, est.R_wc, camera)
+    return _predicted_many(est, [lamp], camera)[0]
 
 
 def _predicted_many(
@@ -294,12 +293,13 @@ def _unseen(est: PoseEstimate, used: Iterable[str], scene: _Scene) -> int:
     assert est.position is not None and est.R_wc is not None
     lamps = scene.snap.lamps
     fitted = [lamps[k] for k in used]
+    fitted_ids = {lamp.lamp_id for lamp in fitted}
     levels = {lamp.level_ordinal for lamp in fitted}
     reach = 1.5 * max(float(np.linalg.norm(lamp.model.position - est.position)) for lamp in fitted)
     others = [
         lamp.model.position
         for lamp in lamps.values()
-        if lamp.lamp_id not in {f.lamp_id for f in fitted}
+        if lamp.lamp_id not in fitted_ids
         and lamp.level_ordinal in levels
         and float(np.linalg.norm(lamp.model.position - est.position)) <= reach
     ]
