@@ -373,7 +373,8 @@ def _unrivalled(
     A grid turned or shifted onto itself (:func:`server.positioning.layout.rigid_rivals`)
     puts other lamps exactly where the completion's are: the fit cannot tell them apart, so
     the signals must, by :data:`RIVAL_MARGIN`. The likeliest assignment wins when they do
-    (refitted if it is a rival); when they do not, only the confident core is kept.
+    (refitted if it is a rival); when they do not, only the confident core is kept. With the
+    IMU, a rival whose fit its orientation rejects (a turn) competes no more.
     """
     ids = list(scene.snap.lamps)
     layout = np.array([scene.snap.lamps[k].model.position for k in ids])
@@ -383,14 +384,28 @@ def _unrivalled(
         for images in rigid_rivals(seen, layout)
     ]
     costs = [sum(_signal_cost(scene.by_index[i], lamp) for i, lamp in o.items()) for o in options]
-    order = np.argsort(costs, kind="stable")
+    order = [int(k) for k in np.argsort(costs, kind="stable")]
+    if scene.imu:
+        # The IMU's orientation tells a turned grid from the grid: a rival whose fit it
+        # rejects is no rival (shifts and scales stay, they keep the orientation).
+        # (Rivals the signals rule out anyway need no fit.)
+        order = [
+            k
+            for k in order
+            if k == 0 or costs[k] - costs[0] >= RIVAL_MARGIN or _fits(options[k], scene)
+        ]
     if len(order) > 1 and costs[order[1]] - costs[order[0]] < RIVAL_MARGIN:
         return chosen, None
     if order[0] == 0:
         return trial, est
-    winner = options[int(order[0])]
+    winner = options[order[0]]
     est, rejected = _solve(winner, scene)
     return (winner, est) if _consistent(est) and not rejected else (chosen, None)
+
+
+def _fits(assignment: Mapping[int, str], scene: _Scene) -> bool:
+    est, rejected = _solve(assignment, scene)
+    return _consistent(est) and not rejected
 
 
 def _corroborate(

@@ -23,7 +23,11 @@ inside the frame), identified right, wrong, missed; spurious (a fix input that i
 lamp); fixes; and coverage -- the share of fixes whose horizontal error is within their
 stated 95 % radius.
 
-    .venv/bin/python tests/benchmarks/bench_gauntlet.py [--frames 40] [--seed 0]
+With ``--imu`` each request also carries the phone's orientation (:data:`IMU_SIGMAS`), as a
+phone's frame meta does; the frames are the same with and without it.
+
+    .venv/bin/python tests/benchmarks/bench_gauntlet.py [--frames 40] [--seed 0] [--imu]
+        [--profiles lumia fast]
 """
 
 from __future__ import annotations
@@ -55,6 +59,9 @@ CONDITIONS = ("clean", "chips", "saturated", "driver", "reflection", "optics", "
 CEILING_Z = 2.8
 LAMP_D = 0.08
 MATCH_PX = 6.0  # a detection is a true lamp's when its centre is this close to the image
+#: With ``--imu``: a phone held still (gravity to half a degree) with an indoor compass (ten
+#: degrees), stated as the request's sigmas.
+IMU_SIGMAS = InputSigmas(tilt_rad=np.deg2rad(0.5), yaw_rad=np.deg2rad(10.0))
 
 
 @dataclass(frozen=True)
@@ -188,9 +195,24 @@ def render(lamps, C, R, profile, condition, rng):
     return grey, truth
 
 
-def run_frame(lamps, snap, profile, condition, rng) -> dict[str, float]:
+def imu_reading(R: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The phone's orientation as its IMU reports it: gravity good to ``IMU_SIGMAS.tilt_rad``
+    per axis, the compass heading to ``IMU_SIGMAS.yaw_rad`` (world-frame errors on the left,
+    as :class:`InputSigmas` defines them)."""
+    w = rng.normal(0.0, [IMU_SIGMAS.tilt_rad, IMU_SIGMAS.tilt_rad, IMU_SIGMAS.yaw_rad])
+    dR, _ = cv2.Rodrigues(w)
+    return dR @ R
+
+
+def run_frame(
+    lamps, snap, profile, condition, rng, imu_rng: np.random.Generator | None = None
+) -> dict[str, float]:
+    """One frame's counts; with ``imu_rng`` the request carries the IMU's orientation (drawn
+    from its own generator, so that a seed gives the same frames with and without it)."""
     C, R = _pose(rng)
     grey, truth = render(lamps, C, R, profile, condition, rng)
+    R_imu = None if imu_rng is None else imu_reading(R, imu_rng)
+    sigmas = InputSigmas() if imu_rng is None else IMU_SIGMAS
     row_time, exposure = PROFILES[profile]
     found = extract_lamps(
         grey,
@@ -201,7 +223,7 @@ def run_frame(lamps, snap, profile, condition, rng) -> dict[str, float]:
         row_time_sigma=0.01,
     )
     dets = [_detection(i, lp, snap, CAMERA, None) for i, lp in enumerate(found.lamps)]
-    assoc = associate(dets, snap, CAMERA, None, InputSigmas())
+    assoc = associate(dets, snap, CAMERA, R_imu, sigmas)
     out = {"in_view": 0, "right": 0, "wrong": 0, "missed": 0, "spurious": 0, "fix": 0, "covered": 0}
     assigned = {i: lid for i, lid in assoc.assigned}
     for lamp_id, centre, whole in truth:
@@ -226,7 +248,7 @@ def run_frame(lamps, snap, profile, condition, rng) -> dict[str, float]:
             out["spurious"] += 1
     if len(assigned) >= 3:
         pairs = [(dets[i].observation, snap.lamps[lid].model) for i, lid in assoc.assigned]
-        est = multi_lamp(pairs, CAMERA, None, sigmas=InputSigmas())
+        est = multi_lamp(pairs, CAMERA, R_imu, sigmas=sigmas)
         if est.ok and est.covariance is not None:
             out["fix"] = 1
             err = float(np.hypot(*(est.position[:2] - C[:2])))
@@ -238,21 +260,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=40, help="per profile and condition")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--imu", action="store_true", help="send the IMU orientation (IMU_SIGMAS)")
+    ap.add_argument("--profiles", nargs="+", choices=list(PROFILES), default=list(PROFILES))
     args = ap.parse_args()
     lamps, snap = _building()
-    print(f"seed {args.seed}, {args.frames} frames per row")
+    print(f"seed {args.seed}, {args.frames} frames per row, IMU {'on' if args.imu else 'off'}")
     head = "profile condition   | in view  right%  wrong  missed%  spurious | fixes covered%"
     print(head)
     print("-" * len(head))
     total: dict[str, float] = {}
-    for profile in PROFILES:
+    for profile in args.profiles:
         for condition in CONDITIONS:
-            rng = np.random.default_rng(
-                [args.seed, list(PROFILES).index(profile), CONDITIONS.index(condition)]
-            )
+            key = [args.seed, list(PROFILES).index(profile), CONDITIONS.index(condition)]
+            rng = np.random.default_rng(key)
+            imu_rng = np.random.default_rng([*key, 1]) if args.imu else None
             acc: dict[str, float] = {}
             for _ in range(args.frames):
-                for k, v in run_frame(lamps, snap, profile, condition, rng).items():
+                for k, v in run_frame(lamps, snap, profile, condition, rng, imu_rng).items():
                     acc[k] = acc.get(k, 0) + v
                     total[k] = total.get(k, 0) + v
             _print_row(f"{profile:7s} {condition:11s}", acc)

@@ -4,6 +4,7 @@ far views (services/association)."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -342,3 +343,16 @@ def test_a_lamp_checked_only_by_a_line_of_lamps_is_not_named(seed: int) -> None:
     ]
     out = _solve(dets, snap)
     assert 3 not in dict(out.assigned)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_imu_heading_rules_out_the_turned_grid(seed: int) -> None:
+    snap, uv, seen, turned = _grid_view(seed)
+    # The readings of the first test above, which alone cannot tell the square from its
+    # turned copy; an IMU whose compass is good to ten degrees can (a turn is 90 of them).
+    dets = [_detection(i, uv[i], [(seen[i], 0.0), (turned[i], 0.5)], False) for i in range(4)]
+    sigmas = InputSigmas(yaw_rad=np.deg2rad(10.0))
+    heading_error, _ = cv2.Rodrigues(np.array([0.0, 0.0, np.deg2rad(8.0)]))
+    out = associate(dets, snap, CAMERA, heading_error, sigmas)
+    assert dict(out.assigned) == dict(enumerate(seen))
+    assert out.pose is not None and out.pose.ok
