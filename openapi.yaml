@@ -8011,6 +8011,15 @@ components:
             minimum: 0.0
           - type: 'null'
           title: Decode Score
+        center_sigma_px:
+          anyOf:
+          - type: number
+            maximum: 10000.0
+            exclusiveMinimum: 0.0
+            description: This centre's own one-sigma, pixels, when it is less certain than sigmas.pixel_px
+              (a lamp cut by the frame's edge); the larger of the two is used.
+          - type: 'null'
+          title: Center Sigma Px
       additionalProperties: false
       type: object
       required:
@@ -9448,6 +9457,15 @@ components:
             minimum: 0.0
           - type: 'null'
           title: Decode Score
+        center_sigma_px:
+          anyOf:
+          - type: number
+            maximum: 10000.0
+            exclusiveMinimum: 0.0
+            description: This centre's own one-sigma, pixels, when it is less certain than sigmas.pixel_px
+              (a lamp cut by the frame's edge); the larger of the two is used.
+          - type: 'null'
+          title: Center Sigma Px
         t:
           type: number
           maximum: 1000000000.0

@@ -487,6 +487,9 @@ class Observation(RequestModel):
     ellipse: Ellipse | None = None
     beacon_px: Pixel | None = None
     rss: float | None = None
+    #: This centre's own one-sigma (px) when less certain than the request's pixel sigma (a
+    #: lamp cut by the frame's edge, as the frame path echoes it).
+    center_sigma_px: float | None = None
 
     @model_validator(mode="after")
     def _names_a_lamp(self) -> Self:

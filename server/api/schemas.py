@@ -375,6 +375,22 @@ class ObservationIn(Request):
     beacon_px: PixelPair | None = None
     rss: Annotated[float, Field(gt=0, le=1e12)] | None = None
     decode_score: Annotated[float, Field(ge=0, le=1)] | None = None
+    center_sigma_px: (
+        Annotated[
+            float,
+            Field(
+                gt=0,
+                le=1e4,
+                strict=True,
+                description=(
+                    "This centre's own one-sigma, pixels, when it is less certain than "
+                    "sigmas.pixel_px (a lamp cut by the frame's edge); the larger of the two "
+                    "is used."
+                ),
+            ),
+        ]
+        | None
+    ) = None
 
     @model_validator(mode="after")
     def _identity(self) -> ObservationIn:

@@ -92,6 +92,10 @@ class Observation:
     ellipse: Ellipse | None = None
     beacon_px: FloatArray | None = None
     rss: float | None = None
+    #: The centre's own one-sigma (px) when it is less certain than the request's
+    #: ``InputSigmas.pixel_px``: a lamp cut by the frame's edge, whose visible part's centre
+    #: is not the lamp's.
+    center_sigma_px: float | None = None
 
 
 @dataclass(frozen=True)

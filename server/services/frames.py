@@ -151,7 +151,26 @@ def _observation(
         }
     if lamp.beacon_px is not None:
         obs["beacon_px"] = list(lamp.beacon_px)
+    sigma = cut_centre_sigma_px(lamp)
+    if sigma is not None:
+        obs["center_sigma_px"] = sigma
     return obs
+
+
+def cut_centre_sigma_px(lamp: LampFeatures) -> float | None:
+    """A lamp cut by the frame's edge: its visible part's centre may lie up to the lamp's
+    radius from the lamp's, so that radius is two sigmas of it. None for a whole lamp.
+
+    The lamp's size is the blob's larger side (the chord along the edge, the diameter when
+    less than half is cut), or the outline fitted to the visible arc when larger, up to
+    twice that side (an arc's fit can run away)."""
+    if "cut-by-edge" not in lamp.flags:
+        return None
+    u0, v0, u1, v1 = lamp.bbox
+    side = float(max(u1 - u0, v1 - v0))
+    arc = float(lamp.ellipse.major_px) if lamp.ellipse is not None else 0.0
+    size = max(side, min(arc, 2.0 * side))
+    return round(max(size / 4.0, 0.5), 3)
 
 
 def _detection(
@@ -176,6 +195,7 @@ def _detection(
             center_px=np.asarray(lamp.center_px, dtype=float),
             ellipse=ellipse,
             beacon_px=None if lamp.beacon_px is None else np.asarray(lamp.beacon_px, dtype=float),
+            center_sigma_px=cut_centre_sigma_px(lamp),
         ),
         camera,
     )

@@ -105,6 +105,7 @@ def observation_model(obs: schemas.ObservationIn) -> Observation:
         ellipse=ellipse,
         beacon_px=None if obs.beacon_px is None else np.asarray(obs.beacon_px, dtype=float),
         rss=obs.rss,
+        center_sigma_px=obs.center_sigma_px,
     )
 
 
@@ -328,6 +329,15 @@ def _with_rss_model_error(ctx: LocateContext, lamp: CachedLamp) -> LocateContext
     return replace(ctx, sigmas=replace(ctx.sigmas, rss_rel=rss_rel))
 
 
+def _with_centre_sigma(ctx: LocateContext, obs: Observation) -> LocateContext:
+    """A centre less certain than the request's pixel sigma (a lamp cut by the frame's edge)
+    widens it for the single-lamp algorithms, whose covariance has one pixel sigma."""
+    own = obs.center_sigma_px
+    if own is None or own <= ctx.sigmas.pixel_px:
+        return ctx
+    return replace(ctx, sigmas=replace(ctx.sigmas, pixel_px=float(own)))
+
+
 def _undistorted(obs_in: schemas.ObservationIn, lamp: CachedLamp, ctx: LocateContext) -> Any:
     """The observation in the undistorted pinhole image the algorithms work on; a camera
     model that does not invert at its pixels is the request's error (422), not the solver's."""
@@ -393,6 +403,7 @@ def _solve_all(
         obs = _undistorted(obs_in, lamp, ctx)
         calibration, borrowed = _calibration(snap, lamp, ctx, obs)
         lamp_ctx = _with_rss_model_error(_calibrated_context(ctx, calibration), lamp)
+        lamp_ctx = _with_centre_sigma(lamp_ctx, obs)
         candidates = policy.lamp_candidates(
             algorithm,
             ctx.mode,

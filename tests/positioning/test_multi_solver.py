@@ -47,7 +47,7 @@ def _exact_roots(frame) -> list[np.ndarray]:
 def test_the_model_is_immutable():
     md = build_model(_pairs(FRAME_A), range(3), CAM, None, SIG, True)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        md.pixel_sigma = 1.0  # type: ignore[misc]
+        md.rss_sigma = 1.0  # type: ignore[misc]
     assert (md.n, md.dof, md.n_meas) == (3, 0, 6)
     assert md.inputs_used == {"center_px"}
 
@@ -111,3 +111,34 @@ def test_the_covariance_is_the_final_jacobians():
     Ainv = np.linalg.inv(fit.J.T @ fit.J)
     assert np.allclose(est.covariance, Ainv[:3, :3], rtol=1e-9)
     assert np.allclose(est.orientation_covariance, Ainv[3:6, 3:6], rtol=1e-9)
+
+
+RIG5 = [(-0.3556, -0.3683), (0.3556, -0.3683), (0.3556, 0.3683), (-0.3556, 0.3683), (0.0, 0.0)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_centre_with_its_own_larger_sigma_is_weighed_by_it(seed: int) -> None:
+    # Five lamps seen from below with the IMU; the first one's centre is 40 px (15 mm at the
+    # lamps, five survey sigmas) off, as a lamp cut by the frame's edge has it. Weighed at the
+    # request's 0.5 px it drags the pose; with its own 20 px sigma it barely does.
+    from server.positioning.projection import project_points
+
+    rng = np.random.default_rng(seed)
+    C = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 0.3])
+    lamps = [Lamp(np.array([*xy, Z])) for xy in RIG5]
+    px = [
+        project_points(lamp.position, C, np.eye(3), CAM) + rng.normal(0, 0.5, 2) for lamp in lamps
+    ]
+    a = rng.uniform(0, 2 * np.pi)
+    px[0] = px[0] + 40.0 * np.array([np.cos(a), np.sin(a)])
+
+    def solve(sigma: float | None):
+        obs = [Observation(p, center_sigma_px=sigma if k == 0 else None) for k, p in enumerate(px)]
+        est = multi_lamp(list(zip(obs, lamps, strict=True)), CAM, np.eye(3), sigmas=SIG)
+        assert est.ok and "lamps-inconsistent" not in est.quality_flags
+        return float(np.linalg.norm(est.position - C)), est.diagnostics["chi2"]
+
+    own_err, own_chi2 = solve(20.0)
+    shared_err, shared_chi2 = solve(None)
+    assert own_err < 0.5 * shared_err and own_err < 0.006
+    assert own_chi2 < 0.5 * shared_chi2

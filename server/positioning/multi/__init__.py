@@ -281,7 +281,7 @@ def _fit_diagnostics(fit: Fit, R_imu: FloatArray | None) -> dict[str, float]:
 def _centre_residual_px(full: Model, rm: FloatArray, i: int) -> float:
     """Lamp ``i``'s centre residual (px): of its centre point, else of its outline's centre."""
     for k in np.flatnonzero((full.point_lamp == i) & ~full.point_is_beacon):
-        return math.hypot(rm[2 * k], rm[2 * k + 1]) * full.pixel_sigma
+        return math.hypot(rm[2 * k], rm[2 * k + 1]) * float(full.point_sigma[k])
     npt = 2 * len(full.point_lamp)
     for k in np.flatnonzero(full.ellipse_lamp == i):
         W = full.ellipse_whitening[k][:2, :2]

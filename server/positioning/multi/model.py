@@ -49,6 +49,8 @@ class Model:
         Measured pixel of each point feature.
     point_is_beacon : ndarray of bool, shape (P,)
         Whether the point is a beacon (not a lamp centre).
+    point_sigma : ndarray, shape (P,)
+        Pixel sigma of each point (``pixel_px``, or a centre's own larger one).
     ellipse_lamp : ndarray of int, shape (E,)
         Lamp of each disc outline.
     ellipse_radius_m : ndarray, shape (E,)
@@ -72,8 +74,8 @@ class Model:
         ``(fx, fy)`` and ``(cx, cy)``.
     pd_offset_c, pd_normal_c : ndarray, shape (3,)
         Photodiode offset and unit normal, camera frame.
-    pixel_sigma, rss_sigma : float
-        Pixel sigma of point features; relative sigma of RSS.
+    rss_sigma : float
+        Relative sigma of RSS.
     R_imu : ndarray, shape (3, 3), or None
         IMU orientation prior.
     imu_sigma : ndarray, shape (3,)
@@ -95,6 +97,7 @@ class Model:
     point_offset: FloatArray
     point_px: FloatArray
     point_is_beacon: np.ndarray
+    point_sigma: FloatArray
     ellipse_lamp: np.ndarray
     ellipse_radius_m: FloatArray
     ellipse_meas: FloatArray
@@ -108,7 +111,6 @@ class Model:
     principal_px: FloatArray
     pd_offset_c: FloatArray
     pd_normal_c: FloatArray
-    pixel_sigma: float
     rss_sigma: float
     R_imu: FloatArray | None
     imu_sigma: FloatArray
@@ -194,14 +196,22 @@ class _Rows:
 
     def __init__(self) -> None:
         self.lamp: dict[str, list] = {"xyz": [], "normal": [], "sigma": []}
-        self.point: dict[str, list] = {"lamp": [], "offset": [], "px": [], "beacon": []}
+        self.point: dict[str, list] = {
+            "lamp": [],
+            "offset": [],
+            "px": [],
+            "beacon": [],
+            "sigma": [],
+        }
         self.ellipse: dict[str, list] = {"lamp": [], "rho": [], "meas": [], "W": []}
         self.rss: dict[str, list] = {"lamp": [], "log": [], "coef": []}
         self.flags: list[str] = []
         self.used: set[str] = set()
 
-    def add_point(self, j: int, offset: Sequence[float], px: Sequence[float], beacon: bool) -> None:
-        for key, value in zip(self.point, (j, offset, px, beacon), strict=True):
+    def add_point(
+        self, j: int, offset: Sequence[float], px: Sequence[float], beacon: bool, sigma: float
+    ) -> None:
+        for key, value in zip(self.point, (j, offset, px, beacon, sigma), strict=True):
             self.point[key].append(value)
 
     def add_lamp(self, j: int, i: int, obs: Observation, lamp: Lamp, sig: InputSigmas) -> None:
@@ -218,12 +228,17 @@ class _Rows:
                 self.ellipse[key].append(value)
             self.used.update(("ellipse", "diameter"))
         else:
-            self.add_point(j, (0.0, 0.0, 0.0), _centre_px(obs, tag), False)
+            own = float(obs.center_sigma_px or 0.0)
+            sigma = max(float(sig.pixel_px), own, MIN_SIGMA)
+            self.add_point(j, (0.0, 0.0, 0.0), _centre_px(obs, tag), False, sigma)
             if obs.ellipse is not None and "ellipse-centre-as-lamp-centre" not in self.flags:
                 self.flags.append("ellipse-centre-as-lamp-centre")
             self.used.add("center_px")
         if obs.beacon_px is not None and lamp.beacon_offset is not None:
-            self.add_point(j, beacon_offset3(lamp), vec2(obs.beacon_px, f"{tag} beacon_px"), True)
+            beacon_px = vec2(obs.beacon_px, f"{tag} beacon_px")
+            self.add_point(
+                j, beacon_offset3(lamp), beacon_px, True, max(float(sig.pixel_px), MIN_SIGMA)
+            )
             self.used.add("beacon_px")
 
     def add_rss(self, j: int, i: int, obs: Observation, lamp: Lamp) -> None:
@@ -277,6 +292,7 @@ def build_model(
         point_offset=_array(pt["offset"], 3),
         point_px=_array(pt["px"], 2),
         point_is_beacon=_array(pt["beacon"], dtype=bool),
+        point_sigma=_array(pt["sigma"]),
         ellipse_lamp=ellipse_lamp,
         ellipse_radius_m=_array(el["rho"]),
         ellipse_meas=_array(el["meas"], 5),
@@ -290,7 +306,6 @@ def build_model(
         principal_px=np.array([cx, cy]),
         pd_offset_c=np.array(vec3(camera.pd_offset_c, "pd_offset_c")),
         pd_normal_c=np.array(pd_n),
-        pixel_sigma=max(float(sig.pixel_px), MIN_SIGMA),
         rss_sigma=max(float(sig.rss_rel), MIN_SIGMA),
         R_imu=R_imu,
         imu_sigma=_imu_sigma(sig),

@@ -89,7 +89,7 @@ def pose_residuals(
             z = Pc[..., 2]
             valid &= np.all(z > 1e-9, axis=1)
             uv = Pc[..., :2] / z[..., None] * md.focal_px + md.principal_px - md.point_px
-            parts.append(uv.reshape(Bn, -1) / md.pixel_sigma)
+            parts.append((uv / md.point_sigma[:, None]).reshape(Bn, -1))
         if len(md.ellipse_lamp):
             P = (Lw[md.ellipse_lamp][None, :, :] - C[:, None, :]) @ R
             n = md.lamp_normal[md.ellipse_lamp][None, :, :] @ R
