@@ -24,7 +24,6 @@ from server.api.routes import (
     audit,
     calibrations,
     camera_calibration,
-    cameras,
     frames,
     health,
     keys,
@@ -35,6 +34,7 @@ from server.api.routes import (
 from server.api.routing import KeyFirstRoute, key_first
 from server.api.slow_clients import BodyDeadline
 from server.buildings import endpoints as buildings
+from server.cameras import endpoints as cameras
 from server.console import router as console_router
 from server.db.session import make_engine, make_session_factory
 from server.errors import (

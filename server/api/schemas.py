@@ -23,6 +23,8 @@ from pydantic import (
     model_validator,
 )
 
+from server.cameras.domain import CameraSpec
+
 SLUG = r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,63}$"
 Slug = Annotated[str, StringConstraints(pattern=SLUG)]
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -119,6 +121,8 @@ ItfCode = Annotated[str, AfterValidator(_itf_code)]
 
 
 # --------------------------------------------------------------------------- cameras
+# The fields of a camera profile, shared by the profile's bodies (server/cameras/schemas.py) and
+# the locate requests' inline camera, which is why they stay here with the locate bodies.
 
 
 class PhotodiodeOffset(Request):
@@ -176,34 +180,16 @@ class CameraFields(Request):
             raise ValueError("distortion takes 0, 4, 5 or 8 OpenCV coefficients")
         return v
 
-
-class CameraCreate(CameraFields):
-    camera_id: Slug
+    def spec(self) -> CameraSpec:
+        """The profile's columns as the domain takes them (the photodiode's set fields)."""
+        fields = self.model_dump(exclude={"camera_id", "photodiode"})
+        fields["distortion"] = tuple(self.distortion)
+        photodiode = self.photodiode.model_dump(exclude_none=True) if self.photodiode else None
+        return CameraSpec(**fields, photodiode=photodiode)
 
 
 class InlineCamera(CameraFields):
     camera_id: Slug | None = None
-
-
-class CameraPut(CameraFields):
-    camera_id: Slug | None = None
-
-
-class CameraOut(Response):
-    camera_id: str
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    distortion: list[float]
-    row_time_s: float | None
-    exposure_s: float | None
-    rolling_axis: str
-    photodiode: dict[str, Any] | None
-    version: int
-    updated_at: datetime
 
 
 # --------------------------------------------------------------------------- calibration

@@ -8,19 +8,19 @@ from sqlalchemy.orm import Session
 from server.api import schemas
 from server.buildings import service as buildings
 from server.buildings.domain import positioning_lamp
+from server.cameras import service as cameras
+from server.cameras.domain import positioning_camera
 from server.db.models import Building, Calibration, CameraProfile, Lamp, ReferenceObservation
 from server.db.repositories import BuildingRepository, CalibrationRepository, ReferenceRepository
 from server.errors import NotFound, ValidationFailed
 from server.positioning.chen import calibrate_chen
 from server.positioning.types import ChenReference
-from server.services import admin
-from server.services.convert import camera_from_record
 
 
 def add_reference(
     session: Session, building: Building, lamp: Lamp, body: schemas.ReferenceCreate
 ) -> ReferenceObservation:
-    camera = admin.get_camera(session, body.camera_id)
+    camera = cameras.get_camera(session, body.camera_id)
     repo = ReferenceRepository(session)
     rotated_from = None
     if body.rotated_from is not None:
@@ -83,9 +83,9 @@ def _resolve(
 def calibrate(session: Session, body: schemas.CalibrationCreate) -> tuple[Calibration, Building]:
     building = buildings.get_building(session, body.building_id)
     lamp = buildings.get_lamp(session, building, body.lamp_id)
-    camera = admin.get_camera(session, body.camera_id)
+    camera = cameras.get_camera(session, body.camera_id)
     refs = _resolve(session, lamp, camera, list(body.references))
-    result = calibrate_chen(refs, camera_from_record(camera), positioning_lamp(lamp))
+    result = calibrate_chen(refs, positioning_camera(camera), positioning_lamp(lamp))
     if not result.ok:
         raise ValidationFailed(f"The calibration failed: {result.reason}")
     cal = Calibration(

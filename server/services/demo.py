@@ -14,11 +14,13 @@ from sqlalchemy.orm import Session
 from server.api import schemas
 from server.buildings import service as buildings
 from server.buildings.schemas import LampCreate
+from server.cameras import service as cameras
+from server.cameras.domain import camera_intrinsics
+from server.cameras.schemas import CameraCreate
 from server.db.repositories import BuildingRepository, CameraRepository
 from server.positioning.projection import project_point
 from server.positioning.rotations import R_from_euler_deg
-from server.services import admin, calibration
-from server.services.convert import camera_intrinsics
+from server.services import calibration
 
 DEMO_BUILDING = "demo"
 DEMO_CAMERA = "demo-phone"
@@ -102,7 +104,7 @@ def seed_demo(session: Session) -> bool:
         body = LampCreate.model_validate(lamp)
         buildings.create_lamp(session, b, body.lamp_id, body.spec())
     if CameraRepository(session).get(DEMO_CAMERA) is None:
-        admin.create_camera(session, schemas.CameraCreate.model_validate(CAMERA))
+        cameras.create_camera(session, DEMO_CAMERA, CameraCreate.model_validate(CAMERA).spec())
     itf = LAMPS[0]
     refs = [
         _reference(itf, np.array([0.2, 0.3, 0.0]), 0.0),

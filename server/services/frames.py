@@ -22,6 +22,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
+from server.cameras.domain import camera_intrinsics
 from server.errors import (
     PayloadTooLarge,
     UndecodableFrame,
@@ -41,7 +42,6 @@ from server.services.association import (
     candidates,
 )
 from server.services.cache import BuildingSnapshot, LampCache, StoredCamera
-from server.services.convert import camera_intrinsics
 from server.services.identify import Tolerances, load_for_locate, signal_disagrees
 from server.settings import Settings
 from server.vision import (

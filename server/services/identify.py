@@ -13,11 +13,12 @@ from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.buildings.domain import cached_lamp
+from server.cameras.domain import camera_intrinsics
 from server.db.repositories import BuildingRepository, CalibrationRepository, LampRepository
 from server.errors import AmbiguousLamp, NotFound, UnknownLamp
 from server.services import resilience
 from server.services.cache import BuildingSnapshot, CachedLamp, LampCache, StoredCamera
-from server.services.convert import calibration_from_record, camera_intrinsics
+from server.services.convert import calibration_from_record
 
 
 def load_for_locate(

@@ -18,6 +18,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
+from server.cameras.domain import camera_intrinsics
 from server.errors import InsufficientInputs, OneLampError, ValidationFailed
 from server.positioning import policy, rotations
 from server.positioning.projection import UndistortionError, undistort_observation
@@ -31,7 +32,6 @@ from server.positioning.types import (
 )
 from server.services import georef, solvers
 from server.services.cache import BuildingSnapshot, CachedLamp, LampCache, StoredCamera
-from server.services.convert import camera_intrinsics
 from server.services.identify import Tolerances, identify, load_for_locate, signal_disagrees
 from server.settings import Settings
 

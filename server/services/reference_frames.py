@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.api.frame_calibration_schemas import ReferenceFrameMeta
+from server.cameras import service as cameras
 from server.db.models import Building, CameraProfile, Lamp, ReferenceObservation
 from server.db.repositories import LampRepository
 from server.errors import (
@@ -30,7 +31,7 @@ from server.errors import (
     UnsupportedMediaType,
     ValidationFailed,
 )
-from server.services import admin, calibration
+from server.services import calibration
 from server.settings import Settings
 from server.vision import (
     ImageError,
@@ -131,7 +132,7 @@ def add_reference_from_frame(
     meta: ReferenceFrameMeta,
     image: bytes,
 ) -> ReferenceObservation:
-    cam = admin.get_camera(session, meta.camera_id)
+    cam = cameras.get_camera(session, meta.camera_id)
     if cam.row_time_s is None:
         raise ValidationFailed(
             f"Camera '{cam.camera_id}' has no row_time_s; without it the stripes that identify "

@@ -7,7 +7,6 @@ from typing import Any
 from server.db.models import (
     ApiKey,
     Calibration,
-    CameraProfile,
     ReferenceObservation,
 )
 from server.errors import PreconditionFailed, PreconditionRequired
@@ -32,25 +31,6 @@ def check_if_match(if_match: str | None, version: int, what: str) -> None:
             f"{what} has changed since it was read (its ETag is now {current}); "
             "read it again and re-apply the change."
         )
-
-
-def camera_view(c: CameraProfile) -> dict[str, Any]:
-    return {
-        "camera_id": c.camera_id,
-        "width": c.width,
-        "height": c.height,
-        "fx": c.fx,
-        "fy": c.fy,
-        "cx": c.cx,
-        "cy": c.cy,
-        "distortion": list(c.distortion or []),
-        "row_time_s": c.row_time_s,
-        "exposure_s": c.exposure_s,
-        "rolling_axis": c.rolling_axis,
-        "photodiode": c.photodiode,
-        "version": c.version,
-        "updated_at": c.updated_at,
-    }
 
 
 def reference_view(r: ReferenceObservation, building_id: str) -> dict[str, Any]:

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from server.api.routes import cameras as camera_routes
 from server.buildings import endpoints as lamp_routes
+from server.cameras import endpoints as camera_routes
 from tests.api.bodies import CAMERA, PWM_LAMP, make_lab
 from tests.reliability.helpers import app_client, migrate
 

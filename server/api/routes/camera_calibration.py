@@ -22,6 +22,7 @@ from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.uploads import Part, Upload, openapi_body, upload_after
+from server.cameras import service as cameras
 from server.db.models import CameraProfile
 from server.errors import (
     Forbidden,
@@ -34,7 +35,6 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services import admin
 from server.services.intrinsics import CalibrationRejected, calibrate_camera
 from server.services.views import check_if_match, etag
 from server.settings import Settings
@@ -79,7 +79,7 @@ def camera_to_calibrate(
             f"At most {settings.max_calibration_images} images per calibration; got {len(images)}.",
             errors=[{"loc": ["body", "image"], "msg": "too many images", "type": "too_long"}],
         )
-    cam = admin.get_camera(session, camera_id)
+    cam = cameras.get_camera(session, camera_id)
     if apply:
         check_if_match(if_match, cam.version, f"camera '{camera_id}'")
     return cam

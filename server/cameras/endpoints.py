@@ -1,12 +1,17 @@
-"""Camera profiles (scope ``survey``)."""
+"""Camera profiles (scope ``survey``).
+
+The routes own the HTTP: status codes, ``ETag`` and ``Location`` headers, ``If-Match``. They
+turn bodies into domain values (``CameraFields.spec``), call the service, and answer rows
+through the response model (``from_attributes``).
+"""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
-from server.api import schemas
 from server.api.deps import IfMatch, PagingDep, SessionDep, SurveyKey
-from server.db.repositories import CameraRepository
+from server.api.schemas import Page
+from server.cameras import schemas, service
 from server.errors import (
     AlreadyExists,
     Forbidden,
@@ -17,8 +22,7 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services import admin
-from server.services.views import camera_view, check_if_match, etag
+from server.services.views import check_if_match, etag
 
 router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
 
@@ -34,24 +38,26 @@ WRITE = (*AUTH, NotFound, PreconditionFailed, PreconditionRequired)
 )
 def create_camera(
     body: schemas.CameraCreate, session: SessionDep, _: SurveyKey, response: Response
-) -> dict:
-    cam = admin.create_camera(session, body)
+) -> schemas.CameraOut:
+    cam = service.create_camera(session, body.camera_id, body.spec())
     response.headers["ETag"] = etag(cam.version)
     response.headers["Location"] = f"/v1/cameras/{cam.camera_id}"
-    return camera_view(cam)
+    return schemas.CameraOut.model_validate(cam)
 
 
-@router.get("", response_model=schemas.Page[schemas.CameraOut], responses=responses(*AUTH))
+@router.get("", response_model=Page[schemas.CameraOut], responses=responses(*AUTH))
 def list_cameras(session: SessionDep, _: SurveyKey, paging: PagingDep) -> dict:
-    rows, total = CameraRepository(session).list(limit=paging.limit, offset=paging.offset)
-    return {"items": [camera_view(c) for c in rows], "total": total}
+    rows, total = service.list_cameras(session, limit=paging.limit, offset=paging.offset)
+    return {"items": [schemas.CameraOut.model_validate(c) for c in rows], "total": total}
 
 
 @router.get("/{camera_id}", response_model=schemas.CameraOut, responses=responses(*AUTH, NotFound))
-def get_camera(camera_id: str, session: SessionDep, _: SurveyKey, response: Response) -> dict:
-    cam = admin.get_camera(session, camera_id)
+def get_camera(
+    camera_id: str, session: SessionDep, _: SurveyKey, response: Response
+) -> schemas.CameraOut:
+    cam = service.get_camera(session, camera_id)
     response.headers["ETag"] = etag(cam.version)
-    return camera_view(cam)
+    return schemas.CameraOut.model_validate(cam)
 
 
 @router.put("/{camera_id}", response_model=schemas.CameraOut, responses=responses(*WRITE))
@@ -62,22 +68,22 @@ def replace_camera(
     _: SurveyKey,
     response: Response,
     if_match: IfMatch = None,
-) -> dict:
+) -> schemas.CameraOut:
     if body.camera_id is not None and body.camera_id != camera_id:
         raise ValidationFailed("The body's camera_id differs from the one in the path.")
-    cam = admin.get_camera(session, camera_id)
+    cam = service.get_camera(session, camera_id)
     check_if_match(if_match, cam.version, f"camera '{camera_id}'")
-    admin.replace_camera(cam, body)
+    service.replace_camera(cam, body.spec())
     session.flush()
     response.headers["ETag"] = etag(cam.version)
-    return camera_view(cam)
+    return schemas.CameraOut.model_validate(cam)
 
 
 @router.delete("/{camera_id}", status_code=status.HTTP_204_NO_CONTENT, responses=responses(*WRITE))
 def delete_camera(
     camera_id: str, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
 ) -> Response:
-    cam = admin.get_camera(session, camera_id)
+    cam = service.get_camera(session, camera_id)
     check_if_match(if_match, cam.version, f"camera '{camera_id}'")
-    CameraRepository(session).delete(cam)
+    service.delete_camera(session, cam)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
