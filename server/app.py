@@ -26,7 +26,6 @@ from server.api.routes import (
     camera_calibration,
     frames,
     health,
-    keys,
     locate,
     row_time,
     survey,
@@ -44,10 +43,11 @@ from server.errors import (
     problem_response,
 )
 from server.floorplans import endpoints as floorplans
+from server.keys import endpoints as keys
+from server.keys.service import hash_secret
 from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
-from server.services.keys import hash_secret
 from server.settings import Settings, environment_names, unknown_variables
 from server.tracks import endpoints as tracks
 

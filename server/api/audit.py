@@ -18,9 +18,9 @@ from starlette.concurrency import run_in_threadpool
 from starlette.types import Message, Receive, Send
 
 from server.api.deps import ROUTE_SCOPE
+from server.keys.domain import Principal
 from server.observability.middleware import Scope, route_template
 from server.services import audit
-from server.services.keys import Principal
 
 log = logging.getLogger("onelamp.audit")
 

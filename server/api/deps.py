@@ -20,16 +20,10 @@ from server.api.ratelimit import (
 )
 from server.api.ratelimit import enforce as enforce_rate_limit
 from server.errors import Forbidden, NotFound, ServiceUnavailable, Unauthorized
+from server.keys.domain import KeyRefused, Principal
+from server.keys.service import check_key, is_admin_key, known_to_this_worker, well_formed
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
-from server.services.keys import (
-    KeyRefused,
-    Principal,
-    check_key,
-    is_admin_key,
-    known_to_this_worker,
-    well_formed,
-)
 from server.settings import Settings
 
 
@@ -103,7 +97,7 @@ def limit_public(request: Request) -> None:
 def lockout_for(request: Request, secret: str | None) -> float:
     """Seconds the caller's address stays locked out for failed authentications, for a request
     sending ``secret``: 0 for the admin key or a key this worker confirmed lately, which pass a
-    lockout (``server.services.keys.known_to_this_worker``). No database read."""
+    lockout (``server.keys.service.known_to_this_worker``). No database read."""
     left = lockout_remaining_s(_limiter(request), _address(request))
     if left > 0 and secret and known_to_this_worker(secret, request.app.state.admin_key_hash):
         return 0.0

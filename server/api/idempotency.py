@@ -24,8 +24,9 @@ from starlette.requests import Request
 
 from server.api.deps import KEY_REFUSED, lockout_for
 from server.api.policy import RoutePolicies
+from server.keys.domain import KeyRefused
+from server.keys.service import check_key
 from server.services import idempotency as svc
-from server.services.keys import KeyRefused, check_key
 
 log = logging.getLogger("onelamp.idempotency")
 

@@ -246,45 +246,6 @@ class CalibrationOut(Response):
     created_at: datetime
 
 
-# --------------------------------------------------------------------------- keys
-
-Scope = Literal["locate", "survey", "admin"]
-
-
-class KeyCreate(Request):
-    name: Annotated[str, StringConstraints(min_length=1, max_length=200)]
-    scopes: Annotated[list[Scope], Field(min_length=1, max_length=3)]
-    buildings: Annotated[
-        list[Slug] | None,
-        Field(
-            min_length=1,
-            max_length=100,
-            description="The building ids the key may touch (docs/api.md#building-scoped-keys); "
-            "absent or null: every building. Not allowed with the admin scope, which always "
-            "reaches every building.",
-        ),
-    ] = None
-
-    @model_validator(mode="after")
-    def _admin_reaches_everything(self) -> KeyCreate:
-        if self.buildings is not None and "admin" in self.scopes:
-            raise ValueError("an admin key reaches every building: omit buildings")
-        return self
-
-
-class KeyOut(Response):
-    key_id: str
-    name: str
-    scopes: list[str]
-    buildings: list[str] | None = None
-    created_at: datetime
-    revoked_at: datetime | None
-
-
-class KeyCreated(KeyOut):
-    secret: str
-
-
 # --------------------------------------------------------------------------- locate
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 from server.db.models import (
-    ApiKey,
     Calibration,
     ReferenceObservation,
 )
@@ -72,15 +71,4 @@ def calibration_view(cal: Calibration, building_id: str) -> dict[str, Any]:
             else 0.0
         ),
         "created_at": cal.created_at,
-    }
-
-
-def key_view(k: ApiKey) -> dict[str, Any]:
-    return {
-        "key_id": k.key_id,
-        "name": k.name,
-        "scopes": list(k.scopes),
-        "buildings": None if k.buildings is None else list(k.buildings),
-        "created_at": k.created_at,
-        "revoked_at": k.revoked_at,
     }

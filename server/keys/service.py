@@ -1,23 +1,27 @@
-"""API keys: issuing, hashing and checking secrets, and what each scope may do."""
+"""API keys: issuing, listing and revoking them, hashing and checking secrets.
+
+Each function works inside the caller's session and never commits: the request owns the
+transaction. It takes plain values and returns rows or domain values
+(``server/keys/domain.py``), never request or response bodies.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import hmac
 import secrets
-from dataclasses import dataclass, replace
-from enum import StrEnum
+from collections.abc import Sequence
+from dataclasses import replace
 
 from sqlalchemy.orm import Session
 
 from server.db.base import utcnow
 from server.db.models import ApiKey
 from server.db.repositories import ApiKeyRepository
+from server.errors import NotFound
+from server.keys.domain import BOOTSTRAP, SCOPES, IssuedKey, KeyRefused, Principal
 from server.services import resilience
 
-SCOPES = ("locate", "survey", "admin")
-# What each scope grants: admin grants everything; survey grants the admin data routes.
-GRANTS = {"locate": {"locate"}, "survey": {"survey"}, "admin": {"locate", "survey", "admin"}}
 SECRET_PREFIX = "olk"
 
 
@@ -25,34 +29,9 @@ def hash_secret(secret: str) -> str:
     return hashlib.sha256(secret.encode("utf-8")).hexdigest()
 
 
-@dataclass(frozen=True)
-class Principal:
-    key_id: str
-    name: str
-    scopes: frozenset[str]
-    # Accepted from this worker's last confirmed read while the database did not answer
-    # (server.services.resilience); only the locate scope is served so.
-    degraded: bool = False
-    # The locate inputs' change count read with the key (repositories.ChangeCounter); None
-    # when not read from the database (the bootstrap admin key, a degraded key).
-    locate_inputs_epoch: int | None = None
-    # The buildings the key may touch; None: every building (an unscoped or admin key).
-    buildings: frozenset[str] | None = None
-
-    def may(self, scope: str) -> bool:
-        return any(scope in GRANTS[s] for s in self.scopes)
-
-    def reaches(self, building_id: str) -> bool:
-        """Whether the key may touch building ``building_id`` (existing or not)."""
-        return self.buildings is None or building_id in self.buildings
-
-
-BOOTSTRAP = "bootstrap-admin"
-
-
 def issue_key(
     session: Session, name: str, scopes: list[str], buildings: list[str] | None = None
-) -> tuple[ApiKey, str]:
+) -> IssuedKey:
     """Create a key; returns the row and the secret, which is never stored or shown again.
 
     ``buildings`` limits the key to those building ids (None: every building); an admin key
@@ -69,7 +48,22 @@ def issue_key(
         buildings=None if buildings is None else sorted(set(buildings)),
     )
     ApiKeyRepository(session).add(row)
-    return row, secret
+    return IssuedKey(row, secret)
+
+
+def list_keys(session: Session, *, limit: int, offset: int) -> tuple[Sequence[ApiKey], int]:
+    """One page of the keys (revoked ones included), and how many there are."""
+    return ApiKeyRepository(session).list(limit=limit, offset=offset)
+
+
+def revoke_key(session: Session, key_id: str) -> ApiKey:
+    """Revoke key ``key_id``: every worker refuses it from its next request on."""
+    repo = ApiKeyRepository(session)
+    key = repo.get(key_id)
+    if key is None:
+        raise NotFound(f"Key '{key_id}' does not exist.")
+    repo.revoke(key)
+    return key
 
 
 #: How long a key this worker confirmed still passes a lockout of its client address.
@@ -97,13 +91,6 @@ def well_formed(secret: str) -> bool:
 
 def is_admin_key(secret: str, admin_key_hash: str | None) -> bool:
     return admin_key_hash is not None and hmac.compare_digest(hash_secret(secret), admin_key_hash)
-
-
-class KeyRefused(StrEnum):
-    """Why a presented secret stands for no principal."""
-
-    unknown = "unknown"
-    revoked = "revoked"
 
 
 def authenticate(session: Session, secret: str, admin_key_hash: str | None) -> Principal | None:
