@@ -1,16 +1,45 @@
-"""``If-None-Match`` on GET and HEAD: a 200 whose ``ETag`` matches is answered ``304 Not
-Modified`` without its body (RFC 9110 section 13.1.2), so a client that keeps what it read
-revalidates for the cost of the headers. Every route that sends an ETag gets it."""
+"""Conditional requests: a resource's ``ETag`` (its row's version), ``If-Match`` on writes, and
+``If-None-Match`` on reads.
+
+The routes own these: they send :func:`etag` and check :func:`check_if_match` before they ask
+a service to write; services never see the headers. ``If-None-Match`` on GET and HEAD is
+:class:`NotModifiedMiddleware`: a 200 whose ``ETag`` matches is answered ``304 Not Modified``
+without its body (RFC 9110 section 13.1.2), so a client that keeps what it read revalidates
+for the cost of the headers. Every route that sends an ETag gets it."""
 
 from __future__ import annotations
 
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from server.errors import PreconditionFailed, PreconditionRequired
+
 # Headers a 304 keeps (RFC 9110 section 15.4.5), besides the request id.
 _KEPT = frozenset(
     {b"etag", b"cache-control", b"content-location", b"date", b"expires", b"vary", b"x-request-id"}
 )
+
+
+def etag(version: int) -> str:
+    """The ``ETag`` of a resource at row version ``version`` (a strong tag)."""
+    return f'"{version}"'
+
+
+def check_if_match(if_match: str | None, version: int, what: str) -> None:
+    """Enforce ``If-Match`` on a write (RFC 9110 13.1.1), ``*`` being an explicit overwrite."""
+    if if_match is None:
+        raise PreconditionRequired(
+            f"Updating {what} needs an If-Match header with its ETag (or '*' to overwrite)."
+        )
+    tags = [t.strip() for t in if_match.split(",")]
+    if "*" in tags:
+        return
+    current = etag(version)
+    if not any(t.removeprefix("W/") == current for t in tags):
+        raise PreconditionFailed(
+            f"{what} has changed since it was read (its ETag is now {current}); "
+            "read it again and re-apply the change."
+        )
 
 
 def _opaque(tag: str) -> str:

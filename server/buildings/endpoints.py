@@ -12,6 +12,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Depends, Query, Request, Response, status
 
 from server.api.bodies import decode_text, parse_json, read_limited, require_media
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, PagingDep, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
 from server.api.schemas import Page
@@ -33,7 +34,6 @@ from server.errors import (
     responses,
 )
 from server.services import lamp_import
-from server.services.views import check_if_match, etag
 
 router = APIRouter(prefix="/v1/buildings", tags=["buildings"])
 lamps_router = APIRouter(prefix="/v1/buildings/{building_id}/lamps", tags=["lamps"])

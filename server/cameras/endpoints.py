@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, PagingDep, SessionDep, SurveyKey
 from server.api.schemas import Page
 from server.cameras import schemas, service
@@ -22,7 +23,6 @@ from server.errors import (
     ValidationFailed,
     responses,
 )
-from server.services.views import check_if_match, etag
 
 router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
 

@@ -9,6 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Request, Response, status
 
 from server.api.bodies import read_limited, require_media
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
 from server.buildings import service as buildings
@@ -24,7 +25,6 @@ from server.errors import (
     responses,
 )
 from server.floorplans import schemas, service
-from server.services.views import etag
 
 router = APIRouter(tags=["floor plans"])
 PLAN = "/v1/buildings/{building_id}/levels/{ordinal}/floor-plan"
@@ -102,7 +102,10 @@ def put_floor_plan_image(
     if_match: IfMatch = None,
 ) -> dict:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
-    row, created = service.put_image(session, settings, lv, data, if_match)
+    what = f"the floor plan of level {ordinal}"
+    row, created = service.put_image(
+        session, settings, lv, data, lambda old: check_if_match(if_match, old.version, what)
+    )
     response.status_code = status.HTTP_201_CREATED if created else status.HTTP_200_OK
     response.headers["ETag"] = etag(row.version)
     return service.view(row, building_id, ordinal)
@@ -152,7 +155,9 @@ def put_floor_plan_placement(
     if_match: IfMatch = None,
 ) -> dict:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
-    row = service.put_placement(session, lv, body, if_match)
+    row = service.get(session, lv)
+    check_if_match(if_match, row.version, f"the floor plan of level {ordinal}")
+    row = service.put_placement(session, row, body)
     response.headers["ETag"] = etag(row.version)
     return service.view(row, building_id, ordinal)
 
@@ -167,5 +172,7 @@ def delete_floor_plan(
     building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
 ) -> Response:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
-    service.delete(session, lv, if_match)
+    row = service.get(session, lv)
+    check_if_match(if_match, row.version, f"the floor plan of level {ordinal}")
+    service.delete(session, row)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +30,6 @@ from server.db.floorplan_repositories import FloorPlanRepository
 from server.db.models import Building, Level
 from server.errors import NotFound, PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.floorplans import schemas
-from server.services.views import check_if_match
 from server.settings import Settings
 from server.vision import ImageError, ImageTooLarge, NotAnImage, TooManyPixels, UnsupportedImageType
 from server.vision import probe as probe_image
@@ -175,11 +175,17 @@ def get(session: Session, level: Level) -> FloorPlanRecord:
 
 
 def put_image(
-    session: Session, settings: Settings, level: Level, data: bytes, if_match: str | None
+    session: Session,
+    settings: Settings,
+    level: Level,
+    data: bytes,
+    before_replacing: Callable[[FloorPlanRecord], None],
 ) -> tuple[FloorPlanRecord, bool]:
     """Store the level's image (its header checked against the limits before anything is
     kept); a new image keeps no control points, since they named the old one's pixels.
-    Returns the row and whether it was created."""
+    ``before_replacing`` sees the existing row, once the image has passed, before it is
+    overwritten (the route's ``If-Match`` check). Returns the row and whether it was
+    created."""
     try:
         info = probe_image(
             data,
@@ -204,7 +210,7 @@ def put_image(
     }
     if row is None:
         return repo.add(FloorPlanRecord(level_pk=level.id, **values)), True
-    check_if_match(if_match, row.version, f"the floor plan of level {level.ordinal}")
+    before_replacing(row)
     for key, value in values.items():
         setattr(row, key, value)
     repo.flush()
@@ -212,11 +218,9 @@ def put_image(
 
 
 def put_placement(
-    session: Session, level: Level, body: schemas.PlacementIn, if_match: str | None
+    session: Session, row: FloorPlanRecord, body: schemas.PlacementIn
 ) -> FloorPlanRecord:
     """Place the level's image by control points (the fit is checked before it is kept)."""
-    row = get(session, level)
-    check_if_match(if_match, row.version, f"the floor plan of level {level.ordinal}")
     outside = [
         i
         for i, p in enumerate(body.control_points)
@@ -242,7 +246,5 @@ def put_placement(
     return row
 
 
-def delete(session: Session, level: Level, if_match: str | None) -> None:
-    row = get(session, level)
-    check_if_match(if_match, row.version, f"the floor plan of level {level.ordinal}")
+def delete(session: Session, row: FloorPlanRecord) -> None:
     FloorPlanRepository(session).delete(row)

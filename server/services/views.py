@@ -1,4 +1,5 @@
-"""Records to API representations, and the ETag rules that go with them."""
+"""Reference observation and calibration records to their API representations (ETags and
+``If-Match``: ``server/api/conditional.py``)."""
 
 from __future__ import annotations
 
@@ -8,28 +9,6 @@ from server.db.models import (
     Calibration,
     ReferenceObservation,
 )
-from server.errors import PreconditionFailed, PreconditionRequired
-
-
-def etag(version: int) -> str:
-    return f'"{version}"'
-
-
-def check_if_match(if_match: str | None, version: int, what: str) -> None:
-    """Enforce ``If-Match`` on a write (RFC 9110 13.1.1), ``*`` being an explicit overwrite."""
-    if if_match is None:
-        raise PreconditionRequired(
-            f"Updating {what} needs an If-Match header with its ETag (or '*' to overwrite)."
-        )
-    tags = [t.strip() for t in if_match.split(",")]
-    if "*" in tags:
-        return
-    current = etag(version)
-    if not any(t.removeprefix("W/") == current for t in tags):
-        raise PreconditionFailed(
-            f"{what} has changed since it was read (its ETag is now {current}); "
-            "read it again and re-apply the change."
-        )
 
 
 def reference_view(r: ReferenceObservation, building_id: str) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from starlette.datastructures import UploadFile
 
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
@@ -36,7 +37,6 @@ from server.errors import (
     responses,
 )
 from server.services.intrinsics import CalibrationRejected, calibrate_camera
-from server.services.views import check_if_match, etag
 from server.settings import Settings
 
 router = APIRouter(prefix="/v1/cameras", tags=["cameras"])

@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Response
 
 from server.api import ops_schemas
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, LocateKey, PagingDep, SessionDep, SettingsDep, SurveyKey
 from server.buildings import service as buildings
 from server.db.base import utcnow
@@ -22,7 +23,6 @@ from server.errors import (
     responses,
 )
 from server.services import fixlog
-from server.services.views import check_if_match, etag
 from server.tracks import service as track_service
 
 router = APIRouter(tags=["privacy"])

@@ -17,6 +17,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Request, Response
 
 from server.api.bodies import parse_part
+from server.api.conditional import etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
 from server.api.observe import client_present
@@ -29,7 +30,6 @@ from server.api.routes.camera_calibration import (
 from server.api.uploads import Upload, openapi_body, upload_after
 from server.errors import responses
 from server.services import row_time as row_time_service
-from server.services.views import etag
 
 router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
 

@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Response
 
 from server.api import survey_schemas as ss
+from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
 from server.buildings import service as buildings
@@ -30,7 +31,6 @@ from server.errors import (
     responses,
 )
 from server.services import georef, lamp_import, rss_fit, survey
-from server.services.views import check_if_match, etag
 
 router = APIRouter(prefix="/v1/buildings/{building_id}", tags=["survey"])
 
