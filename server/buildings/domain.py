@@ -12,7 +12,7 @@ service stores column by column (docs/architecture.md#adding-a-lamp-field).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
@@ -25,6 +25,11 @@ from server.services.cache import CachedLamp
 
 # The ordinals a level may have; a lookup outside them is a 404 without a query.
 LEVEL_ORDINALS = (-50, 200)
+# The upper bounds of a lamp's RSS model parameters, each in (0, bound] (the lamp body's
+# ``rss_model``, and a fitted model before it is stored).
+RSS_BOUNDS = {"c": 1e12, "a": 1e12, "lambertian_order": 1000.0, "receiver_exponent": 1000.0}
+# The largest relative RSS error a model may state.
+RSS_SIGMA_REL_MAX = 10.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +79,41 @@ class BuildingChange:
     name: str | None = None
     georeference: dict[str, Any] | None = None
     sets_georeference: bool = False
+
+
+@dataclass(frozen=True)
+class ImportItem:
+    """One row of a bulk import, read and checked against the lamp body: ``named`` is the
+    lamp id the row names (for the report, even when the row is bad), ``lamp_id`` and
+    ``spec`` the lamp when the row is a good body (``None`` otherwise), ``errors`` what is
+    wrong with it."""
+
+    row: int
+    named: str | None
+    lamp_id: str | None = None
+    spec: LampSpec | None = None
+    errors: tuple[dict[str, Any], ...] = ()
+
+
+@dataclass
+class ImportRowOutcome:
+    """What became of one import row: ``ok`` (checked, nothing written: the import was
+    rejected), ``created``, ``updated`` or ``error``, with its errors."""
+
+    row: int
+    lamp_id: str | None
+    status: str
+    errors: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ImportOutcome:
+    """A bulk import written: the counts, every row's outcome, the new lamp database."""
+
+    created: int
+    updated: int
+    rows: list[ImportRowOutcome]
+    lamp_db_version: str
 
 
 def _rss_model(stored: dict[str, Any] | None) -> RssModel | None:

@@ -7,9 +7,12 @@ rows through the response models (``from_attributes``).
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, Query, Request, Response, status
+from pydantic import ValidationError
 
 from server.api.bodies import decode_text, parse_json, read_limited, require_media
 from server.api.conditional import check_if_match, etag
@@ -17,7 +20,8 @@ from server.api.deps import IfMatch, PagingDep, SessionDep, SettingsDep, SurveyK
 from server.api.policy import route_policy
 from server.api.schemas import Page
 from server.buildings import schemas, service
-from server.buildings.domain import BuildingChange
+from server.buildings.domain import BuildingChange, ImportItem
+from server.db.models import Building
 from server.db.repositories import BuildingRepository, LampRepository, LevelRepository
 from server.errors import (
     AlreadyExists,
@@ -34,6 +38,8 @@ from server.errors import (
     responses,
 )
 from server.services import lamp_import
+from server.services.georef import georeference_of
+from server.services.lamp_import import RawRow
 
 router = APIRouter(prefix="/v1/buildings", tags=["buildings"])
 lamps_router = APIRouter(prefix="/v1/buildings/{building_id}/lamps", tags=["lamps"])
@@ -264,6 +270,29 @@ async def import_rows(request: Request, settings: SettingsDep, _: SurveyKey) -> 
     return rows
 
 
+def import_items(building: Building, rows: Sequence[RawRow]) -> list[ImportItem]:
+    """Each import row checked against the lamp body (a WGS84 feature placed through the
+    building's georeference first), as the domain's import items."""
+    georeference = georeference_of(building.georeference)
+    items = []
+    for i, raw in enumerate(rows, start=1):
+        named = raw.body if isinstance(raw, lamp_import.Wgs84Feature) else raw
+        lamp_id = named.get("lamp_id") if isinstance(named, dict) else getattr(raw, "lamp_id", None)
+        named_id = lamp_id if isinstance(lamp_id, str) else None
+        if isinstance(raw, lamp_import.Wgs84Feature):
+            raw = raw.resolve(georeference, building.building_id)
+        if isinstance(raw, Exception):
+            items.append(ImportItem(i, named_id, errors=tuple(lamp_import.row_errors(raw))))
+            continue
+        try:
+            body = schemas.LampCreate.model_validate(raw)
+        except ValidationError as exc:
+            items.append(ImportItem(i, named_id, errors=tuple(lamp_import.row_errors(exc))))
+            continue
+        items.append(ImportItem(i, named_id, body.lamp_id, body.spec()))
+    return items
+
+
 @lamps_router.post(
     "",
     status_code=status.HTTP_201_CREATED,
@@ -306,7 +335,10 @@ def import_lamps(
     mode: Annotated[Literal["create", "upsert"], Query()] = "create",
 ) -> schemas.ImportReport:
     b = service.get_building(session, building_id)
-    return lamp_import.import_lamps(session, b, rows, mode)
+    items = import_items(b, rows)
+    return schemas.ImportReport.model_validate(
+        dataclasses.asdict(service.import_lamps(session, b, items, mode))
+    )
 
 
 @lamps_router.get("/{lamp_id}", response_model=schemas.LampOut, responses=responses(*LAMP_AUTH))

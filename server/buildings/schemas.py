@@ -33,7 +33,7 @@ from server.api.schemas import (
     UnitVector,
     UtcDatetime,
 )
-from server.buildings.domain import LEVEL_ORDINALS, LampSpec
+from server.buildings.domain import LEVEL_ORDINALS, RSS_BOUNDS, RSS_SIGMA_REL_MAX, LampSpec
 from server.errors import ValidationFailed
 
 _SPEC_FIELDS = frozenset(f.name for f in dataclasses.fields(LampSpec))
@@ -115,21 +115,21 @@ class ElectricalRss(Request):
     """Hou et al. eq. 6: ``P = c cos^{2m} phi cos^2 psi / d^4``."""
 
     form: Literal["electrical"]
-    c: Annotated[float, Field(gt=0, le=1e12)]
-    lambertian_order: Annotated[float, Field(gt=0, le=1000)]
+    c: Annotated[float, Field(gt=0, le=RSS_BOUNDS["c"])]
+    lambertian_order: Annotated[float, Field(gt=0, le=RSS_BOUNDS["lambertian_order"])]
     # The model's own relative RSS error (1 sigma; e.g. a fit's RMS log residual, which
     # reflections dominate); it widens the stated accuracy of RSS-based fixes.
-    sigma_rel: Annotated[float, Field(ge=0, le=10)] | None = None
+    sigma_rel: Annotated[float, Field(ge=0, le=RSS_SIGMA_REL_MAX)] | None = None
 
 
 class OpticalRss(Request):
     """``RSS = a (m + 1) cos^m phi cos^M psi / d^2``."""
 
     form: Literal["optical"]
-    a: Annotated[float, Field(gt=0, le=1e12)]
-    lambertian_order: Annotated[float, Field(gt=0, le=1000)]
-    receiver_exponent: Annotated[float, Field(gt=0, le=1000)] = 1.0
-    sigma_rel: Annotated[float, Field(ge=0, le=10)] | None = None
+    a: Annotated[float, Field(gt=0, le=RSS_BOUNDS["a"])]
+    lambertian_order: Annotated[float, Field(gt=0, le=RSS_BOUNDS["lambertian_order"])]
+    receiver_exponent: Annotated[float, Field(gt=0, le=RSS_BOUNDS["receiver_exponent"])] = 1.0
+    sigma_rel: Annotated[float, Field(ge=0, le=RSS_SIGMA_REL_MAX)] | None = None
 
 
 RssModelBody = Annotated[ElectricalRss | OpticalRss, Field(discriminator="form")]

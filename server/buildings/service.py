@@ -9,11 +9,20 @@ notice (docs/architecture.md#lamp-cache).
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from collections.abc import Sequence
+from typing import Any, Literal
 
 from sqlalchemy.orm import Session
 
-from server.buildings.domain import LEVEL_ORDINALS, BuildingChange, LampSpec
+from server.buildings.domain import (
+    LEVEL_ORDINALS,
+    BuildingChange,
+    ImportItem,
+    ImportOutcome,
+    ImportRowOutcome,
+    LampSpec,
+)
 from server.db.models import Building, Lamp, Level
 from server.db.repositories import (
     BuildingRepository,
@@ -21,7 +30,7 @@ from server.db.repositories import (
     LevelRepository,
     new_lamp_db_version,
 )
-from server.errors import AlreadyExists, Conflict, NotFound, ValidationFailed
+from server.errors import AlreadyExists, Conflict, ImportRejected, NotFound, ValidationFailed
 
 # --------------------------------------------------------------------------- buildings
 
@@ -163,3 +172,84 @@ def replace_lamp(session: Session, building: Building, lamp: Lamp, spec: LampSpe
 def delete_lamp(session: Session, building: Building, lamp: Lamp) -> None:
     LampRepository(session).delete(lamp)
     BuildingRepository(session).bump_lamp_db_version(building)
+
+
+# --------------------------------------------------------------------------- bulk import
+
+
+def _check_items(items: Sequence[ImportItem], levels: dict[int, Level]) -> list[ImportRowOutcome]:
+    """Each row's outcome before anything is written: its own errors, a level that does not
+    exist, a lamp id given twice."""
+    outcomes = []
+    seen: set[str] = set()
+    for item in items:
+        errors = list(item.errors)
+        if item.spec is not None and item.lamp_id is not None:
+            if item.spec.level not in levels:
+                errors.append(
+                    {
+                        "loc": ["level"],
+                        "msg": f"level {item.spec.level} does not exist",
+                        "type": "unknown_level",
+                    }
+                )
+            if item.lamp_id in seen:
+                errors.append(
+                    {
+                        "loc": ["lamp_id"],
+                        "msg": "duplicate lamp_id in this import",
+                        "type": "duplicate",
+                    }
+                )
+            seen.add(item.lamp_id)
+        outcomes.append(ImportRowOutcome(item.row, item.named, "error" if errors else "ok", errors))
+    return outcomes
+
+
+def import_lamps(
+    session: Session,
+    building: Building,
+    items: Sequence[ImportItem],
+    mode: Literal["create", "upsert"],
+) -> ImportOutcome:
+    """Write every row or none (``ImportRejected`` with every row's outcome when one is bad):
+    ``create`` refuses lamps that exist, ``upsert`` overwrites them."""
+    levels = LevelRepository(session).by_ordinal(building)
+    outcomes = _check_items(items, levels)
+    good = [item if out.status == "ok" else None for item, out in zip(items, outcomes, strict=True)]
+    repo = LampRepository(session)
+    existing = repo.existing_ids(building, [i.lamp_id for i in good if i and i.lamp_id])
+    if mode == "create":
+        for out, item in zip(outcomes, good, strict=True):
+            if item is not None and item.lamp_id in existing:
+                out.status = "error"
+                out.errors = [
+                    {
+                        "loc": ["lamp_id"],
+                        "msg": "lamp already exists (use mode=upsert)",
+                        "type": "already_exists",
+                    }
+                ]
+    bad = [out for out in outcomes if out.status == "error"]
+    if bad:
+        raise ImportRejected(
+            f"{len(bad)} of {len(outcomes)} rows are invalid; nothing was imported.",
+            rows=[dataclasses.asdict(out) for out in outcomes],
+        )
+    created = updated = 0
+    new_lamps: list[Lamp] = []
+    for out, item in zip(outcomes, good, strict=True):
+        assert item is not None and item.lamp_id is not None and item.spec is not None
+        level = levels[item.spec.level]
+        lamp = existing.get(item.lamp_id)
+        if lamp is None:
+            new_lamps.append(new_lamp(building, item.lamp_id, item.spec, level))
+            out.status = "created"
+            created += 1
+        else:
+            assign(lamp, item.spec, level)
+            out.status = "updated"
+            updated += 1
+    repo.add_many(new_lamps)
+    version = BuildingRepository(session).bump_lamp_db_version(building)
+    return ImportOutcome(created, updated, outcomes, version)

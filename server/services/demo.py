@@ -6,17 +6,14 @@ Chen calibration made from three synthetic references, so every algorithm can ru
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from sqlalchemy.orm import Session
 
 from server.api import schemas
 from server.buildings import service as buildings
-from server.buildings.schemas import LampCreate
+from server.buildings.domain import LampSpec
 from server.cameras import service as cameras
-from server.cameras.domain import camera_intrinsics
-from server.cameras.schemas import CameraCreate
+from server.cameras.domain import CameraSpec, camera_intrinsics
 from server.db.repositories import BuildingRepository, CameraRepository
 from server.positioning.projection import project_point
 from server.positioning.rotations import R_from_euler_deg
@@ -25,63 +22,72 @@ from server.services import calibration
 DEMO_BUILDING = "demo"
 DEMO_CAMERA = "demo-phone"
 
-CAMERA: dict[str, Any] = {
-    "camera_id": DEMO_CAMERA,
-    "width": 4160,
-    "height": 3120,
-    "fx": 3571.0,
-    "fy": 3571.0,
-    "cx": 2079.5,
-    "cy": 1559.5,
-    "distortion": [],
-    "row_time_s": 1.0e-5,
-    "exposure_s": 8.0e-5,
-    "rolling_axis": "rows",
-}
+CAMERA = CameraSpec(
+    width=4160,
+    height=3120,
+    fx=3571.0,
+    fy=3571.0,
+    cx=2079.5,
+    cy=1559.5,
+    row_time_s=1.0e-5,
+    exposure_s=8.0e-5,
+    rolling_axis="rows",
+)
 
-LAMPS = [
-    {
-        "lamp_id": "L-ITF-47",
-        "level": 0,
-        "position": {"x": 0.5, "y": 0.5, "z": 2.0},
-        "diameter_m": 0.14,
-        "lambertian_order": 1.0,
-        "optical_power_w": 20.0,
-        "modulation": {
-            "scheme": "itf",
-            "code": "47",
-            "unit_hz": 20000,
-            "wide_ratio": 3,
-            "quiet_units": 10,
+# The ITF lamp: beacon and Chen calibration, so every algorithm can run; the PWM lamp beside it.
+ITF_LAMP = "L-ITF-47"
+LAMPS = {
+    ITF_LAMP: LampSpec(
+        level=0,
+        x=0.5,
+        y=0.5,
+        z=2.0,
+        diameter_m=0.14,
+        lambertian_order=1.0,
+        optical_power_w=20.0,
+        modulation_scheme="itf",
+        itf_code="47",
+        itf_unit_hz=20000.0,
+        itf_wide_ratio=3,
+        itf_quiet_units=10,
+        beacon_dx=0.085,
+        beacon_dy=0.0,
+        beacon_diameter_m=0.012,
+        rss_model={
+            "form": "electrical",
+            "c": 7.6e-5,
+            "lambertian_order": 1.0,
+            "sigma_rel": None,
         },
-        "beacon": {"offset_m": {"x": 0.085, "y": 0.0}, "diameter_m": 0.012},
-        "rss_model": {"form": "electrical", "c": 7.6e-5, "lambertian_order": 1.0},
-    },
-    {
-        "lamp_id": "L-PWM-2000",
-        "level": 0,
-        "position": {"x": 2.5, "y": 0.5, "z": 2.0},
-        "diameter_m": 0.174,
-        "lambertian_order": 1.0,
-        "modulation": {"scheme": "pwm", "frequency_hz": 2000, "duty": 0.5},
-        "rss_model": {
+    ),
+    "L-PWM-2000": LampSpec(
+        level=0,
+        x=2.5,
+        y=0.5,
+        z=2.0,
+        diameter_m=0.174,
+        lambertian_order=1.0,
+        modulation_scheme="pwm",
+        pwm_frequency_hz=2000.0,
+        pwm_duty=0.5,
+        rss_model={
             "form": "optical",
             "a": 1.0e-3,
             "lambertian_order": 1.0,
             "receiver_exponent": 1.0,
+            "sigma_rel": None,
         },
-    },
-]
+    ),
+}
 
 
-def _reference(lamp: dict, receiver: np.ndarray, yaw_deg: float) -> dict:
+def _reference(lamp: LampSpec, receiver: np.ndarray, yaw_deg: float) -> dict:
     """Features of the ITF lamp and its beacon seen from a level camera at ``receiver``."""
-    intr = camera_intrinsics(**CAMERA)
+    intr = camera_intrinsics(**CAMERA.columns())
     R = R_from_euler_deg(yaw_deg, 0.0, 0.0)
-    p = lamp["position"]
-    centre = np.array([p["x"], p["y"], p["z"]])
-    off = lamp["beacon"]["offset_m"]
-    beacon = centre + np.array([off["x"], off["y"], 0.0])
+    centre = np.array([lamp.x, lamp.y, lamp.z])
+    assert lamp.beacon_dx is not None and lamp.beacon_dy is not None
+    beacon = centre + np.array([lamp.beacon_dx, lamp.beacon_dy, 0.0])
     return {
         "receiver_position": {
             "x": float(receiver[0]),
@@ -99,13 +105,11 @@ def seed_demo(session: Session) -> bool:
         return False
     b = buildings.create_building(session, DEMO_BUILDING, "OneLamp demo lab", None)
     buildings.create_level(session, b, 0, "G", 0.0)
-    for lamp in LAMPS:
-        # The seed lamps are held to the API's rules like any surveyed lamp.
-        body = LampCreate.model_validate(lamp)
-        buildings.create_lamp(session, b, body.lamp_id, body.spec())
+    for lamp_id, spec in LAMPS.items():
+        buildings.create_lamp(session, b, lamp_id, spec)
     if CameraRepository(session).get(DEMO_CAMERA) is None:
-        cameras.create_camera(session, DEMO_CAMERA, CameraCreate.model_validate(CAMERA).spec())
-    itf = LAMPS[0]
+        cameras.create_camera(session, DEMO_CAMERA, CAMERA)
+    itf = LAMPS[ITF_LAMP]
     refs = [
         _reference(itf, np.array([0.2, 0.3, 0.0]), 0.0),
         _reference(itf, np.array([0.8, 0.7, 0.0]), 0.0),
@@ -116,7 +120,7 @@ def seed_demo(session: Session) -> bool:
         schemas.CalibrationCreate.model_validate(
             {
                 "building_id": DEMO_BUILDING,
-                "lamp_id": itf["lamp_id"],
+                "lamp_id": ITF_LAMP,
                 "camera_id": DEMO_CAMERA,
                 "references": refs,
             }

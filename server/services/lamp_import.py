@@ -1,5 +1,6 @@
-"""Bulk lamp import and export: JSON list, CSV or GeoJSON; imports are validated row by row and
-written all-or-nothing.
+"""Bulk lamp import and export's wire formats: JSON list, CSV or GeoJSON, read into rows
+(:data:`RawRow`) and written from exported lamp bodies. The routes check each row against the
+lamp body; ``server/buildings/service.import_lamps`` writes them all or nothing.
 
 GeoJSON is a ``FeatureCollection`` of ``Point`` features, one a lamp: ``geometry`` is the
 lamp's position, ``properties`` the rest of its body (``id`` or ``properties.lamp_id`` names
@@ -17,19 +18,14 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
-from sqlalchemy.orm import Session
 
-from server.buildings import schemas
-from server.buildings import service as buildings
-from server.db.models import Building, Lamp
-from server.db.repositories import BuildingRepository, LampRepository, LevelRepository
-from server.errors import ImportRejected, PayloadTooLarge, ValidationFailed
+from server.db.models import Building
+from server.errors import PayloadTooLarge, ValidationFailed
 from server.positioning.georef import Georeference
-from server.services.georef import georeference_of
 
 CSV_COLUMNS = [
     "lamp_id",
@@ -165,7 +161,7 @@ def parse_csv(text: str, max_rows: int) -> list[dict[str, Any] | Exception]:
     return rows
 
 
-def _errors_of(exc: Exception) -> list[dict[str, Any]]:
+def row_errors(exc: Exception) -> list[dict[str, Any]]:
     if isinstance(exc, ValidationError):
         return [
             {
@@ -176,100 +172,6 @@ def _errors_of(exc: Exception) -> list[dict[str, Any]]:
             for e in exc.errors()
         ]
     return [{"loc": [], "msg": str(exc), "type": "value_error"}]
-
-
-def import_lamps(
-    session: Session,
-    building: Building,
-    rows: Sequence[dict[str, Any] | Wgs84Feature | Exception],
-    mode: Literal["create", "upsert"],
-) -> schemas.ImportReport:
-    """Validate every row first; write only when all rows are good."""
-    levels = LevelRepository(session).by_ordinal(building)
-    validated: list[schemas.LampCreate | None] = []
-    report: list[schemas.ImportRow] = []
-    seen: set[str] = set()
-    georeference = georeference_of(building.georeference)
-    for i, raw in enumerate(rows, start=1):
-        named = raw.body if isinstance(raw, Wgs84Feature) else raw
-        lamp_id = named.get("lamp_id") if isinstance(named, dict) else getattr(raw, "lamp_id", None)
-        lamp_id = lamp_id if isinstance(lamp_id, str) else None
-        if isinstance(raw, Wgs84Feature):
-            raw = raw.resolve(georeference, building.building_id)
-        errors: list[dict[str, Any]] = []
-        body = None
-        if isinstance(raw, Exception):
-            errors = _errors_of(raw)
-        else:
-            try:
-                body = schemas.LampCreate.model_validate(raw)
-            except ValidationError as exc:
-                errors = _errors_of(exc)
-        if body is not None:
-            if body.level not in levels:
-                errors.append(
-                    {
-                        "loc": ["level"],
-                        "msg": f"level {body.level} does not exist",
-                        "type": "unknown_level",
-                    }
-                )
-            if body.lamp_id in seen:
-                errors.append(
-                    {
-                        "loc": ["lamp_id"],
-                        "msg": "duplicate lamp_id in this import",
-                        "type": "duplicate",
-                    }
-                )
-            seen.add(body.lamp_id)
-        validated.append(body if not errors else None)
-        report.append(
-            schemas.ImportRow(
-                row=i, lamp_id=lamp_id, status="error" if errors else "ok", errors=errors
-            )
-        )
-
-    repo = LampRepository(session)
-    existing = repo.existing_ids(building, [b.lamp_id for b in validated if b is not None])
-    if mode == "create":
-        for row, body in zip(report, validated, strict=True):
-            if body is not None and body.lamp_id in existing:
-                row.status = "error"
-                row.errors = [
-                    {
-                        "loc": ["lamp_id"],
-                        "msg": "lamp already exists (use mode=upsert)",
-                        "type": "already_exists",
-                    }
-                ]
-
-    bad = [r for r in report if r.status == "error"]
-    if bad:
-        raise ImportRejected(
-            f"{len(bad)} of {len(report)} rows are invalid; nothing was imported.",
-            rows=[r.model_dump() for r in report],
-        )
-
-    created = updated = 0
-    new_lamps: list[Lamp] = []
-    for row, body in zip(report, validated, strict=True):
-        assert body is not None
-        spec, level = body.spec(), levels[body.level]
-        lamp = existing.get(body.lamp_id)
-        if lamp is None:
-            new_lamps.append(buildings.new_lamp(building, body.lamp_id, spec, level))
-            row.status = "created"
-            created += 1
-        else:
-            buildings.assign(lamp, spec, level)
-            row.status = "updated"
-            updated += 1
-    repo.add_many(new_lamps)
-    version = BuildingRepository(session).bump_lamp_db_version(building)
-    return schemas.ImportReport(
-        created=created, updated=updated, rows=report, lamp_db_version=version
-    )
 
 
 # --------------------------------------------------------------------------- GeoJSON import
@@ -309,6 +211,11 @@ class Wgs84Feature:
             )
         x, y, z = georeference.geodetic_to_local(np.array([self.lat, self.lon, self.alt]))
         return {**self.body, "position": {"x": float(x), "y": float(y), "z": float(z)}}
+
+
+# A row as read from the body: a lamp body to check, a WGS84 feature to place first, or why
+# the row is not a lamp body at all.
+RawRow = dict[str, Any] | Wgs84Feature | Exception
 
 
 def _local_frame(frame: Any) -> bool:
@@ -416,28 +323,25 @@ def body_to_csv_row(body: dict[str, Any]) -> dict[str, str]:
     return row
 
 
-def _exported(lamp: Lamp) -> dict[str, Any]:
-    return schemas.LampOut.model_validate(lamp).exported()
-
-
-def export_csv(lamps: Sequence[Lamp]) -> str:
+def export_csv(bodies: Sequence[dict[str, Any]]) -> str:
+    """Exported lamp bodies (``LampOut.exported``) as CSV, one row each."""
     out = io.StringIO()
     writer = csv.DictWriter(out, fieldnames=CSV_COLUMNS, lineterminator="\n")
     writer.writeheader()
-    for lamp in lamps:
-        writer.writerow(body_to_csv_row(_exported(lamp)))
+    for body in bodies:
+        writer.writerow(body_to_csv_row(body))
     return out.getvalue()
 
 
-def export_json(lamps: Sequence[Lamp]) -> str:
-    return json.dumps([_exported(lamp) for lamp in lamps], indent=2, allow_nan=False)
+def export_json(bodies: Sequence[dict[str, Any]]) -> str:
+    return json.dumps(list(bodies), indent=2, allow_nan=False)
 
 
 def export_geojson(
-    building: Building, lamps: Sequence[Lamp], georeference: Georeference | None
+    building: Building, bodies: Sequence[dict[str, Any]], georeference: Georeference | None
 ) -> str:
-    """Lamps as Point features: building frame, or WGS84 when ``georeference`` is given."""
-    bodies = [_exported(lamp) for lamp in lamps]
+    """Exported lamp bodies as Point features: building frame, or WGS84 when
+    ``georeference`` is given."""
     if bodies and georeference is not None:
         local = np.array([[b["position"][k] for k in "xyz"] for b in bodies])
         geodetic = georeference.local_to_geodetic(local)

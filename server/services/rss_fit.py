@@ -12,12 +12,10 @@ import math
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
 from server.api import survey_schemas as ss
-from server.api.schemas import Request
-from server.buildings.schemas import ElectricalRss, OpticalRss
+from server.buildings.domain import RSS_BOUNDS, RSS_SIGMA_REL_MAX
 from server.db.base import utcnow
 from server.db.models import Building, Lamp
 from server.db.repositories import BuildingRepository
@@ -101,30 +99,29 @@ def _evaluate(
 
 
 def model_body(model: RssModel, sigma_rel: float | None = None) -> dict[str, Any]:
-    """The lamp record's ``rss_model`` for a fitted model, validated like a lamp body.
+    """The lamp record's ``rss_model`` for a fitted model, held to a lamp body's bounds
+    (``server/buildings/domain.RSS_BOUNDS``).
 
     ``sigma_rel`` is the model's own relative error (the RMS log residual), which locate adds
     to each reading's so RSS-based fixes state an accuracy that covers reflections."""
+    raw: dict[str, Any] = {"form": model.form}
     if model.form == "optical":
-        raw: dict[str, Any] = {
-            "form": "optical",
-            "a": model.a,
-            "lambertian_order": model.lambertian_order,
-            "receiver_exponent": model.receiver_exponent,
-        }
-        cls: type[Request] = OpticalRss
+        raw.update(a=model.a, lambertian_order=model.lambertian_order)
+        raw["receiver_exponent"] = model.receiver_exponent
     else:
-        raw = {"form": "electrical", "c": model.c, "lambertian_order": model.lambertian_order}
-        cls = ElectricalRss
+        raw.update(c=model.c, lambertian_order=model.lambertian_order)
+    for name, value in list(raw.items())[1:]:
+        bound = RSS_BOUNDS[name]
+        if value is None or not (math.isfinite(value) and 0 < value <= bound):
+            raise ValidationFailed(
+                f"The fitted model {raw} is outside what a lamp record accepts: {name} must "
+                f"be in (0, {bound:g}]. Check the RSS units and the lamp's position."
+            )
+        raw[name] = float(value)
+    raw["sigma_rel"] = None
     if sigma_rel is not None and math.isfinite(sigma_rel):
-        raw["sigma_rel"] = min(float(sigma_rel), 10.0)
-    try:
-        return cls.model_validate(raw).model_dump()
-    except ValidationError as exc:
-        raise ValidationFailed(
-            f"The fitted model {raw} is outside what a lamp record accepts: "
-            f"{exc.errors()[0]['msg']}. Check the RSS units and the lamp's position."
-        ) from None
+        raw["sigma_rel"] = min(float(sigma_rel), RSS_SIGMA_REL_MAX)
+    return raw
 
 
 def fit_lamp_rss(

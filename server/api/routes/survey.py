@@ -18,6 +18,7 @@ from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
 from server.buildings import service as buildings
+from server.buildings.schemas import LampOut
 from server.db.repositories import LampRepository
 from server.errors import (
     Forbidden,
@@ -132,13 +133,14 @@ def export_lamps(
             errors=[{"loc": ["query", "crs"], "msg": "only with geojson", "type": "value_error"}],
         )
     lamps = LampRepository(session).all_for_building(b.id)
+    bodies = [LampOut.model_validate(lamp).exported() for lamp in lamps]
     if format == "csv":
-        content = lamp_import.export_csv(lamps)
+        content = lamp_import.export_csv(bodies)
     elif format == "json":
-        content = lamp_import.export_json(lamps)
+        content = lamp_import.export_json(bodies)
     else:
         geo = georef.require_georeference(b) if crs == "wgs84" else None
-        content = lamp_import.export_geojson(b, lamps, geo)
+        content = lamp_import.export_geojson(b, bodies, geo)
     # RFC 7946 section 4: GeoJSON coordinates are WGS84. A FeatureCollection in the building's
     # frame is plain JSON (docs/api.md#lamps), so no GeoJSON reader takes metres for degrees.
     local_features = format == "geojson" and crs == "local"
