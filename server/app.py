@@ -24,10 +24,8 @@ from server.api.routes import (
     audit,
     calibrations,
     camera_calibration,
-    cameras,
     frames,
     health,
-    keys,
     locate,
     row_time,
     survey,
@@ -35,6 +33,7 @@ from server.api.routes import (
 from server.api.routing import KeyFirstRoute, key_first
 from server.api.slow_clients import BodyDeadline
 from server.buildings import endpoints as buildings
+from server.cameras import endpoints as cameras
 from server.console import router as console_router
 from server.db.session import make_engine, make_session_factory
 from server.errors import (
@@ -44,10 +43,11 @@ from server.errors import (
     problem_response,
 )
 from server.floorplans import endpoints as floorplans
+from server.keys import endpoints as keys
+from server.keys.service import hash_secret
 from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
 from server.services.cache import LampCache
-from server.services.keys import hash_secret
 from server.settings import Settings, environment_names, unknown_variables
 from server.tracks import endpoints as tracks
 

@@ -1,56 +1,14 @@
-"""Records to API representations, and the ETag rules that go with them."""
+"""Reference observation and calibration records to their API representations (ETags and
+``If-Match``: ``server/api/conditional.py``)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from server.db.models import (
-    ApiKey,
     Calibration,
-    CameraProfile,
     ReferenceObservation,
 )
-from server.errors import PreconditionFailed, PreconditionRequired
-
-
-def etag(version: int) -> str:
-    return f'"{version}"'
-
-
-def check_if_match(if_match: str | None, version: int, what: str) -> None:
-    """Enforce ``If-Match`` on a write (RFC 9110 13.1.1), ``*`` being an explicit overwrite."""
-    if if_match is None:
-        raise PreconditionRequired(
-            f"Updating {what} needs an If-Match header with its ETag (or '*' to overwrite)."
-        )
-    tags = [t.strip() for t in if_match.split(",")]
-    if "*" in tags:
-        return
-    current = etag(version)
-    if not any(t.removeprefix("W/") == current for t in tags):
-        raise PreconditionFailed(
-            f"{what} has changed since it was read (its ETag is now {current}); "
-            "read it again and re-apply the change."
-        )
-
-
-def camera_view(c: CameraProfile) -> dict[str, Any]:
-    return {
-        "camera_id": c.camera_id,
-        "width": c.width,
-        "height": c.height,
-        "fx": c.fx,
-        "fy": c.fy,
-        "cx": c.cx,
-        "cy": c.cy,
-        "distortion": list(c.distortion or []),
-        "row_time_s": c.row_time_s,
-        "exposure_s": c.exposure_s,
-        "rolling_axis": c.rolling_axis,
-        "photodiode": c.photodiode,
-        "version": c.version,
-        "updated_at": c.updated_at,
-    }
 
 
 def reference_view(r: ReferenceObservation, building_id: str) -> dict[str, Any]:
@@ -92,15 +50,4 @@ def calibration_view(cal: Calibration, building_id: str) -> dict[str, Any]:
             else 0.0
         ),
         "created_at": cal.created_at,
-    }
-
-
-def key_view(k: ApiKey) -> dict[str, Any]:
-    return {
-        "key_id": k.key_id,
-        "name": k.name,
-        "scopes": list(k.scopes),
-        "buildings": None if k.buildings is None else list(k.buildings),
-        "created_at": k.created_at,
-        "revoked_at": k.revoked_at,
     }
