@@ -14,13 +14,15 @@ then read whole (uploads excepted: they are parsed as they stream), and only the
 request take its slot of the worker's bound on requests in flight
 (:func:`server.api.concurrency.admit`). An endpoint marked
 :func:`server.api.concurrency.cpu_bound` then takes a slot of its pool (503 past the pool's
-bound) before FastAPI validates anything. ``create_app`` includes
+bound) before FastAPI validates anything. A request that queued for those slots is dropped
+(499) if its client left meanwhile. ``create_app`` includes
 every router through :func:`key_first`, so a new route gets this without declaring anything.
 """
 
 from __future__ import annotations
 
 import inspect
+import time
 from collections.abc import Callable, Coroutine
 from typing import Any
 
@@ -37,6 +39,8 @@ from server.api.deps import (
     limit_public,
     screen_key,
 )
+from server.errors import ClientGone
+from server.observability.metrics import ABANDONED
 
 Handler = Callable[[Request], Coroutine[Any, Any, Response]]
 
@@ -60,6 +64,20 @@ def streamed_media(route: APIRoute) -> frozenset[str]:
     return frozenset(body.get("content", {})) - {"application/json"}
 
 
+#: A request that waited longer than this for its slots (seconds) is asked whether its client
+#: is still there before its work starts; one that did not wait is not asked (the hot path).
+QUEUED_S = 0.005
+
+
+async def _drop_if_left(request: Request, name: str, arrived: float) -> None:
+    """After a wait in the queues: a request whose client left meanwhile (a burst's clients
+    time out and retry) gets ``ClientGone`` (499) instead of its work, counted in
+    ``onelamp_abandoned_requests_total{path=<route name>, stage="before-work"}``."""
+    if time.monotonic() - arrived > QUEUED_S and await request.is_disconnected():
+        ABANDONED.labels(path=name, stage="before-work").inc()
+        raise ClientGone("The client left while the request queued; the request was dropped.")
+
+
 class KeyFirstRoute(APIRoute):
     """An ``APIRoute`` whose handler, when the route needs a key, screens the caller before
     FastAPI reads the body, and otherwise applies the per-address limit of keyless routes."""
@@ -77,6 +95,7 @@ class KeyFirstRoute(APIRoute):
         screens, pool_name = self.screens_key_first, self.cpu_pool
 
         streamed = streamed_media(self)
+        name = self.name
 
         async def guarded(request: Request) -> Response:
             # All raise the app's own errors (401, 429, 503), rendered as problem+json like any.
@@ -87,20 +106,26 @@ class KeyFirstRoute(APIRoute):
                 await authenticate_first(request, secret)
             else:
                 limit_public(request)
-            if media_type(request) not in streamed:
+            read = media_type(request) not in streamed
+            if read:
                 # The body first (Starlette keeps it for the handler), bounded in time by
                 # BodyDeadline; only then the worker's request slot: a slow body holds none.
                 # An upload takes its slot once read (server.api.uploads: parse_upload, read_whole).
                 if has_body(request):
                     await request.body()
+                arrived = time.monotonic()
                 await admit(request.state)
             if pool_name is None:
+                if read:
+                    await _drop_if_left(request, name, arrived)
                 return await handler(request)
             pools: CpuPools = request.app.state.cpu_pools
             # Queued at most the pool's own wait, or what is left of the request's budget.
             wait_s = max(pools.wait_s, queue_time_left(request.state))
             pool = await pools.acquire_async(pool_name, wait_s)
             try:
+                if read:
+                    await _drop_if_left(request, name, arrived)
                 return await handler(request)
             finally:
                 pool.release()

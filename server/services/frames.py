@@ -32,7 +32,7 @@ from server.errors import (
 from server.positioning.projection import undistort_observation
 from server.positioning.types import CameraIntrinsics, Ellipse, Observation
 from server.services import locate as locate_service
-from server.services.abandon import ClientPresent, abandon_if_gone, always_present
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present, during
 from server.services.association import (
     OPTION_WINDOW,
     Association,
@@ -315,10 +315,10 @@ def frame_features(
     ``locate_inputs_epoch`` as for /v1/locate (the building and camera reads are skipped while
     it holds, :func:`load_for_locate`). ``client_present`` says whether the client still waits
     for the answer; it is asked between the stages (before the decode, before the vision,
-    between the two turns of a turned frame), and a client that left gets ``ClientGone``
-    instead of the rest of the work (:mod:`server.services.abandon`). A stage that has
-    started runs to its end: the decode and the vision are bounded
-    (docs/api.md#request-bounds), not interruptible.
+    between the two turns of a turned frame, and inside the vision before each candidate
+    lamp), and a client that left gets ``ClientGone`` instead of the rest of the work
+    (:mod:`server.services.abandon`). The decode, one call into the codec, runs to its end:
+    it is bounded by bytes, pixels and scans (docs/api.md#request-bounds).
     """
     abandon_if_gone(client_present, "frame", "before-decode")
     snap, stored = load_for_locate(
@@ -347,6 +347,7 @@ def frame_features(
     turned = (w, h) == (camera.height, camera.width) and camera.width != camera.height
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
     t1 = time.perf_counter()
+    checkpoint = during(client_present, "frame", "during-vision")
     # Turned frames are read in the sensor grid (server.vision.turn); if nothing decodes the
     # likelier way, the other turn is tried.
     for n, (turn, sensor) in enumerate(sensor_views(grey, turned)):  # noqa: B007 - read after
@@ -359,6 +360,7 @@ def frame_features(
             rolling_axis=meta.rolling_axis,
             expected=_expected_signals(snap),
             row_time_sigma=ROW_TIME_SIGMA,
+            checkpoint=checkpoint,
         )
         del sensor
         if any(lamp.signal is not None for lamp in found.lamps):

@@ -9,7 +9,8 @@ identification tolerances); failing that, the single lamp in view when its signa
 be read. Its outline centre and its beacon become the reference's ``center_px`` and
 ``beacon_px``, stored exactly as the JSON form stores them
 (:func:`server.services.calibration.add_reference`). A frame in which the lamp, or its beacon,
-is not found is refused with ``422 undecodable-frame`` saying which.
+is not found is refused with ``422 undecodable-frame`` saying which. A client that leaves
+gets no further work, as on the frame route (:mod:`server.services.abandon`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from server.errors import (
     ValidationFailed,
 )
 from server.services import admin, calibration
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present, during
 from server.settings import Settings
 from server.vision import (
     ImageError,
@@ -130,7 +132,13 @@ def add_reference_from_frame(
     lamp: Lamp,
     meta: ReferenceFrameMeta,
     image: bytes,
+    *,
+    client_present: ClientPresent = always_present,
 ) -> ReferenceObservation:
+    """Measure ``lamp``'s reference in ``image`` and store it (see the module notes); a
+    client that has left (``client_present``) gets ``ClientGone`` before the decode, before
+    the vision, between the two turns and before each candidate lamp."""
+    abandon_if_gone(client_present, "reference", "before-decode")
     cam = admin.get_camera(session, meta.camera_id)
     if cam.row_time_s is None:
         raise ValidationFailed(
@@ -148,6 +156,7 @@ def add_reference_from_frame(
         )
     except ImageError as exc:
         raise _image_problem(exc) from None
+    abandon_if_gone(client_present, "reference", "before-vision")
     h, w = grey.shape
     turned = _frame_size(w, h, cam)
     # What the pipeline uses of the registered lamps: signals and beacon geometry.
@@ -159,9 +168,16 @@ def add_reference_from_frame(
     # storage first); if the lamp is not found that way, the other turn is tried.
     found: LampFeatures | None = None
     why = ""
-    for _turn, sensor in sensor_views(grey, turned):
+    checkpoint = during(client_present, "reference", "during-vision")
+    for n, (_turn, sensor) in enumerate(sensor_views(grey, turned)):
+        if n:
+            abandon_if_gone(client_present, "reference", "between-turns")
         features = extract_lamps(
-            sensor, row_time_s=cam.row_time_s, exposure_s=cam.exposure_s, expected=expected
+            sensor,
+            row_time_s=cam.row_time_s,
+            exposure_s=cam.exposure_s,
+            expected=expected,
+            checkpoint=checkpoint,
         )
         del sensor
         found, why = _pick(features.lamps, lamp, settings)

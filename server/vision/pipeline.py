@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -1046,6 +1046,10 @@ def _clean_up(
     return bright, rejected
 
 
+def _go_on() -> None:
+    """The checkpoint of a caller that never drops a frame."""
+
+
 # --------------------------------------------------------------------------- entry point
 
 
@@ -1061,6 +1065,7 @@ def extract_lamps(
     dim_ratio: float = 0.25,
     roi_stride: int | None = None,
     row_time_sigma: float = 0.01,
+    checkpoint: Callable[[], None] | None = None,
 ) -> FrameFeatures:
     """Find the lamps in a grey frame, fit their outlines and decode their signals.
 
@@ -1097,6 +1102,10 @@ def extract_lamps(
     row_time_sigma : float
         Relative uncertainty of ``row_time_s``: the nuisance range (three sigmas) within which
         each registered PWM frequency is fitted when a lamp is identified (:mod:`.pwm_model`).
+    checkpoint : callable, optional
+        Called before each candidate region is segmented and before each outline is
+        measured; whatever it raises ends the call (the caller's way to drop a frame whose
+        client has left, between candidates rather than after all of them).
 
     Returns
     -------
@@ -1151,7 +1160,9 @@ def extract_lamps(
     stripes = _StripeContext(exp, row_time_s, exposure_s, row_time_sigma, (w, h))
     lamps: list[LampFeatures] = []
     shape_ms = signal_ms = 0.0
+    step = checkpoint or _go_on
     for roi in ranked:
+        step()
         ts = time.perf_counter()
         view = _RoiView(grey, roi, axis == "columns")
         shapes, rej = _find_shapes(view, gap)
@@ -1165,6 +1176,7 @@ def extract_lamps(
                 if "candidates-over-budget" not in flags:
                     flags.append("candidates-over-budget")
                 continue
+            step()
             lamps.append(_measure_lamp(view, sh, ii, stripes))
         signal_ms += (time.perf_counter() - ts) * 1e3
 

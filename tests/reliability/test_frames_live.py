@@ -207,3 +207,106 @@ def test_a_calibration_whose_client_left_reads_no_further_image(
         assert r.status_code == 499 and "before image" in r.json()["detail"], r.text
         assert calls == [1]  # the first view only
         assert f'path="{route}",stage="before-image"' in c.get("/metrics").text
+
+
+def _discs(n: int = 5) -> bytes:
+    """A frame at the lab camera's size with ``n`` bright unmodulated discs: ``n`` candidate
+    lamps, each measured by the vision."""
+    import cv2
+    import numpy as np
+
+    grey = np.full((CAMERA["height"], CAMERA["width"]), 20, np.uint8)
+    for i in range(n):
+        cv2.circle(grey, (500 + 700 * i, 1500), 120, 230, -1)
+    ok, data = cv2.imencode(".jpg", grey)
+    assert ok
+    return data.tobytes()
+
+
+def test_a_client_that_leaves_during_the_vision_gets_no_further_candidate(
+    sqlite_url: str, monkeypatch
+) -> None:
+    # Issue 13: a started vision stage ran to its end (every candidate measured) for a client
+    # that had left; it now asks before each candidate.
+    from server.vision import pipeline
+    from tests.api.bodies import make_lab
+    from tests.reliability.helpers import app_client, migrate
+
+    # There before the decode, before the vision, for the first region and its outline.
+    answers = iter([True, True, True, True] + [False] * 50)
+    monkeypatch.setattr(
+        "server.api.routes.frames.client_present", lambda request: lambda: next(answers)
+    )
+    monkeypatch.setattr("server.services.abandon.CHECK_EVERY_S", 0.0)
+    measured: list[int] = []
+    measure = pipeline._measure_lamp
+
+    def counted(*a, **k):
+        measured.append(1)
+        return measure(*a, **k)
+
+    monkeypatch.setattr(pipeline, "_measure_lamp", counted)
+    migrate(sqlite_url)
+    with app_client(sqlite_url) as c:
+        make_lab(c)
+        r = c.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", _discs(5), "image/jpeg")},
+            data={"meta": json.dumps(META)},
+        )
+        assert r.status_code == 499 and "during vision" in r.json()["detail"], r.text
+        assert measured == [1]  # of five candidates, the first only
+        assert 'path="frame",stage="during-vision"' in c.get("/metrics").text
+
+
+def test_the_checkpoint_asks_at_most_every_interval(monkeypatch) -> None:
+    from server.services import abandon
+
+    asked: list[int] = []
+
+    def present() -> bool:
+        asked.append(1)
+        return True
+
+    clock = iter([0.0, 0.001, 0.002, 0.5, 0.501])
+    monkeypatch.setattr(abandon.time, "monotonic", lambda: next(clock))
+    check = abandon.during(present, "frame", "during-vision")
+    for _ in range(5):
+        check()
+    assert len(asked) == 2  # at 0 and at 0.5 s
+    assert abandon.during(abandon.always_present, "frame", "x") is abandon._nothing
+
+
+@pytest.mark.parametrize("gone_at", ["before-vision", "during-vision"])
+def test_a_reference_from_a_frame_whose_client_left_gets_no_further_work(
+    sqlite_url: str, monkeypatch, gone_at: str
+) -> None:
+    # Issue 13: the reference-from-frame route did not ask at all.
+    from server.vision import pipeline
+    from tests.api.bodies import ITF_LAMP, make_lab
+    from tests.reliability.helpers import app_client, migrate
+
+    there = 1 if gone_at == "before-vision" else 3  # before-decode [, before-vision, region]
+    answers = iter([True] * there + [False] * 50)
+    monkeypatch.setattr(
+        "server.api.routes.calibrations.client_present", lambda request: lambda: next(answers)
+    )
+    monkeypatch.setattr("server.services.abandon.CHECK_EVERY_S", 0.0)
+    measured: list[int] = []
+    monkeypatch.setattr(pipeline, "_measure_lamp", lambda *a, **k: measured.append(1))
+    migrate(sqlite_url)
+    with app_client(sqlite_url) as c:
+        make_lab(c)
+        meta = {
+            "camera_id": CAMERA["camera_id"],
+            "receiver_position": {"x": 1.0, "y": 1.0, "z": 0.0},
+        }
+        r = c.post(
+            f"/v1/buildings/lab/lamps/{ITF_LAMP['lamp_id']}/references",
+            files={"image": ("f.jpg", _discs(3), "image/jpeg")},
+            data={"meta": json.dumps(meta)},
+        )
+        assert r.status_code == 499, r.text
+        assert gone_at.replace("-", " ") in r.json()["detail"]
+        assert measured == []
+        assert f'path="reference",stage="{gone_at}"' in c.get("/metrics").text

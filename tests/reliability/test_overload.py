@@ -350,3 +350,68 @@ def test_the_cpu_pool_queue_uses_what_is_left_of_the_request_budget(url: str, mo
                 200,
                 200,
             ]
+
+
+def test_a_locate_whose_client_left_while_it_queued_is_not_solved(url: str, monkeypatch) -> None:
+    # Issue 13: /v1/locate did not ask whether its client was still there; a burst's queued
+    # requests were solved for clients that had timed out.
+    import asyncio
+    import json
+
+    solved: list[int] = []
+    original = locate_service.locate
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        solved.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(locate_service, "locate", counted)
+    with app_client(url, cpu_concurrency={"locate": 1}) as c:
+        make_lab(c)
+        raw = json.dumps(locate_body()).encode()
+        headers = [
+            (b"host", b"t"),
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(raw)).encode()),
+            (b"x-api-key", c.headers["X-API-Key"].encode()),
+        ]
+
+        async def send_and_leave() -> list[dict[str, Any]]:
+            """The body, then the client is gone (what the server sees once it has left)."""
+            messages = iter([{"type": "http.request", "body": raw, "more_body": False}])
+            sent: list[dict[str, Any]] = []
+
+            async def receive() -> dict[str, Any]:
+                return next(messages, {"type": "http.disconnect"})
+
+            async def send(message: dict[str, Any]) -> None:
+                sent.append(message)
+
+            scope = {
+                "type": "http",
+                "asgi": {"version": "3.0"},
+                "http_version": "1.1",
+                "method": "POST",
+                "scheme": "http",
+                "path": "/v1/locate",
+                "raw_path": b"/v1/locate",
+                "root_path": "",
+                "query_string": b"",
+                "headers": headers,
+                "client": ("127.0.0.1", 50000),
+                "server": ("t", 80),
+            }
+            await c.app(scope, receive, send)
+            return sent
+
+        pool = c.app.state.cpu_pools.pool("locate")
+        assert pool.try_acquire()  # the pool is busy: the request queues
+        threading.Timer(0.2, pool.release).start()
+        sent = asyncio.run(send_and_leave())
+        start = next(m for m in sent if m["type"] == "http.response.start")
+        assert start["status"] == 499, sent
+        assert solved == []
+        assert 'path="locate",stage="before-work"' in c.get("/metrics").text
+        # A client that stays is served as before.
+        assert c.post("/v1/locate", json=locate_body()).status_code == 200
+        assert solved == [1]

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Depends, Query, Request, status
 
 from server.api import schemas
 from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
+from server.api.observe import client_present
 from server.api.policy import JSON_OR_MULTIPART, route_policy
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
 from server.buildings import service as buildings
@@ -59,10 +60,17 @@ def add_reference(
         ref = calibration.add_reference(session, b, lamp, upload.features)
     else:
         assert upload.meta is not None and upload.image is not None
-        # The frame's decode holds a "calibration" slot, as the camera calibrations do.
+        # The frame's decode holds a "calibration" slot, as the camera calibrations do; a
+        # client that left while it queued, or between stages, gets no more work (499).
         with request.app.state.cpu_pools.slot("calibration"):
             ref = reference_frames.add_reference_from_frame(
-                session, settings, b, lamp, upload.meta, upload.image
+                session,
+                settings,
+                b,
+                lamp,
+                upload.meta,
+                upload.image,
+                client_present=client_present(request),
             )
     return reference_view(ref, building_id)
 
