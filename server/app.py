@@ -106,6 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = make_engine(settings.resolved_database_url, settings)
         app.state.engine = engine
         app.state.session_factory = make_session_factory(engine)
+        operations.start(app)
         try:
             yield
         finally:

@@ -19,6 +19,7 @@ from server.api.ratelimit import RateLimiter
 from server.api.routes import metrics as metrics_routes
 from server.api.routes import ping, privacy
 from server.observability.logs import register_secret
+from server.services.fix_spool import FixSpool
 from server.services.fixlog import FixBacklog, PolicyCache, use_device_key
 from server.services.idempotency import MAX_KEY_LENGTH
 from server.services.resilience import Fallbacks
@@ -43,10 +44,27 @@ def install_state(app: FastAPI, settings: Settings) -> None:
     app.state.request_slots = RequestSlots(settings)
     app.state.fallbacks = Fallbacks(settings.db_outage_grace_s)
     app.state.fix_policies = PolicyCache()
-    app.state.fix_backlog = FixBacklog(settings.fix_log_backlog)
     use_device_key(settings)
+    app.state.fix_backlog = FixBacklog(settings.fix_log_backlog)
     if settings.admin_key is not None:
         register_secret(settings.admin_key.get_secret_value())
+
+
+def start(app: FastAPI) -> None:
+    """At start-up: the worker's outage backlog is spooled in the data directory, and takes
+    over what stopped workers of this database left there (server/services/fix_spool.py)."""
+    settings: Settings = app.state.settings
+    backlog: FixBacklog = app.state.fix_backlog
+    if backlog.capacity == 0:
+        return
+    backlog.spool = FixSpool(settings.data_dir, settings.resolved_database_url)
+    recovered = backlog.recover()
+    if recovered:
+        log.warning(
+            "fix log: took over %d fix(es) a stopped worker held from a database outage; "
+            "they are written once fixes are logged again",
+            recovered,
+        )
 
 
 def routers(settings: Settings) -> list[Any]:
@@ -61,8 +79,15 @@ def shutdown(app: FastAPI) -> None:
     if limiter is not None:
         limiter.close()
     backlog = getattr(app.state, "fix_backlog", None)
-    if backlog is not None and backlog.abandon():
-        log.warning("fix log: stopped holding fixes answered during a database outage (lost)")
+    if backlog is not None and (left := backlog.abandon()):
+        if backlog.spool is not None:
+            log.warning(
+                "fix log: %d fix(es) from a database outage left in %s for the next start",
+                left,
+                backlog.spool.path,
+            )
+        else:
+            log.warning("fix log: stopped holding fixes answered during a database outage (lost)")
 
 
 _RETRY_AFTER = {

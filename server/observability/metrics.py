@@ -83,8 +83,14 @@ DB_UNAVAILABLE = Counter(
 FIX_LOG_LOST = Counter(
     "onelamp_fix_log_lost",
     "Fixes of buildings that may log them that never reached the fix log: the worker's outage "
-    "backlog was full, it shut down holding them, or the write failed.",
+    "backlog was full, it shut down holding them without a spool, the write failed, or a "
+    "spooled line could not be read.",
     ["reason"],
+)
+FIX_LOG_RECOVERED = Counter(
+    "onelamp_fix_log_recovered",
+    "Held fixes a worker took over at start-up from the outage spool of a worker that had "
+    "stopped or crashed (server/services/fix_spool.py).",
 )
 ABANDONED = Counter(
     "onelamp_abandoned_requests",

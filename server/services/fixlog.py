@@ -27,13 +27,15 @@ written without its frame (a worker does not hold megabytes per fix in memory).
 **During a database outage** the locate routes answer from the cache (docs/api.md#database-outages)
 and the policy cannot be read: such fixes are held in the worker's :class:`FixBacklog` and
 written, with the time they were answered, once the database answers again; what cannot be
-held is counted as lost (``onelamp_fix_log_lost_total``).
+held is counted as lost (``onelamp_fix_log_lost_total``); what a worker held when it stopped
+or crashed is taken over from its spool by the next to start (:mod:`server.services.fix_spool`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import hmac
+import logging
 import threading
 import time
 from collections import deque
@@ -51,8 +53,11 @@ from server.db.ops_models import BuildingPrivacy, FixFrame, FixRecord
 from server.db.ops_repositories import FixLogRepository, PrivacyRepository, building_pk_of
 from server.device_key import resolve_device_key
 from server.errors import NotFound
-from server.observability.metrics import FIX_LOG_LOST
+from server.observability.metrics import FIX_LOG_LOST, FIX_LOG_RECOVERED
+from server.services.fix_spool import FixSpool
 from server.settings import Settings
+
+log = logging.getLogger("onelamp.fixlog")
 
 DEVICE_ID_PATTERN = r"^[A-Za-z0-9._:-]{1,64}$"
 PURGE_EVERY_S = 60.0
@@ -265,6 +270,69 @@ class PendingFix:
     result: dict[str, Any] | None
     created_at: datetime
     frame: bytes | None = None  # the uploaded frame (frame path), kept if the building asks
+    # Set on a fix held through an outage: ``body`` and ``result`` are already summarised
+    # and the device is its stored pseudonym (``device_hash``); the id itself is not kept.
+    summarised: bool = False
+    device_hash: str | None = None
+
+    def held(self) -> PendingFix:
+        """The fix as a backlog holds it: summarised, pseudonymised, without its frame."""
+        if self.summarised:
+            return self
+        return replace(
+            self,
+            body=inputs_summary(self.body),
+            result=result_summary(self.result) if self.result is not None else None,
+            device_id=None,
+            device_hash=device_hash(self.device_id) if self.device_id else None,
+            frame=None,
+            summarised=True,
+        )
+
+    def as_json(self) -> dict[str, Any]:
+        """The held fix as JSON (:mod:`server.services.fix_spool`)."""
+        fix = self.held()
+        return {
+            "building_id": fix.building_id,
+            "lamp_db_version": fix.lamp_db_version,
+            "request_id": fix.request_id,
+            "device_hash": fix.device_hash,
+            "key_id": fix.key_id,
+            "path": fix.path,
+            "outcome": fix.outcome,
+            "algorithm": fix.algorithm,
+            "body": fix.body,
+            "result": fix.result,
+            "created_at": fix.created_at.isoformat(),
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> PendingFix:
+        return cls(
+            building_id=str(data["building_id"]),
+            lamp_db_version=str(data["lamp_db_version"]),
+            request_id=str(data["request_id"]),
+            device_id=None,
+            key_id=data.get("key_id"),
+            path=str(data["path"]),
+            outcome=str(data["outcome"]),
+            algorithm=data.get("algorithm"),
+            body=dict(data["body"]),
+            result=data.get("result"),
+            created_at=datetime.fromisoformat(data["created_at"]),
+            summarised=True,
+            device_hash=data.get("device_hash"),
+        )
+
+    def stored_device_hash(self) -> str | None:
+        if self.summarised:
+            return self.device_hash
+        return device_hash(self.device_id) if self.device_id else None
+
+    def stored_result(self) -> dict[str, Any] | None:
+        if self.summarised or self.result is None:
+            return self.result
+        return result_summary(self.result)
 
 
 def frame_media_type(data: bytes) -> str:
@@ -302,13 +370,13 @@ def record_fix(
                 building_pk=policy.building_pk,
                 request_id=fix.request_id[:64],
                 created_at=fix.created_at,
-                device_hash=device_hash(fix.device_id) if fix.device_id else None,
+                device_hash=fix.stored_device_hash(),
                 key_id=fix.key_id,
                 path=fix.path,
                 outcome=fix.outcome[:40],
                 algorithm=fix.algorithm,
                 inputs=inputs_summary(fix.body),
-                result=result_summary(fix.result) if fix.result is not None else None,
+                result=fix.stored_result(),
                 lamp_db_version=fix.lamp_db_version,
             )
         )
@@ -326,17 +394,24 @@ class FixBacklog:
     """Per worker: fixes answered from the cache while the database was away, written once
     it answers again (oldest first, a few per request so no one request pays for the whole
     outage). At most ``capacity`` are held; past that a fix is dropped and counted in
-    ``onelamp_fix_log_lost_total{reason="backlog-full"}``, as are those a worker still holds
-    when it stops (``shutdown``) and one whose write failed :data:`MAX_FAILURES` times
-    (``write-failed``): a fix log is then incomplete, never silently.
+    ``onelamp_fix_log_lost_total{reason="backlog-full"}``, as is one whose write failed
+    :data:`MAX_FAILURES` times (``write-failed``): a fix log is then incomplete, never
+    silently.
+
+    With a ``spool`` (:mod:`server.services.fix_spool`) the backlog is mirrored on disk: what
+    a worker holds when it stops or dies is taken over by the next one to start
+    (:meth:`recover`); without one, what it holds at shutdown is counted lost (``shutdown``).
     """
 
     DRAIN_PER_REQUEST = 32
     MAX_FAILURES = 3
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, spool: FixSpool | None = None) -> None:
         self.capacity = capacity
-        self._held: deque[tuple[PendingFix, int]] = deque()  # (fix, failed writes)
+        self.spool = spool
+        self._held: deque[tuple[PendingFix, int, int]] = deque()  # (fix, failed writes, seq)
+        self._seq = 0
+        self._writing = 0  # fixes taken out by drain() and not yet finished
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
@@ -346,10 +421,33 @@ class FixBacklog:
         """Keep ``fix`` for later; False (and counted lost) when the backlog is full."""
         with self._lock:
             if len(self._held) < self.capacity:
-                self._held.append((replace(fix, frame=None), 0))
+                kept = fix.held()
+                self._seq += 1
+                self._spool_add(self._seq, kept)
+                self._held.append((kept, 0, self._seq))
                 return True
         FIX_LOG_LOST.labels(reason="backlog-full").inc()
         return False
+
+    def _spool_add(self, seq: int, fix: PendingFix) -> None:
+        if self.spool is None:
+            return
+        try:
+            self.spool.add(seq, fix.as_json())
+        except OSError as err:  # a read-only or full data directory: memory only from now
+            log.warning("fix log: cannot spool held fixes (%s); they stay in memory", err)
+            self.spool = None
+
+    def _finished(self, seq: int | None) -> None:
+        """A fix taken by drain() was written or dropped (``seq``), or put back (None)."""
+        with self._lock:
+            self._writing -= 1
+            if self.spool is None or seq is None:
+                return
+            if self._held or self._writing:
+                self.spool.done(seq)
+            else:
+                self.spool.clear()
 
     def drain(self, write: Callable[[PendingFix], object]) -> int:
         """Write up to :data:`DRAIN_PER_REQUEST` held fixes with ``write``; how many went.
@@ -362,24 +460,52 @@ class FixBacklog:
             with self._lock:
                 if not self._held:
                     break
-                fix, failures = self._held.popleft()
+                fix, failures, seq = self._held.popleft()
+                self._writing += 1
             try:
                 write(fix)
             except Exception:
                 if failures + 1 >= self.MAX_FAILURES:
                     FIX_LOG_LOST.labels(reason="write-failed").inc()
+                    self._finished(seq)
                 else:
                     with self._lock:
-                        self._held.appendleft((fix, failures + 1))
+                        self._held.appendleft((fix, failures + 1, seq))
+                    self._finished(None)
                 raise
+            self._finished(seq)
             done += 1
         return done
 
+    def recover(self) -> int:
+        """At start-up: hold what the spools of this database's stopped workers still held
+        (counted in ``onelamp_fix_log_recovered_total``); how many."""
+        if self.spool is None:
+            return 0
+        recovered = 0
+        for fixes, unreadable in self.spool.orphans():
+            if unreadable:
+                FIX_LOG_LOST.labels(reason="spool-unreadable").inc(unreadable)
+            for data in fixes:
+                try:
+                    fix = PendingFix.from_json(data)
+                except (KeyError, TypeError, ValueError):
+                    FIX_LOG_LOST.labels(reason="spool-unreadable").inc()
+                    continue
+                if self.hold(fix):
+                    recovered += 1
+        FIX_LOG_RECOVERED.inc(recovered)
+        return recovered
+
     def abandon(self) -> int:
-        """At shutdown: count what is still held as lost; how many."""
+        """At shutdown: what is still held is left in the spool for the next worker, or,
+        without one, counted as lost; how many."""
         with self._lock:
             left = len(self._held)
             self._held.clear()
+            if self.spool is not None:
+                self.spool.close(keep=left > 0)
+                return left
         if left:
             FIX_LOG_LOST.labels(reason="shutdown").inc(left)
         return left

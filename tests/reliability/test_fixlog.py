@@ -306,3 +306,114 @@ def test_the_outage_backlog_is_bounded_ordered_and_counts_what_it_loses() -> Non
         assert len(backlog) == (2 if attempt < FixBacklog.MAX_FAILURES - 1 else 1)
     assert _lost("write-failed") == failed + 1
     assert backlog.abandon() == 1 and _lost("shutdown") == stopped + 1
+
+
+_CRASHING_WORKER = """
+import os, signal, sys
+from pathlib import Path
+from datetime import datetime
+from server.services.fix_spool import FixSpool
+from server.services.fixlog import FixBacklog, PendingFix, use_device_key
+from server.settings import Settings
+
+data, url = Path(sys.argv[1]), sys.argv[2]
+use_device_key(Settings(data_dir=data, device_id_key=sys.argv[3]))
+backlog = FixBacklog(10, FixSpool(data, url))
+for n in range(3):
+    backlog.hold(PendingFix(
+        building_id="lab", lamp_db_version="v1", request_id=f"held-{n}", device_id="phone-7",
+        key_id=None, path="features", outcome="no-fix", algorithm=None,
+        body={"building_id": "lab"}, result=None,
+        created_at=datetime.fromisoformat(sys.argv[4]),
+    ))
+written = []
+backlog.DRAIN_PER_REQUEST = 1
+backlog.drain(lambda fix: written.append(fix.request_id))  # held-0 reached the log
+assert written == ["held-0"], written
+os.kill(os.getpid(), signal.SIGKILL)  # a crash: no shutdown, no flush beyond the kernel's
+"""
+
+
+def _recovered() -> float:
+    from server.observability.metrics import FIX_LOG_RECOVERED
+
+    return float(FIX_LOG_RECOVERED._value.get())
+
+
+def test_fixes_a_crashed_worker_held_are_written_by_the_next_worker(
+    sqlite_url: str, tmp_path: Path
+) -> None:
+    # Issue 13: the outage backlog lived only in memory; a worker that crashed holding fixes
+    # lost them uncounted. Its spool is taken over by the next worker of the database.
+    import signal
+    import subprocess
+    import sys
+    from datetime import UTC, datetime, timedelta
+
+    migrate(sqlite_url)
+    data = tmp_path / "data"
+    answered = datetime.now(UTC).replace(microsecond=0) - timedelta(minutes=5)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _CRASHING_WORKER,
+            str(data),
+            sqlite_url,
+            DEVICE_KEY,
+            answered.isoformat(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == -signal.SIGKILL, done.stderr
+    (spool,) = (data / "fix-backlog").iterdir()
+    assert stat.S_IMODE(spool.stat().st_mode) == 0o600
+    assert "phone-7" not in spool.read_text()  # the pseudonym only
+    # Another database's worker leaves the spool alone.
+    with app_client(f"sqlite:///{tmp_path / 'other.sqlite3'}", data_dir=data):
+        pass
+    migrate(f"sqlite:///{tmp_path / 'other.sqlite3'}")
+    assert spool.exists()
+    before = _recovered()
+    with app_client(sqlite_url, data_dir=data, device_id_key=DEVICE_KEY) as c:
+        assert _recovered() == before + 2 and len(c.app.state.fix_backlog) == 2
+        assert not spool.exists()
+        _opt_in(c)
+        assert c.post("/v1/locate", json=locate_body()).status_code == 200
+        rows = _sql(
+            sqlite_url, "SELECT request_id, device_hash, created_at FROM fix_log ORDER BY id"
+        )
+        assert [r[0] for r in rows[:2]] == ["held-1", "held-2"] and len(rows) == 3
+        assert rows[0][1] == _keyed(DEVICE_KEY, "phone-7")
+        assert str(rows[0][2]).startswith(answered.strftime("%Y-%m-%d %H:%M:%S"))
+        assert len(c.app.state.fix_backlog) == 0
+    assert list((data / "fix-backlog").iterdir()) == []  # emptied, then removed at shutdown
+
+
+def test_a_spool_line_cut_by_a_crash_is_counted_lost_and_a_live_spool_is_left_alone(
+    tmp_path: Path,
+) -> None:
+    from server.services.fix_spool import FixSpool
+    from server.services.fixlog import FixBacklog
+
+    url = "sqlite:///x"
+    live = FixBacklog(5, FixSpool(tmp_path, url))
+    assert live.hold(_pending(1))
+    other = FixBacklog(5, FixSpool(tmp_path, url))
+    assert other.recover() == 0  # its worker holds the lock: not an orphan
+    assert live.spool is not None
+    path = live.spool.path
+    live.spool.close(keep=True)  # the worker is gone, its file stays
+    with path.open("a") as f:
+        f.write('{"seq": 2, "fix": {"build')  # the line a crash cut short
+    unreadable = _lost("spool-unreadable")
+    assert other.recover() == 1 and _lost("spool-unreadable") == unreadable + 1
+    # A clean shutdown leaves what it holds for the next start, not counted lost.
+    stopped = _lost("shutdown")
+    assert other.abandon() == 1 and _lost("shutdown") == stopped
+    last = FixBacklog(5, FixSpool(tmp_path, url))
+    assert last.recover() == 1
+    written: list[str] = []
+    assert last.drain(lambda fix: written.append(fix.request_id)) == 1 and written == ["r1"]
