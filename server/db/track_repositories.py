@@ -60,9 +60,12 @@ class TrackRepository:
     def delete(self, track_id: str) -> bool:
         return self._delete(TrackRecord.id == track_id) > 0
 
-    def delete_device(self, device_hash: str, building_ids: Collection[str] | None) -> int:
-        """Delete a device's tracks and their epochs: in the buildings named, or everywhere."""
-        cond = [TrackRecord.device_hash == device_hash]
+    def delete_device(
+        self, device_hashes: Collection[str], building_ids: Collection[str] | None
+    ) -> int:
+        """Delete a device's tracks (any of its pseudonyms) and their epochs: in the buildings
+        named, or everywhere."""
+        cond = [TrackRecord.device_hash.in_(sorted(device_hashes))]
         if building_ids is not None:
             cond.append(TrackRecord.building_id.in_(sorted(building_ids)))
         return self._delete(*cond)

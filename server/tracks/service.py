@@ -41,7 +41,7 @@ from server.positioning.types import CameraIntrinsics
 from server.services import fixlog
 from server.services import frames as frame_path
 from server.services.cache import BuildingSnapshot, LampCache
-from server.services.fixlog import device_hash
+from server.services.fixlog import device_hash, device_hashes
 from server.services.identify import Tolerances, identify, load_for_locate
 from server.services.locate import input_sigmas, observation_model, orientation_matrix
 from server.settings import Settings
@@ -425,8 +425,10 @@ def delete_track(session: Session, track_id: str) -> None:
 
 def erase_device(session: Session, device_id: str, building_ids: Collection[str] | None) -> int:
     """Delete every track opened with ``device_id`` (in ``building_ids`` when given, a
-    building-scoped key's reach); how many (docs/api.md#privacy-and-fix-log)."""
-    return TrackRepository(session).delete_device(device_hash(device_id), building_ids)
+    building-scoped key's reach), under either pseudonym a track may carry: the keyed one, or
+    the plain SHA-256 of tracks opened before pseudonyms were keyed (as the fix log's rows,
+    :func:`server.services.fixlog.device_hashes`); how many (docs/api.md#privacy-and-fix-log)."""
+    return TrackRepository(session).delete_device(device_hashes(device_id), building_ids)
 
 
 __all__ = [

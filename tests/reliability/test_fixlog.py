@@ -213,6 +213,32 @@ def test_device_pseudonyms_are_keyed_and_old_plain_hashes_still_erased(url: str)
         ]
 
 
+def test_a_track_opened_before_pseudonyms_were_keyed_is_erased_with_its_device(
+    url: str,
+) -> None:
+    # Issue 13: tracks were erased by the keyed pseudonym only, so one stored with the plain
+    # SHA-256 (opened before the key) outlived its device's erasure; the fix log's rule now
+    # holds for tracks too.
+    from tests.api.bodies import CAMERA
+
+    with app_client(url, device_id_key=DEVICE_KEY) as c:
+        make_lab(c)
+        body = {"building_id": "lab", "camera_id": CAMERA["camera_id"], "device_id": "phone-0001"}
+        for _ in range(2):
+            assert c.post("/v1/tracks", json=body).status_code == 201
+        plain = hashlib.sha256(b"phone-0001").hexdigest()
+        _sql(
+            url,
+            "UPDATE tracks SET device_hash = :h WHERE id = (SELECT min(id) FROM tracks)",
+            h=plain,
+        )
+        hashes = sorted(row[0] for row in _sql(url, "SELECT device_hash FROM tracks"))
+        assert hashes == sorted([plain, _keyed(DEVICE_KEY, "phone-0001")])
+        r = c.delete("/v1/devices/phone-0001/fixes")
+        assert r.status_code == 200 and r.json()["tracks_deleted"] == 2, r.text
+        assert _sql(url, "SELECT count(*) FROM tracks")[0][0] == 0
+
+
 def test_without_a_setting_the_device_key_is_generated_once_in_the_data_dir(
     url: str, tmp_path: Path
 ) -> None:
