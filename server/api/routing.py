@@ -106,14 +106,17 @@ class KeyFirstRoute(APIRoute):
                 await authenticate_first(request, secret)
             else:
                 limit_public(request)
-            read = media_type(request) not in streamed
-            if read:
+            # Whether the whole body is read here: then the connection's next message can only
+            # be its end, and asking for it cannot eat the body (see _drop_if_left).
+            read = False
+            arrived = 0.0
+            if media_type(request) not in streamed:
                 # The body first (Starlette keeps it for the handler), bounded in time by
                 # BodyDeadline; only then the worker's request slot: a slow body holds none.
                 # An upload takes its slot once read (server.api.uploads: parse_upload, read_whole).
                 if has_body(request):
                     await request.body()
-                arrived = time.monotonic()
+                    read, arrived = True, time.monotonic()
                 await admit(request.state)
             if pool_name is None:
                 if read:
