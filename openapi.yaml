@@ -4966,6 +4966,307 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+  /v1/buildings/{building_id}/reports:
+    post:
+      tags:
+      - evaluation reports
+      summary: Publish an evaluation report (onelamp eval's report.json and its results)
+      description: Stores `report` (report.json as written) and `results` (results.jsonl's lines; only
+        each frame's truth and estimates are kept) for the building's console. The body is held to `max_report_bytes`,
+        and a building keeps at most `max_reports_per_building` reports (409 past it).
+      operationId: publishReport
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: 'Makes a retried POST safe: the first answer is stored and replayed (Idempotent-Replayed:
+          true) for the same key and request; the same key with another request is 422.'
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 255
+          pattern: ^[ -~]+$
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/EvalReportIn'
+      responses:
+        '201':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EvalReportSummary'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: Conflict
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Request body too large
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Unsupported media type
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '400':
+          description: The body could not be parsed
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+    get:
+      tags:
+      - evaluation reports
+      summary: The building's published evaluation reports, newest first
+      operationId: listReports
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EvalReportSummaryPage'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+  /v1/buildings/{building_id}/reports/{report_id}:
+    get:
+      tags:
+      - evaluation reports
+      summary: 'One published report: its summary, report.json and the results'
+      operationId: getReport
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: report_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Report Id
+      responses:
+        '200':
+          description: The report, as published.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/EvalReportOut'
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+    delete:
+      tags:
+      - evaluation reports
+      summary: Delete a published report
+      operationId: deleteReport
+      security:
+      - APIKeyHeader: []
+      parameters:
+      - name: building_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Building Id
+      - name: report_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Report Id
+      responses:
+        '204':
+          description: Successful Response
+        '401':
+          description: Missing or invalid API key
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '403':
+          description: The API key lacks the required scope
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid request
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '404':
+          description: Not found
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '429':
+          description: The key's rate limit for this scope, or the client address's failed authentications,
+            are used up
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
+        '503':
+          description: The database or the worker's CPU pool is unavailable
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+          headers:
+            Retry-After: *id001
   /v1/ping:
     get:
       tags:
@@ -6238,6 +6539,51 @@ components:
       - rms
       - max
       title: ErrorStats
+    EstimateIn:
+      properties:
+        algorithm:
+          type: string
+          maxLength: 200
+          minLength: 1
+          title: Algorithm
+        position:
+          anyOf:
+          - items:
+              anyOf:
+              - type: number
+                maximum: 100000.0
+                minimum: -100000.0
+              - type: 'null'
+            type: array
+            maxItems: 3
+            minItems: 2
+          - type: 'null'
+          title: Position
+        radius_m:
+          anyOf:
+          - type: number
+            maximum: 1000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Radius M
+        error_h_m:
+          anyOf:
+          - type: number
+            maximum: 1000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Error H M
+        error_3d_m:
+          anyOf:
+          - type: number
+            maximum: 1000000.0
+            minimum: 0.0
+          - type: 'null'
+          title: Error 3D M
+      type: object
+      required:
+      - algorithm
+      title: EstimateIn
     EstimateOut:
       properties:
         algorithm:
@@ -6319,6 +6665,144 @@ components:
       - pitch
       - roll
       title: EulerDeg
+    EvalReportIn:
+      properties:
+        name:
+          anyOf:
+          - type: string
+            maxLength: 200
+            minLength: 1
+          - type: 'null'
+          title: Name
+        report:
+          $ref: '#/components/schemas/ReportBody'
+        results:
+          items:
+            $ref: '#/components/schemas/ResultIn'
+          type: array
+          maxItems: 200000
+          title: Results
+      additionalProperties: false
+      type: object
+      required:
+      - report
+      title: EvalReportIn
+    EvalReportOut:
+      properties:
+        report_id:
+          type: string
+          title: Report Id
+        building_id:
+          type: string
+          title: Building Id
+        name:
+          type: string
+          title: Name
+        dataset:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Dataset
+        modes:
+          items:
+            type: string
+          type: array
+          title: Modes
+        algorithms:
+          items:
+            type: string
+          type: array
+          title: Algorithms
+        row_count:
+          type: integer
+          title: Row Count
+        result_count:
+          type: integer
+          title: Result Count
+        bytes:
+          type: integer
+          title: Bytes
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+        report:
+          additionalProperties: true
+          type: object
+          title: Report
+        results:
+          items:
+            additionalProperties: true
+            type: object
+          type: array
+          title: Results
+      type: object
+      required:
+      - report_id
+      - building_id
+      - name
+      - dataset
+      - modes
+      - algorithms
+      - row_count
+      - result_count
+      - bytes
+      - created_at
+      - report
+      - results
+      title: EvalReportOut
+    EvalReportSummary:
+      properties:
+        report_id:
+          type: string
+          title: Report Id
+        building_id:
+          type: string
+          title: Building Id
+        name:
+          type: string
+          title: Name
+        dataset:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Dataset
+        modes:
+          items:
+            type: string
+          type: array
+          title: Modes
+        algorithms:
+          items:
+            type: string
+          type: array
+          title: Algorithms
+        row_count:
+          type: integer
+          title: Row Count
+        result_count:
+          type: integer
+          title: Result Count
+        bytes:
+          type: integer
+          title: Bytes
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+      type: object
+      required:
+      - report_id
+      - building_id
+      - name
+      - dataset
+      - modes
+      - algorithms
+      - row_count
+      - result_count
+      - bytes
+      - created_at
+      title: EvalReportSummary
     FailedEstimate:
       properties:
         algorithm:
@@ -8139,6 +8623,21 @@ components:
       - items
       - total
       title: CameraPage
+    EvalReportSummaryPage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/EvalReportSummary'
+          type: array
+          title: Items
+        total:
+          type: integer
+          title: Total
+      type: object
+      required:
+      - items
+      - total
+      title: EvalReportSummaryPage
     FloorPlanPage:
       properties:
         items:
@@ -8664,6 +9163,76 @@ components:
       - rotated_from
       - created_at
       title: ReferenceOut
+    ReportBody:
+      properties:
+        meta:
+          additionalProperties: true
+          type: object
+          title: Meta
+        rows:
+          items:
+            additionalProperties: true
+            type: object
+          type: array
+          maxItems: 10000
+          title: Rows
+      additionalProperties: true
+      type: object
+      required:
+      - rows
+      title: ReportBody
+      description: '``report.json``: its ``rows`` (one per algorithm, mode and condition group) and
+
+        ``meta`` are checked; the rest is the evaluator''s and kept as sent.'
+    ResultIn:
+      properties:
+        frame_id:
+          type: string
+          maxLength: 200
+          minLength: 1
+          title: Frame Id
+        mode:
+          type: string
+          maxLength: 200
+          minLength: 1
+          title: Mode
+        algorithm:
+          type: string
+          maxLength: 200
+          minLength: 1
+          title: Algorithm
+        path:
+          type: string
+          maxLength: 32
+          title: Path
+          default: ''
+        truth:
+          items:
+            anyOf:
+            - type: number
+              maximum: 100000.0
+              minimum: -100000.0
+            - type: 'null'
+          type: array
+          maxItems: 3
+          minItems: 2
+          title: Truth
+        estimates:
+          items:
+            $ref: '#/components/schemas/EstimateIn'
+          type: array
+          maxItems: 64
+          title: Estimates
+      type: object
+      required:
+      - frame_id
+      - mode
+      - algorithm
+      - truth
+      title: ResultIn
+      description: 'One line of ``results.jsonl``: a frame''s truth and each algorithm''s estimate (other
+
+        fields of the line are dropped).'
     RowTimeFrame:
       properties:
         index:

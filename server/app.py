@@ -46,6 +46,7 @@ from server.errors import (
 from server.floorplans import endpoints as floorplans
 from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
+from server.reports import endpoints as reports
 from server.services.cache import LampCache
 from server.services.keys import hash_secret
 from server.settings import Settings, environment_names, unknown_variables
@@ -192,7 +193,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(key_first(router))
     for module in (cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
-    for module in (survey, camera_calibration, row_time, tracks, floorplans):
+    for module in (survey, camera_calibration, row_time, tracks, floorplans, reports):
         app.include_router(key_first(module.router))
     for router in operations.routers(settings):
         app.include_router(key_first(router))

@@ -65,6 +65,10 @@ class Settings(BaseSettings):
     # A level's floor-plan image (stored in the database, read by every installer's console).
     max_floor_plan_bytes: int = 10_000_000
     max_floor_plan_pixels: int = 40_000_000
+    # Evaluation reports published by `onelamp eval --publish` (docs/api.md#evaluation-reports):
+    # one report's stored bytes (its results included), and how many a building keeps.
+    max_report_bytes: int = 20_000_000
+    max_reports_per_building: int = Field(default=50, ge=1)
     max_list_limit: int = 1000
     # Camera intrinsics from a checkerboard: images per upload and the upload's bytes.
     max_calibration_images: int = 40

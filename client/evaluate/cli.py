@@ -172,6 +172,19 @@ def eval_command(
     progress: Annotated[
         bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")
     ] = True,
+    publish: Annotated[
+        str | None,
+        typer.Option(
+            "--publish",
+            metavar="BUILDING",
+            help="Then publish report.json and the results to the server for BUILDING's "
+            "console (needs a survey or admin key).",
+        ),
+    ] = None,
+    publish_name: Annotated[
+        str | None,
+        typer.Option(help="The published report's name (default: the data set's)."),
+    ] = None,
 ) -> None:
     """Send every frame of DATASET to the server; write results.jsonl, report.md/json, PNGs.
 
@@ -303,6 +316,36 @@ def eval_command(
     _summary_table(outcome.report, Console(highlight=False))
     for file in outcome.files:
         typer.echo(str(file))
+    if publish:
+        _publish(outcome.out, publish, publish_name, url, api_key, timeout, console)
+
+
+def _publish(
+    out: Path,
+    building_id: str,
+    name: str | None,
+    url: str,
+    api_key: str | None,
+    timeout: float,
+    console: Console,
+) -> None:
+    from client import OneLampClient
+    from client.cli import CliState, report_error
+    from client.errors import OneLampError
+    from client.evaluate.publish import publish_report
+
+    try:
+        with OneLampClient(url, api_key, timeout=timeout) as client:
+            done = publish_report(client, building_id, out, name)
+    except OneLampError as error:
+        report_error(error, CliState(url, api_key, OneLampClient))
+        raise typer.Exit(1) from error
+    console.print(
+        f"published report {done['report_id']} of building {building_id} "
+        f"({done['result_count']} results, {done['bytes']} bytes): "
+        f"{url}/console#/report",
+        markup=False,
+    )
 
 
 class AreaChoice(StrEnum):

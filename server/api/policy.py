@@ -24,7 +24,7 @@ from server.settings import Settings
 Endpoint = TypeVar("Endpoint", bound=Callable[..., Any])
 
 # Which of the settings' body limits a route's body is held to.
-BodyKind = Literal["json", "upload", "calibration", "import", "floor-plan"]
+BodyKind = Literal["json", "upload", "calibration", "import", "floor-plan", "report"]
 
 JSON = ("application/json",)
 JSON_OR_MULTIPART = ("application/json", "multipart/form-data")
@@ -44,7 +44,8 @@ class RoutePolicy:
     ----------
     body : which body limit applies (``json``: ``max_json_bytes``; ``upload``: an image plus
         its multipart envelope and meta; ``calibration``: ``max_calibration_bytes``;
-        ``import``: ``max_import_bytes``; ``floor-plan``: ``max_floor_plan_bytes``).
+        ``import``: ``max_import_bytes``; ``floor-plan``: ``max_floor_plan_bytes``;
+        ``report``: ``max_report_bytes``).
     media : the ``Content-Type``s a body may have (415 otherwise).
     pure : a POST that stores nothing (locate): safe to send twice, so it takes no
         ``Idempotency-Key`` and the client retries it on its own.
@@ -65,6 +66,8 @@ class RoutePolicy:
             return settings.max_import_bytes
         if self.body == "floor-plan":
             return settings.max_floor_plan_bytes
+        if self.body == "report":
+            return settings.max_report_bytes
         return settings.max_json_bytes
 
 

@@ -285,4 +285,5 @@ from server.db.ops_models import (  # noqa: E402, F401
     FixRecord,
     IdempotencyRecord,
 )
+from server.db.report_models import EvalReportRecord  # noqa: E402, F401
 from server.db.track_models import TrackEpochRecord, TrackRecord  # noqa: E402, F401

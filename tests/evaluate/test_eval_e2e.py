@@ -232,3 +232,41 @@ def test_frame_path_says_when_the_server_has_no_frame_route(
         report = _report(data.root / "eval")
         assert sum(sum(p.values()) for p in report["problems"].values()) > 0
         assert not math.isnan(report["meta"]["frames"])
+
+
+def test_eval_publishes_its_report_for_the_building_s_console(
+    server_url: str, tmp_path: Path
+) -> None:
+    exact = write_pinhole_dataset(tmp_path / "pub", building_id="pinhole-pub")
+    result = _eval(
+        server_url,
+        exact.root,
+        "--setup",
+        "--no-figures",
+        "--mode",
+        "paper",
+        "--publish",
+        "pinhole-pub",
+        "--publish-name",
+        "first walk",
+    )
+    assert result.exit_code == 0, result.output
+    assert "published report" in result.output
+    with OneLampClient(server_url, ADMIN_KEY) as client:
+        listed = client.request_json("GET", "/v1/buildings/pinhole-pub/reports")
+        assert listed["total"] == 1 and listed["items"][0]["name"] == "first walk"
+        rid = listed["items"][0]["report_id"]
+        stored = client.request_json("GET", f"/v1/buildings/pinhole-pub/reports/{rid}")
+    assert stored["report"] == _report(exact.root / "eval")
+    local = load_results(exact.root / "eval" / "results.jsonl")
+    assert stored["result_count"] == len(local) == len(stored["results"])
+    by_id = {r["frame_id"]: r for r in stored["results"]}
+    for r in local:
+        e = r.estimate("ellipse-pinhole")
+        assert e is not None
+        sent = next(x for x in by_id[r.frame_id]["estimates"] if x["algorithm"] == e.algorithm)
+        assert sent["error_h_m"] == pytest.approx(e.error_h_m)
+    # Publishing again from the files alone (nothing re-sent), to an unknown building: a
+    # clear error, not a traceback.
+    again = _eval(server_url, exact.root, "--report-only", "--no-figures", "--publish", "nowhere")
+    assert again.exit_code == 1 and "Traceback" not in again.output

@@ -1,0 +1,1 @@
+"""Evaluation reports published by ``onelamp eval --publish`` (docs/api.md#evaluation-reports)."""
