@@ -841,7 +841,7 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     assert _pixel(tab, "#fixes-plan", *outside) == (255, 255, 255)
     tab.shot("fixes-desktop")
     # A logged frame fix keeps its features: the inspector re-runs them through /v1/locate.
-    p.get_by_role("button", name="Inspect").first.click()
+    p.get_by_role("button", name="Inspect the features").first.click()
     p.locator("#frame-message").get_by_text("located again with").wait_for()
     assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
     assert f"x {fix['x']:.3f} m, y {fix['y']:.3f} m" in p.inner_text("#fix-caption")
@@ -859,6 +859,69 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     phone.shot("fixes-phone")
     tab.assert_clean()
     phone.assert_clean()
+
+
+def test_a_kept_frame_is_picked_from_the_fix_log_and_run_again(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    """A building that stores raw frames: the fix log offers the frame itself, which the
+    inspector fetches and sends again through the frame path with the meta it came with,
+    then (another algorithm chosen, no file) sends again as it is."""
+    root, line = chen
+    bid = line["meta"]["building_id"]
+    with _admin(live) as admin:
+        body = {"fix_log_enabled": True, "store_raw_frames": True}
+        assert admin.put(f"/v1/buildings/{bid}/privacy", json=body).status_code == 200
+        r = admin.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", (root / line["file"]).read_bytes(), "image/jpeg")},
+            data={"meta": json.dumps(line["meta"])},
+            headers={"X-Device-ID": "tablet-kept"},
+        )
+        assert r.status_code == 200, r.text
+        first = r.json()
+        rid = r.headers["X-Request-ID"]
+        logged = admin.get(f"/v1/buildings/{bid}/fixes", params={"device_id": "tablet-kept"})
+        assert [f["frame_stored"] for f in logged.json()["items"]] == [True]
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open(f"#/b/{bid}/fixes")
+    p.fill("#fx-device", "tablet-kept")
+    p.click("#fixes-form button[type=submit]")
+    p.locator("#fixes-message").get_by_text("1 fixes").wait_for()
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.get_by_role("button", name="Inspect the frame").click()
+    p.locator("#frame-message").get_by_text("The kept frame of the fix of").wait_for()
+    assert any(u.endswith(f"/fixes/{rid}/frame") for u in tab.urls)
+    # The same frame and meta: the same fix as the phone got.
+    again = answer.value.json()
+    assert again["position"] == first["position"]
+    sent = answer.value.request.post_data_buffer
+    assert (root / line["file"]).read_bytes() in sent
+    meta = json.loads(sent.split(b'name="meta"\r\n\r\n')[1].split(b"\r\n")[0])
+    assert meta["camera_id"] == line["meta"]["camera_id"] and meta["orientation"]
+    # The real frame is drawn under the overlay (not the blank of a features-only re-run).
+    import cv2
+
+    height, width = cv2.imread(str(root / line["file"])).shape[:2]
+    drawn = p.eval_on_selector("#frame-canvas", "c => [c.dataset.width, c.dataset.height]")
+    assert drawn == [str(width), str(height)]
+    assert _centroid(tab, "#frame-canvas", IDENTIFIED, tol=30)["n"] > 100
+    assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
+    fix = first["position"]
+    assert f"x {fix['x']:.3f} m, y {fix['y']:.3f} m" in p.inner_text("#fix-caption")
+    # The form holds the meta it was sent with; the kept frame stays in use for "Locate".
+    assert p.input_value("#ff-camera") == line["meta"]["camera_id"]
+    assert "Using the kept frame" in p.inner_text("#ff-image-note")
+    tab.shot("frame-kept-desktop")
+    p.select_option("#ff-algorithm", "all")
+    with p.expect_response("**/v1/locate/frame") as rerun:
+        p.click("#frame-form button[type=submit]")
+    assert len(rerun.value.json()["estimates"]) >= 2
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    p.wait_for_function("() => document.querySelectorAll('#estimates li').length >= 2")
+    tab.assert_clean()
 
 
 def test_the_north_arrow_follows_the_georeference(tabs: Any, live: Live) -> None:

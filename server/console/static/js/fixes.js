@@ -5,7 +5,7 @@ import { api, ApiError, enc, listAll } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
 import { COLORS, Plan } from "./plan.js";
 import { wireZoom } from "./level.js";
-import { inspectFeatures } from "./frame.js";
+import { inspectFeatures, inspectStoredFrame } from "./frame.js";
 
 const state = { plan: null, buildingId: null };
 
@@ -40,6 +40,22 @@ function age(iso) {
   return `${(s / 3600).toFixed(1)} h ago`;
 }
 
+/** A logged fix's ways into the inspector: its kept frame (the building stores raw frames),
+ * re-run through /v1/locate/frame, and its extracted features, re-run through /v1/locate. */
+function inspectButtons(f) {
+  const when = age(f.created_at);
+  const out = [];
+  if (f.frame_stored) {
+    out.push(h("button", { type: "button", "aria-label": `Inspect the frame of the fix of ${when}`,
+      onclick: () => inspectStoredFrame(state.buildingId, f, when) }, "Frame"));
+  }
+  if (f.result?.features) {
+    out.push(h("button", { type: "button", "aria-label": `Inspect the features of the fix of ${when}`,
+      onclick: () => inspectFeatures(f.result.features, when) }, "Features"));
+  }
+  return out.length ? out : ["—"];
+}
+
 async function load() {
   const msg = $("#fixes-message");
   const device = $("#fx-device").value.trim();
@@ -67,9 +83,7 @@ async function load() {
       h("td", {}, f.outcome), h("td", {}, f.algorithm || "—"),
       h("td", { class: "num" }, fmt(f.result?.position?.x)), h("td", { class: "num" }, fmt(f.result?.position?.y)),
       h("td", { class: "num" }, fmt(f.result?.accuracy?.horizontal_m)),
-      h("td", {}, f.result?.features
-        ? h("button", { type: "button", onclick: () => inspectFeatures(f.result.features, age(f.created_at)) }, "Inspect")
-        : "—"))));
+      h("td", { class: "actions" }, ...inspectButtons(f)))));
     setMessage(msg, `${fixes.length} fixes in the last ${hours} h (${located.length} with a position).`);
   } catch (err) {
     const text = err instanceof ApiError && err.status === 404 ? `${err.message}` : err.message;

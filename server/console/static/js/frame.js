@@ -10,12 +10,22 @@ import { wireZoom } from "./level.js";
 
 const PREVIEW_MAX_PX = 1280;
 const OVERLAY = { identified: "#00e676", unidentified: "#ff9100", beacon: "#40c4ff", stripes: "#ffea00" };
+// `frame`: a frame kept by the building (store_raw_frames) and fetched from the fix log, used
+// by "Locate" until another file is chosen: {blob, name, label}.
 const state = { plan: null, cameras: [], lampsByBuilding: new Map(), bitmap: null, pending: null,
-  readOnly: false };
+  readOnly: false, frame: null };
 
-/** Open the inspector on a logged fix's features (the fix log keeps them, never the frame). */
+/** Open the inspector on a logged fix's features (kept for every logged frame fix). */
 export function inspectFeatures(features, when) {
   state.pending = { features, when };
+  location.hash = "#/frame";
+}
+
+/** Open the inspector on a logged frame fix whose frame the building kept: the frame is
+ * fetched (GET …/fixes/{request_id}/frame) and sent again to POST /v1/locate/frame with the
+ * meta it was first sent with (the fix's `inputs`). */
+export function inspectStoredFrame(buildingId, fix, when) {
+  state.pending = { stored: { buildingId, requestId: fix.request_id, meta: fix.inputs || {} }, when };
   location.hash = "#/frame";
 }
 
@@ -185,6 +195,7 @@ function blankPreview(camera) {
 
 /** Re-run a logged fix's features through POST /v1/locate and show them. */
 async function runPending() {
+  if (state.pending.stored) { await runStored(); return; }
   const { features, when } = state.pending;
   state.pending = null;
   const msg = $("#frame-message");
@@ -302,35 +313,81 @@ function metaOf(form) {
   return meta;
 }
 
+/** Put a meta's values in the form, so a re-run with other choices starts from them. */
+function fillForm(meta) {
+  const set = (sel, value) => { const el = $(sel); if (value !== undefined && value !== null) el.value = String(value); };
+  set(state.readOnly ? "#ff-building-id" : "#ff-building", meta.building_id);
+  set(state.readOnly ? "#ff-camera-id" : "#ff-camera", meta.camera_id);
+  set("#ff-algorithm", meta.algorithm);
+  $("#ff-height").value = meta.receiver_height_m ?? "";
+  $("#ff-hint").value = meta.lamp_hint ?? "";
+  const euler = meta.orientation?.euler_deg || {};
+  for (const k of ["yaw", "pitch", "roll"]) $(`#ff-${k}`).value = euler[k] ?? "";
+}
+
+/** The kept frame of a logged fix, located again with the meta it was sent with. */
+async function runStored() {
+  const { stored: { buildingId, requestId, meta }, when } = state.pending;
+  state.pending = null;
+  const msg = $("#frame-message");
+  setMessage(msg, "Fetching the kept frame…");
+  let blob;
+  try {
+    ({ data: blob } = await api("GET",
+      `/v1/buildings/${enc(buildingId)}/fixes/${enc(requestId)}/frame`, { blob: true }));
+  } catch (err) {
+    setMessage(msg, `The frame of the fix of ${when} cannot be read: ${err.message}`, "error");
+    return;
+  }
+  useFrame({ blob, name: `fix-${requestId}`, label: `the kept frame of the fix of ${when}` });
+  fillForm(meta);
+  await locateFrame(blob, `fix-${requestId}`, { ...meta, building_id: meta.building_id || buildingId },
+    `The kept frame of the fix of ${when}, located again`);
+}
+
+/** Use a kept frame for "Locate" (until a file is chosen), or none. */
+function useFrame(frame) {
+  state.frame = frame;
+  const input = $("#ff-image");
+  input.required = !frame;
+  if (frame) input.value = "";
+  $("#ff-image-note").textContent = frame ? `Using ${frame.label}; choose a file to use another frame.` : "";
+}
+
 async function submit(ev) {
   ev.preventDefault();
   const form = ev.target;
-  const msg = $("#frame-message");
   const file = form.querySelector("#ff-image").files[0];
-  if (!file) { setMessage(msg, "Choose a frame first.", "error"); return; }
-  const meta = metaOf(form);
+  const frame = file ? { blob: file, name: file.name, label: file.name } : state.frame;
+  if (!frame) { setMessage($("#frame-message"), "Choose a frame first.", "error"); return; }
+  await locateFrame(frame.blob, frame.name, metaOf(form), "Located");
+}
+
+/** Send a frame to POST /v1/locate/frame and draw the answer (or the problem's detections). */
+async function locateFrame(blob, name, meta, what) {
+  const msg = $("#frame-message");
   const camera = state.cameras.find((c) => c.camera_id === meta.camera_id);
   setMessage(msg, "Locating…");
-  const preview = await drawPreview(file).catch(() => null);
+  const preview = await drawPreview(blob).catch(() => null);
   if (!preview) { setMessage(msg, "The browser cannot read this file as an image.", "error"); return; }
   const data = new FormData();
-  data.append("image", file, file.name);
+  data.append("image", blob, name);
   data.append("meta", JSON.stringify(meta));
   state.plan.setFixes([]);
   try {
     const { data: body } = await api("POST", "/v1/locate/frame", { body: data, headers: CONSOLE_DEVICE });
     overlay(preview, body, camera);
     await showFix(body, meta.building_id);
-    setMessage(msg, `Located with ${body.algorithm} in ${fmt(body.timing_ms.total, 0)} ms.`, "ok");
+    setMessage(msg, `${what} with ${body.algorithm} in ${fmt(body.timing_ms.total, 0)} ms.`, "ok");
   } catch (err) {
     overlay(preview, err.problem, camera);
     await showLamps(meta.building_id, 0).catch(() => {});
     $("#fix-caption").textContent = "No fix.";
     $("#estimates").replaceChildren();
-    const what = err.status === 403
+    const why = err.status === 403
       ? "This key may not locate: the frame inspector needs an admin key or one that also holds the locate scope."
       : err.message;
-    setMessage(msg, `No fix: ${what}`, "error");
+    setMessage(msg, `No fix: ${why}`, "error");
   }
 }
 
@@ -342,6 +399,7 @@ export async function showFrame(buildingId, canLocate, canSurvey = true) {
     state.plan = new Plan($("#frame-plan"));
     wireZoom($("#frame-plan").parentElement, state.plan);
     $("#frame-form").addEventListener("submit", submit);
+    $("#ff-image").addEventListener("change", () => useFrame(null));
   }
   state.readOnly = !canSurvey;
   idFields(state.readOnly);
