@@ -1033,6 +1033,59 @@ def test_the_report_view_draws_the_error_cdf_and_the_error_map(tabs: Any, tmp_pa
     phone.assert_clean()
 
 
+def test_a_report_published_by_onelamp_eval_is_listed_and_drawn(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    """``onelamp eval --publish``'s own request (client/evaluate/publish.py) stores the run;
+    the report view lists the building's reports and draws one as it draws local files."""
+    from client import OneLampClient
+    from client.evaluate.publish import publish_report
+
+    report_json, _ = _eval_files(tmp_path)
+    report = json.loads(report_json.read_text())
+    with _admin(live) as admin:
+        r = admin.post("/v1/buildings", json={"building_id": "eval-room", "name": "Eval room"})
+        assert r.status_code == 201, r.text
+    with OneLampClient(live.url, ADMIN_KEY) as client:
+        done = publish_report(client, "eval-room", tmp_path, name="two rooms, best")
+    assert done["result_count"] == 40
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/report")
+    p.wait_for_selector("#rp-building option[value=eval-room]", state="attached")
+    p.select_option("#rp-building", "eval-room")
+    item = p.locator(f"#rp-published li[data-report='{done['report_id']}']")
+    item.wait_for()
+    assert "two rooms, best" in item.inner_text() and "40 results" in item.inner_text()
+    item.get_by_role("button").click()
+    p.locator("#report-message").get_by_text("Published report").wait_for()
+    p.wait_for_function("() => Number(document.querySelector('#report-plan').dataset.cells) > 0")
+    curves = p.eval_on_selector("#report-cdf", "c => c.dataset.curves")
+    assert curves == "auto:40,conic-pose:40"
+    p.wait_for_timeout(100)
+    green = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    red = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 2.235, 2.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(green, (131, 184, 142), strict=True)), green
+    assert all(abs(a - b) <= 8 for a, b in zip(red, (221, 126, 126), strict=True)), red
+    row = next(r for r in report["rows"] if r["grouping"] == [] and r["algorithm"] == "auto")
+    cells = p.locator("#report-table tr[data-algorithm=auto] td").all_inner_texts()
+    assert cells[3] == f"{row['horizontal']['median_cm']:.2f}"
+    assert not _serious_violations(tab)
+    tab.shot("report-published-desktop")
+    tab.assert_clean()
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.open("#/report")
+    phone.page.wait_for_selector("#rp-building option[value=eval-room]", state="attached")
+    phone.page.select_option("#rp-building", "eval-room")
+    phone.page.locator("#rp-published li button").first.click()
+    phone.page.locator("#report-message").get_by_text("Published report").wait_for()
+    phone.shot("report-published-phone")
+    phone.assert_clean()
+
+
 def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path: Path) -> None:
     bad = tmp_path / "notes.json"
     bad.write_text('{"hello": "world"}')

@@ -1,11 +1,12 @@
-// An evaluation report opened from local files: `onelamp eval` writes report.json (the
-// statistics per algorithm, mode and condition group) and results.jsonl (every frame's true
-// position and each algorithm's estimate with its error). The files are read in this browser
-// only; nothing is sent. The view draws the error CDF (F = i / n at the i-th smallest error,
+// An evaluation report, opened from local files or from the reports published to a building
+// (`onelamp eval --publish`, GET /v1/buildings/{id}/reports): `onelamp eval` writes report.json
+// (the statistics per algorithm, mode and condition group) and results.jsonl (every frame's
+// true position and each algorithm's estimate with its error). Local files are read in this
+// browser only; nothing is sent. The view draws the error CDF (F = i / n at the i-th smallest error,
 // as client/evaluate/stats.py defines it) per algorithm and the error by true position on the
 // plan, beside the report's own statistics table.
 
-import { listAll, enc } from "./api.js";
+import { api, listAll, enc } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
 import { Plan } from "./plan.js";
 import { wireZoom } from "./level.js";
@@ -216,8 +217,43 @@ async function openFiles(ev) {
   }
 }
 
+/** Show a report (report.json's object) and its results, wherever they came from. */
+function show(report, results) {
+  state.report = report;
+  state.results = results;
+  fillChoices();
+  render();
+}
+
+async function openPublished(bid, item) {
+  const msg = $("#report-message");
+  setMessage(msg, `Opening ${item.name}…`);
+  try {
+    const { data } = await api("GET", `/v1/buildings/${enc(bid)}/reports/${enc(item.report_id)}`);
+    show(data.report, data.results);
+    setMessage(msg, `Published report “${data.name}” of ${new Date(data.created_at).toLocaleString()}: ` +
+      `${data.report.rows.length} rows, ${data.results.length} results.`, "ok");
+  } catch (err) {
+    setMessage(msg, `Cannot open the report: ${err.message}`, "error");
+  }
+}
+
+async function listPublished(bid) {
+  const panel = $("#rp-published-panel");
+  panel.hidden = !bid;
+  if (!bid) return;
+  const items = await listAll(`/v1/buildings/${enc(bid)}/reports`);
+  $("#rp-published").replaceChildren(...(items.length
+    ? items.map((r) => h("li", { "data-report": r.report_id },
+      h("button", { type: "button", "aria-label": `Open the report ${r.name}`, onclick: () => openPublished(bid, r) }, "Open"),
+      ` ${r.name} · ${new Date(r.created_at).toLocaleString()} · ${r.algorithms.join(", ") || "no algorithms"}` +
+      ` · ${r.modes.join(", ") || "—"} mode · ${r.result_count} results`))
+    : [h("li", {}, `No reports published to ${bid} yet: onelamp eval DATASET --publish ${bid}`)]));
+}
+
 async function showLamps() {
   const bid = $("#rp-building").value;
+  await listPublished(bid);
   if (!bid) { state.plan.setLamps([]); return; }
   const lamps = await listAll(`/v1/buildings/${enc(bid)}/lamps`);
   state.plan.setLamps(lamps.map((l) => ({ ...l, severity: "ok" })));
@@ -247,4 +283,5 @@ export async function showReport(canSurvey) {
   const buildings = await listAll("/v1/buildings").catch(() => []);
   sel.replaceChildren(h("option", { value: "" }, "none"),
     ...buildings.map((b) => h("option", { value: b.building_id, selected: b.building_id === keep }, `${b.name} (${b.building_id})`)));
+  await listPublished(sel.value).catch((err) => setMessage($("#report-message"), err.message, "error"));
 }
