@@ -90,57 +90,105 @@ def _issue(
     }
 
 
-def _same_level(a: Lamp, b: Lamp) -> int | None:
-    return a.level.ordinal if a.level.ordinal == b.level.ordinal else None
+def _pwm_pairs(frequencies: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``i < j`` of ascending ``frequencies`` whose windows
+    ``[f (1 - t), f (1 + t)]`` overlap: ``f_j (1 - t) <= f_i (1 + t)``, the lower ends sorted,
+    so each ``i`` pairs with a run of ``j`` found by one binary search."""
+    n = len(frequencies)
+    ends = np.searchsorted(frequencies * (1.0 - t), frequencies * (1.0 + t), side="right")
+    counts = np.maximum(ends - np.arange(n) - 1, 0)
+    first = np.repeat(np.arange(n), counts)
+    # Within each i's run, j = i + 1, i + 2, ...: the offset from the run's start.
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    second = first + 1 + (np.arange(int(counts.sum())) - starts)
+    return first, second
 
 
-def _pwm_issues(lamps: Sequence[Lamp], settings: Settings) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class PwmFindings:
+    """The PWM pairs a check lists, and how many more it only counts.
+
+    Attributes
+    ----------
+    issues : the pairs the check's list can hold: of each kind, the first
+        ``MAX_ISSUES_PER_KIND`` in the check's order (severity, kind, lamp ids).
+    unlisted : ``(kind, severity) -> pairs`` past those, counted but never built.
+    """
+
+    issues: list[dict[str, Any]]
+    unlisted: dict[tuple[str, str], int]
+
+
+def _pwm_issues(lamps: Sequence[Lamp], settings: Settings) -> PwmFindings:
+    """Pairs of PWM lamps one reading could be (``pwm-ambiguous``), or that only the duty
+    tells apart (``pwm-ambiguous-without-duty``).
+
+    The lamps' values are read once (an ORM attribute costs a descriptor call), the pairs are
+    found by binary search, and only the pairs the check can list are built into issues (one
+    frequency on 100 lamps is 4 950 pairs, of which 500 are listed)."""
     t, dt = settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance
     pwm = sorted(
-        (lamp for lamp in lamps if lamp.modulation_scheme == "pwm" and lamp.pwm_frequency_hz),
-        key=lambda lamp: float(lamp.pwm_frequency_hz or 0.0),
+        (
+            (float(lamp.pwm_frequency_hz), lamp.pwm_duty, lamp.lamp_id, lamp.level.ordinal)
+            for lamp in lamps
+            if lamp.modulation_scheme == "pwm" and lamp.pwm_frequency_hz
+        ),
+        key=lambda row: row[0],
     )
-    out = []
-    for i, a in enumerate(pwm):
-        fa = float(a.pwm_frequency_hz or 0.0)
-        for b in pwm[i + 1 :]:
-            fb = float(b.pwm_frequency_hz or 0.0)
-            # Windows [f (1 - t), f (1 + t)] overlap: some reading is within both tolerances.
-            if fb * (1.0 - t) > fa * (1.0 + t):
-                break
-            level = _same_level(a, b)
-            da, db = a.pwm_duty, b.pwm_duty
-            duty_close = da is None or db is None or abs(da - db) <= 2.0 * dt
-            where = f"on level {level}" if level is not None else "on different levels"
-            data = {"frequency_hz": [fa, fb], "duty": [da, db]}
-            if duty_close:
-                out.append(
-                    _issue(
-                        "pwm-ambiguous",
-                        "error" if level is not None else "warning",
-                        (a, b),
-                        f"{a.lamp_id} ({fa:g} Hz, duty {da}) and {b.lamp_id} ({fb:g} Hz, duty "
-                        f"{db}) {where} are within the decode tolerances of one reading "
-                        f"(±{100 * t:g} % frequency, ±{dt:g} duty): a phone cannot tell them "
-                        "apart",
-                        level,
-                        **data,
-                    )
-                )
-            else:
-                out.append(
-                    _issue(
-                        "pwm-ambiguous-without-duty",
-                        "warning" if level is not None else "info",
-                        (a, b),
-                        f"{a.lamp_id} ({fa:g} Hz) and {b.lamp_id} ({fb:g} Hz) {where} differ "
-                        f"by less than the frequency tolerance (±{100 * t:g} %): only the "
-                        "measured duty tells them apart",
-                        level,
-                        **data,
-                    )
-                )
-    return out
+    first, second = _pwm_pairs(np.array([row[0] for row in pwm], dtype=float), t)
+    by_kind: dict[str, list[tuple[int, str, str, int, int]]] = defaultdict(list)
+    for i, j in zip(first.tolist(), second.tolist(), strict=True):
+        _, da, ia, la = pwm[i]
+        _, db, ib, lb = pwm[j]
+        close = da is None or db is None or abs(da - db) <= 2.0 * dt
+        kind = "pwm-ambiguous" if close else "pwm-ambiguous-without-duty"
+        severity = (
+            ("error" if close else "warning") if la == lb else ("warning" if close else "info")
+        )
+        by_kind[kind].append((_SEVERITY_ORDER[severity], ia, ib, i, j))
+    listed: list[tuple[int, int]] = []
+    unlisted: dict[tuple[str, str], int] = defaultdict(int)
+    severities = list(_SEVERITY_ORDER)
+    for pairs in by_kind.values():
+        pairs.sort()
+        listed.extend((i, j) for *_, i, j in pairs[:MAX_ISSUES_PER_KIND])
+    for kind, pairs in by_kind.items():
+        for order, *_ in pairs[MAX_ISSUES_PER_KIND:]:
+            unlisted[kind, severities[order]] += 1
+    return PwmFindings([_pwm_issue(pwm[i], pwm[j], t, dt) for i, j in listed], dict(unlisted))
+
+
+def _pwm_issue(
+    a: tuple[float, float | None, str, int],
+    b: tuple[float, float | None, str, int],
+    t: float,
+    dt: float,
+) -> dict[str, Any]:
+    fa, da, ia, la = a
+    fb, db, ib, lb = b
+    level = la if la == lb else None
+    where = f"on level {level}" if level is not None else "on different levels"
+    data = {"frequency_hz": [fa, fb], "duty": [da, db]}
+    if da is None or db is None or abs(da - db) <= 2.0 * dt:
+        return {
+            "kind": "pwm-ambiguous",
+            "severity": "error" if level is not None else "warning",
+            "lamp_ids": [ia, ib],
+            "level": level,
+            "detail": f"{ia} ({fa:g} Hz, duty {da}) and {ib} ({fb:g} Hz, duty {db}) {where} "
+            f"are within the decode tolerances of one reading (±{100 * t:g} % frequency, "
+            f"±{dt:g} duty): a phone cannot tell them apart",
+            "data": data,
+        }
+    return {
+        "kind": "pwm-ambiguous-without-duty",
+        "severity": "warning" if level is not None else "info",
+        "lamp_ids": [ia, ib],
+        "level": level,
+        "detail": f"{ia} ({fa:g} Hz) and {ib} ({fb:g} Hz) {where} differ by less than the "
+        f"frequency tolerance (±{100 * t:g} %): only the measured duty tells them apart",
+        "data": data,
+    }
 
 
 def _itf_duplicates(lamps: Sequence[Lamp]) -> list[dict[str, Any]]:
@@ -395,7 +443,21 @@ def _footprint_issues(lamps: Sequence[Lamp], params: CheckParameters) -> list[di
     return out
 
 
-def _capped(issues: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def listed(
+    issues: list[dict[str, Any]], unlisted: dict[tuple[str, str], int]
+) -> tuple[list[dict[str, Any]], dict[str, int]]:
+    """The check's list (sorted, capped by :func:`_capped`) and its counts by severity, of
+    ``issues`` and the ``unlisted`` ones only counted (``(kind, severity) -> n``)."""
+    issues.sort(key=lambda i: (_SEVERITY_ORDER[i["severity"]], i["kind"], i["lamp_ids"]))
+    counts = {s: sum(1 for i in issues if i["severity"] == s) for s in _SEVERITY_ORDER}
+    for (_, severity), n in unlisted.items():
+        counts[severity] += n
+    return _capped(issues, unlisted), counts
+
+
+def _capped(
+    issues: list[dict[str, Any]], unlisted: dict[tuple[str, str], int]
+) -> list[dict[str, Any]]:
     """At most ``MAX_ISSUES_PER_KIND`` of a kind (one lamp frequency on 100 lamps is 4950
     pairs); a last issue of that kind says how many were left out (``counts`` has them all)."""
     seen: dict[str, int] = defaultdict(int)
@@ -404,6 +466,8 @@ def _capped(issues: list[dict[str, Any]]) -> list[dict[str, Any]]:
         seen[issue["kind"]] += 1
         if seen[issue["kind"]] <= MAX_ISSUES_PER_KIND:
             out.append(issue)
+    for (kind, _), n in unlisted.items():
+        seen[kind] += n
     for kind, n in seen.items():
         if n > MAX_ISSUES_PER_KIND:
             out.append(
@@ -429,7 +493,8 @@ def check_survey(
     for lamp_id, camera_id, _ in CalibrationRepository(session).for_building(building.id):
         calibrated[lamp_id].add(camera_id)
 
-    issues = _pwm_issues(lamps, settings) + _itf_duplicates(lamps)
+    pwm = _pwm_issues(lamps, settings)
+    issues = pwm.issues + _itf_duplicates(lamps)
     for cam in all_cameras:
         if cam.intrinsics_calibration is None:
             issues.append(
@@ -449,9 +514,7 @@ def check_survey(
     issues.extend(_footprint_issues(lamps, params))
     missing, per_lamp = _missing_issues(lamps, calibrated)
     issues.extend(missing)
-    issues.sort(key=lambda i: (_SEVERITY_ORDER[i["severity"]], i["kind"], i["lamp_ids"]))
-    counts = {s: sum(1 for i in issues if i["severity"] == s) for s in _SEVERITY_ORDER}
-    issues = _capped(issues)
+    issues, counts = listed(issues, pwm.unlisted)
     return {
         "building_id": building.building_id,
         "lamp_db_version": building.lamp_db_version,
