@@ -1189,3 +1189,80 @@ def test_a_floor_plan_image_placed_by_control_points_is_seen_by_every_installer(
     p.wait_for_function("() => document.querySelector('#level-plan').dataset.floorPlan === 'none'")
     tab.assert_clean()
     other.assert_clean(allowed_statuses=(412,))
+
+
+def test_a_placed_floor_plan_is_dragged_into_place(tabs: Any, live: Live, tmp_path: Path) -> None:
+    """Drag-to-place: the image follows the pointer on the level plan, and the drop stores a
+    placement whose every control point moved by the drag (the fit moves by exactly it)."""
+    import cv2
+    import numpy as np
+
+    img = np.full((300, 400, 3), 255, np.uint8)
+    cv2.rectangle(img, (50, 40), (120, 90), (0, 0, 255), -1)
+    png = cv2.imencode(".png", img)[1].tobytes()
+    # Placed 1 m west and 2 m north of where it belongs (x = 0.02 u, y = 6 - 0.02 v).
+    points = [{"pixel": [0, 0], "position": [-1, 8]}, {"pixel": [400, 300], "position": [7, 2]}]
+    base = "/v1/buildings/fpd/levels/0/floor-plan"
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "fpd", "name": "Drag"}).is_success
+        assert admin.post("/v1/buildings/fpd/levels", json={"ordinal": 0, "short_name": "G"})
+        r = admin.put(f"{base}/image", content=png, headers={"Content-Type": "image/png"})
+        assert r.status_code == 201, r.text
+        r = admin.put(
+            f"{base}/placement",
+            json={"control_points": points},
+            headers={"If-Match": r.headers["ETag"]},
+        )
+        assert r.status_code == 200, r.text
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/fpd/level/0")
+    p.wait_for_function(
+        "() => document.querySelector('#level-plan').dataset.floorPlan === 'placed'"
+    )
+    p.click("#floor-drag")
+    assert p.get_attribute("#floor-drag", "aria-pressed") == "true"
+    p.wait_for_timeout(100)
+    box = p.locator("#level-plan").bounding_box()
+    assert box is not None
+    # Grab the red room's centre, (0.7, 6.7) m as placed, and let it go at (1.7, 4.7) m.
+    start = _on_screen(tab, "#level-plan", 0.7, 6.7)
+    assert _pixel(tab, "#level-plan", *start)[0] > 230
+    end = _on_screen(tab, "#level-plan", 1.7, 4.7)
+    p.mouse.move(box["x"] + start[0], box["y"] + start[1])
+    p.mouse.down()
+    for k in range(1, 11):
+        t = k / 10
+        p.mouse.move(
+            box["x"] + start[0] + t * (end[0] - start[0]),
+            box["y"] + start[1] + t * (end[1] - start[1]),
+        )
+    with p.expect_response("**/floor-plan/placement") as answer:
+        p.mouse.up()
+    assert answer.value.status == 200, answer.value.text()
+    sent = json.loads(answer.value.request.post_data or "{}")
+    scale = _view(tab, "#level-plan")[0]
+    for before, after in zip(points, sent["control_points"], strict=True):
+        assert after["pixel"] == before["pixel"]
+        assert abs(after["position"][0] - before["position"][0] - 1.0) <= 1.5 / scale
+        assert abs(after["position"][1] - before["position"][1] + 2.0) <= 1.5 / scale
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    p.wait_for_timeout(100)
+    r, g, b = _pixel(tab, "#level-plan", *_on_screen(tab, "#level-plan", 1.7, 4.7))
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    # Stored: the service's fit now puts pixel (85, 65) at (1.7, 4.7) m.
+    with _admin(live) as admin:
+        m = np.array(admin.get(base).json()["fit"]["matrix"])
+    assert np.allclose(m @ [85, 65, 1], [1.7, 4.7], atol=1.5 / scale)
+    tab.shot("level-floor-plan-dragged-desktop")
+    # From the keyboard: Shift+arrow on the plan nudges the image by ten screen pixels.
+    p.focus("#level-plan")
+    with p.expect_response("**/floor-plan/placement") as nudged:
+        p.keyboard.press("Shift+ArrowRight")
+    moved = json.loads(nudged.value.request.post_data or "{}")["control_points"][0]["position"]
+    assert moved[0] - sent["control_points"][0]["position"][0] == pytest.approx(
+        10 / scale, abs=1e-3
+    )
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    tab.assert_clean()

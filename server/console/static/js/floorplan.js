@@ -1,7 +1,8 @@
 // A level's floor-plan image: upload it (stored by the service, so every installer sees the
 // same plan), place it by two or more control points (a pixel of the image and where it is in
 // the building), see each point's residual, remove it. The image is drawn under the plan's
-// grid and lamps by the fit's matrix (docs/api.md#floor-plans).
+// grid and lamps by the fit's matrix (docs/api.md#floor-plans). Once placed, the image can be
+// dragged on the level plan: the drop shifts every control point's position alike.
 
 import { api, ApiError, enc } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
@@ -101,7 +102,37 @@ function render() {
   $("#floor-summary").textContent = summary();
   $("#floor-delete").hidden = !state.info;
   $("#floor-editor").hidden = !state.info;
+  const drag = $("#floor-drag");
+  drag.hidden = !state.info?.fit;
+  if (drag.hidden) setImageMode(false);
   renderPoints();
+}
+
+/** Drag mode: a drag on the level plan moves the placed image (Shift+arrows nudge it). */
+function setImageMode(on) {
+  $("#floor-drag").setAttribute("aria-pressed", String(on));
+  if (state.plan) state.plan.imageMode = on;
+}
+
+/** The image let go (dx, dy) metres from where it was: every control point's building
+ * position moves by the same shift, so the fit (similarity or affine) moves by exactly it,
+ * and the placement is stored again (If-Match: a change made meanwhile is refused). */
+async function dropImage(dx, dy) {
+  if (!state.info?.fit) return;
+  const points = state.info.control_points.map((c) => ({
+    pixel: c.pixel, position: [+(c.position[0] + dx).toFixed(4), +(c.position[1] + dy).toFixed(4)] }));
+  try {
+    const { data, etag } = await api("PUT", `${state.base}/placement`,
+      { body: { model: state.info.fit.model, control_points: points }, ifMatch: state.etag });
+    adopt(data, etag);
+    render();
+    placed();
+    const along = (d, plus, minus) => `${fmt(Math.abs(d), 2)} m ${d < 0 ? minus : plus}`;
+    setMessage(msg(), `Image moved ${along(dx, "east", "west")} and ${along(dy, "north", "south")}; placement stored.`, "ok");
+  } catch (err) {
+    placed(); // back where the stored placement has it
+    setMessage(msg(), failure(err), "error");
+  }
 }
 
 function adopt(info, etag) {
@@ -116,6 +147,7 @@ export function leaveFloorPlan(plan) {
   state.seq += 1;
   state.base = null;
   state.plan = plan;
+  plan.onImageDrop = dropImage;
   state.info = null;
   state.image = null;
   state.points = [];
@@ -223,6 +255,11 @@ export function wireFloorPlan() {
   $("#floor-file").addEventListener("change", upload);
   $("#floor-place").addEventListener("click", place);
   $("#floor-delete").addEventListener("click", remove);
+  $("#floor-drag").addEventListener("click", (ev) => {
+    const on = ev.currentTarget.getAttribute("aria-pressed") !== "true";
+    setImageMode(on);
+    setMessage(msg(), on ? "Drag the image on the level plan to move it (or Shift+arrow keys on the plan)." : "");
+  });
   $("#floor-add-point").addEventListener("click", () => {
     state.points.push({ u: NaN, v: NaN, x: NaN, y: NaN });
     state.active = state.points.length - 1;

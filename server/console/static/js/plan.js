@@ -44,6 +44,10 @@ export class Plan {
     this.ox = 40;
     this.oy = 300;
     this.moveMode = false;
+    // Dragging moves the floor-plan image (its matrix shifted while the pointer moves), and
+    // onImageDrop(dx, dy) gets the shift in metres when it is let go.
+    this.imageMode = false;
+    this.onImageDrop = null;
     this.onSelect = onSelect;
     this.onHover = onHover;
     this.onMove = onMove;
@@ -416,6 +420,10 @@ export class Plan {
       const moving = this.moveMode && lamp && lamp.lamp_id === this.selected && this.onMove;
       drag = { x: ev.offsetX, y: ev.offsetY, lamp: moving ? lamp : null, moved: false,
         start: moving ? { ...lamp.position } : null, hitLamp: lamp };
+      if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
+        drag.image = { from: this.toWorld(ev.offsetX, ev.offsetY),
+          matrix: this.floorPlan.matrix.map((row) => [...row]) };
+      }
     });
     c.addEventListener("pointermove", (ev) => {
       const prev = this.pointers.get(ev.pointerId);
@@ -427,7 +435,9 @@ export class Plan {
         const dx = ev.offsetX - prev[0];
         const dy = ev.offsetY - prev[1];
         if (Math.hypot(ev.offsetX - drag.x, ev.offsetY - drag.y) > 4) drag.moved = true;
-        if (drag.lamp) {
+        if (drag.image) {
+          this.#shiftImage(drag.image, ...this.#imageShift(drag.image, ev));
+        } else if (drag.lamp) {
           const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
           drag.lamp.position = { ...drag.lamp.position, x: wx, y: wy };
           this.draw();
@@ -442,7 +452,9 @@ export class Plan {
     const end = (ev) => {
       this.pointers.delete(ev.pointerId);
       if (!drag) return;
-      if (drag.lamp && drag.moved) {
+      if (drag.image) {
+        if (drag.moved) this.onImageDrop(...this.#imageShift(drag.image, ev));
+      } else if (drag.lamp && drag.moved) {
         this.onMove(drag.lamp, drag.start);
       } else if (!drag.moved) {
         this.onSelect(drag.hitLamp, ...this.toWorld(ev.offsetX, ev.offsetY));
@@ -464,9 +476,35 @@ export class Plan {
         "+": () => this.zoom(1.25), "=": () => this.zoom(1.25), "-": () => this.zoom(0.8),
         0: () => this.fit(),
       };
+      const step = 10 / this.scale; // ten screen pixels, in metres
+      const nudge = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] };
+      if (ev.shiftKey && this.imageMode && nudge[ev.key]) {
+        ev.preventDefault();
+        this.nudgeImage(...nudge[ev.key]);
+        return;
+      }
       const act = acts[ev.key];
       if (act) { ev.preventDefault(); act(); }
     });
+  }
+
+  #imageShift(image, ev) {
+    const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
+    return [wx - image.from[0], wy - image.from[1]];
+  }
+
+  /** Draw the floor plan shifted by (dx, dy) metres from its matrix at the drag's start. */
+  #shiftImage(image, dx, dy) {
+    const [r0, r1] = image.matrix;
+    this.floorPlan = { ...this.floorPlan, matrix: [[r0[0], r0[1], r0[2] + dx], [r1[0], r1[1], r1[2] + dy]] };
+    this.draw();
+  }
+
+  /** Move the floor-plan image by (dx, dy) metres from the keyboard (image mode, Shift+arrow). */
+  nudgeImage(dx, dy) {
+    if (!this.imageMode || !this.floorPlan || !this.onImageDrop) return;
+    this.#shiftImage({ matrix: this.floorPlan.matrix }, dx, dy);
+    this.onImageDrop(dx, dy);
   }
 
   #pinch(ev, prev) {
