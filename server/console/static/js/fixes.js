@@ -84,7 +84,12 @@ async function load() {
       h("td", { class: "num" }, fmt(f.result?.position?.x)), h("td", { class: "num" }, fmt(f.result?.position?.y)),
       h("td", { class: "num" }, fmt(f.result?.accuracy?.horizontal_m)),
       h("td", { class: "actions" }, ...inspectButtons(f)))));
-    setMessage(msg, `${fixes.length} fixes in the last ${hours} h (${located.length} with a position).`);
+    // Say why a fix offers no frame: the building keeps none unless its privacy settings say so.
+    const privacy = await api("GET", `${base}/privacy`).then((r) => r.data).catch(() => null);
+    const frames = privacy && !privacy.store_raw_frames && fixes.length
+      ? " Frames are not kept here (privacy store_raw_frames is off): Features re-runs what the service measured."
+      : "";
+    setMessage(msg, `${fixes.length} fixes in the last ${hours} h (${located.length} with a position).${frames}`);
   } catch (err) {
     const text = err instanceof ApiError && err.status === 404 ? `${err.message}` : err.message;
     setMessage(msg, text, "error");

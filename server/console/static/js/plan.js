@@ -10,6 +10,8 @@ export const COLORS = {
 };
 
 const CHI2_2DOF_95 = 5.991; // the 95 % quantile of chi-square with two degrees of freedom
+// Pixels kept free above a fitted view: the zoom buttons and the north arrow sit there.
+const FIT_TOP_PX = 100;
 
 function niceStep(raw) {
   const p = 10 ** Math.floor(Math.log10(raw));
@@ -118,11 +120,14 @@ export class Plan {
     const xs = pts.map((p) => p[0]);
     const ys = pts.map((p) => p[1]);
     const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
-    // At least 2 m in view: a lone lamp and its fix stay in context.
-    this.scale = Math.min((w - 80) / Math.max(x1 - x0, 2), (hgt - 80) / Math.max(y1 - y0, 2));
+    // At least 2 m in view: a lone lamp and its fix stay in context. The top margin clears
+    // the zoom buttons and north arrow drawn over the plan's top right, the bottom one the
+    // scale bar.
+    const [top, bottom] = [FIT_TOP_PX, 40];
+    this.scale = Math.min((w - 80) / Math.max(x1 - x0, 2), (hgt - top - bottom) / Math.max(y1 - y0, 2));
     this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
     this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
-    this.oy = hgt / 2 + ((y0 + y1) / 2) * this.scale;
+    this.oy = (top + hgt - bottom) / 2 + ((y0 + y1) / 2) * this.scale;
     this.fitted = this.lamps.length > 0 || this.floorPlan !== null;
     this.draw();
   }
