@@ -214,10 +214,15 @@ def _add_lamp(tab: Tab, lamp_id: str, x: float, y: float, freq: float) -> None:
     p.locator("#lamp-message").get_by_text(f"Lamp {lamp_id} saved.").wait_for()
 
 
+# The buildings view has its list (each building's levels read), not "Loading…".
+_LISTED = "() => !document.querySelector('#building-list').textContent.includes('Loading')"
+
+
 def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path) -> None:
     tab = tabs()
     p = tab.page
     tab.sign_in(ADMIN_KEY)
+    p.wait_for_function(_LISTED)
     tab.shot("buildings-desktop")
     p.get_by_text("New building").click()
     p.fill("#nb-id", "site")
@@ -341,6 +346,7 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
 
     phone = tabs(PHONE, 2.0)
     phone.sign_in(ADMIN_KEY)
+    phone.page.wait_for_function(_LISTED)
     phone.shot("buildings-phone")
     phone.open("#/b/site/level/0")
     phone.page.wait_for_function(

@@ -122,11 +122,11 @@ export class Plan {
     const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
     // At least 2 m in view: a lone lamp and its fix stay in context. The top margin clears
     // the zoom buttons and north arrow drawn over the plan's top right, the bottom one the
-    // scale bar.
-    const [top, bottom] = [FIT_TOP_PX, 40];
-    this.scale = Math.min((w - 80) / Math.max(x1 - x0, 2), (hgt - top - bottom) / Math.max(y1 - y0, 2));
+    // scale bar, the right one the lamps' ids (written right of each lamp).
+    const [top, bottom, left, right] = [FIT_TOP_PX, 40, 40, 80];
+    this.scale = Math.min((w - left - right) / Math.max(x1 - x0, 2), (hgt - top - bottom) / Math.max(y1 - y0, 2));
     this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
-    this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
+    this.ox = (left + w - right) / 2 - ((x0 + x1) / 2) * this.scale;
     this.oy = (top + hgt - bottom) / 2 + ((y0 + y1) / 2) * this.scale;
     this.fitted = this.lamps.length > 0 || this.floorPlan !== null;
     this.draw();
