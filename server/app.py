@@ -47,6 +47,7 @@ from server.keys import endpoints as keys
 from server.keys.service import hash_secret
 from server.native import size_native_pools
 from server.observability.middleware import ObservabilityMiddleware
+from server.reports import endpoints as reports
 from server.services.cache import LampCache
 from server.settings import Settings, environment_names, unknown_variables
 from server.tracks import endpoints as tracks
@@ -193,7 +194,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(key_first(router))
     for module in (cameras, calibrations, keys, audit, locate, frames):
         app.include_router(key_first(module.router))
-    for module in (survey, camera_calibration, row_time, tracks, floorplans):
+    for module in (survey, camera_calibration, row_time, tracks, floorplans, reports):
         app.include_router(key_first(module.router))
     for router in operations.routers(settings):
         app.include_router(key_first(router))

@@ -214,10 +214,15 @@ def _add_lamp(tab: Tab, lamp_id: str, x: float, y: float, freq: float) -> None:
     p.locator("#lamp-message").get_by_text(f"Lamp {lamp_id} saved.").wait_for()
 
 
+# The buildings view has its list (each building's levels read), not "Loading…".
+_LISTED = "() => !document.querySelector('#building-list').textContent.includes('Loading')"
+
+
 def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path) -> None:
     tab = tabs()
     p = tab.page
     tab.sign_in(ADMIN_KEY)
+    p.wait_for_function(_LISTED)
     tab.shot("buildings-desktop")
     p.get_by_text("New building").click()
     p.fill("#nb-id", "site")
@@ -341,6 +346,7 @@ def test_survey_a_building_in_the_console(tabs: Any, live: Live, tmp_path: Path)
 
     phone = tabs(PHONE, 2.0)
     phone.sign_in(ADMIN_KEY)
+    phone.page.wait_for_function(_LISTED)
     phone.shot("buildings-phone")
     phone.open("#/b/site/level/0")
     phone.page.wait_for_function(
@@ -841,7 +847,7 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     assert _pixel(tab, "#fixes-plan", *outside) == (255, 255, 255)
     tab.shot("fixes-desktop")
     # A logged frame fix keeps its features: the inspector re-runs them through /v1/locate.
-    p.get_by_role("button", name="Inspect").first.click()
+    p.get_by_role("button", name="Inspect the features").first.click()
     p.locator("#frame-message").get_by_text("located again with").wait_for()
     assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
     assert f"x {fix['x']:.3f} m, y {fix['y']:.3f} m" in p.inner_text("#fix-caption")
@@ -859,6 +865,69 @@ def test_the_fixes_view_puts_logged_fixes_on_the_plan(
     phone.shot("fixes-phone")
     tab.assert_clean()
     phone.assert_clean()
+
+
+def test_a_kept_frame_is_picked_from_the_fix_log_and_run_again(
+    tabs: Any, live: Live, chen: tuple[Path, dict]
+) -> None:
+    """A building that stores raw frames: the fix log offers the frame itself, which the
+    inspector fetches and sends again through the frame path with the meta it came with,
+    then (another algorithm chosen, no file) sends again as it is."""
+    root, line = chen
+    bid = line["meta"]["building_id"]
+    with _admin(live) as admin:
+        body = {"fix_log_enabled": True, "store_raw_frames": True}
+        assert admin.put(f"/v1/buildings/{bid}/privacy", json=body).status_code == 200
+        r = admin.post(
+            "/v1/locate/frame",
+            files={"image": ("f.jpg", (root / line["file"]).read_bytes(), "image/jpeg")},
+            data={"meta": json.dumps(line["meta"])},
+            headers={"X-Device-ID": "tablet-kept"},
+        )
+        assert r.status_code == 200, r.text
+        first = r.json()
+        rid = r.headers["X-Request-ID"]
+        logged = admin.get(f"/v1/buildings/{bid}/fixes", params={"device_id": "tablet-kept"})
+        assert [f["frame_stored"] for f in logged.json()["items"]] == [True]
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open(f"#/b/{bid}/fixes")
+    p.fill("#fx-device", "tablet-kept")
+    p.click("#fixes-form button[type=submit]")
+    p.locator("#fixes-message").get_by_text("1 fixes").wait_for()
+    with p.expect_response("**/v1/locate/frame") as answer:
+        p.get_by_role("button", name="Inspect the frame").click()
+    p.locator("#frame-message").get_by_text("The kept frame of the fix of").wait_for()
+    assert any(u.endswith(f"/fixes/{rid}/frame") for u in tab.urls)
+    # The same frame and meta: the same fix as the phone got.
+    again = answer.value.json()
+    assert again["position"] == first["position"]
+    sent = answer.value.request.post_data_buffer
+    assert (root / line["file"]).read_bytes() in sent
+    meta = json.loads(sent.split(b'name="meta"\r\n\r\n')[1].split(b"\r\n")[0])
+    assert meta["camera_id"] == line["meta"]["camera_id"] and meta["orientation"]
+    # The real frame is drawn under the overlay (not the blank of a features-only re-run).
+    import cv2
+
+    height, width = cv2.imread(str(root / line["file"])).shape[:2]
+    drawn = p.eval_on_selector("#frame-canvas", "c => [c.dataset.width, c.dataset.height]")
+    assert drawn == [str(width), str(height)]
+    assert _centroid(tab, "#frame-canvas", IDENTIFIED, tol=30)["n"] > 100
+    assert "lamp L-017, identified" in p.locator("#detections li").nth(0).inner_text()
+    fix = first["position"]
+    assert f"x {fix['x']:.3f} m, y {fix['y']:.3f} m" in p.inner_text("#fix-caption")
+    # The form holds the meta it was sent with; the kept frame stays in use for "Locate".
+    assert p.input_value("#ff-camera") == line["meta"]["camera_id"]
+    assert "Using the kept frame" in p.inner_text("#ff-image-note")
+    tab.shot("frame-kept-desktop")
+    p.select_option("#ff-algorithm", "all")
+    with p.expect_response("**/v1/locate/frame") as rerun:
+        p.click("#frame-form button[type=submit]")
+    assert len(rerun.value.json()["estimates"]) >= 2
+    p.locator("#frame-message").get_by_text("Located with").wait_for()
+    p.wait_for_function("() => document.querySelectorAll('#estimates li').length >= 2")
+    tab.assert_clean()
 
 
 def test_the_north_arrow_follows_the_georeference(tabs: Any, live: Live) -> None:
@@ -970,6 +1039,59 @@ def test_the_report_view_draws_the_error_cdf_and_the_error_map(tabs: Any, tmp_pa
     phone.assert_clean()
 
 
+def test_a_report_published_by_onelamp_eval_is_listed_and_drawn(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    """``onelamp eval --publish``'s own request (client/evaluate/publish.py) stores the run;
+    the report view lists the building's reports and draws one as it draws local files."""
+    from client import OneLampClient
+    from client.evaluate.publish import publish_report
+
+    report_json, _ = _eval_files(tmp_path)
+    report = json.loads(report_json.read_text())
+    with _admin(live) as admin:
+        r = admin.post("/v1/buildings", json={"building_id": "eval-room", "name": "Eval room"})
+        assert r.status_code == 201, r.text
+    with OneLampClient(live.url, ADMIN_KEY) as client:
+        done = publish_report(client, "eval-room", tmp_path, name="two rooms, best")
+    assert done["result_count"] == 40
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/report")
+    p.wait_for_selector("#rp-building option[value=eval-room]", state="attached")
+    p.select_option("#rp-building", "eval-room")
+    item = p.locator(f"#rp-published li[data-report='{done['report_id']}']")
+    item.wait_for()
+    assert "two rooms, best" in item.inner_text() and "40 results" in item.inner_text()
+    item.get_by_role("button").click()
+    p.locator("#report-message").get_by_text("Published report").wait_for()
+    p.wait_for_function("() => Number(document.querySelector('#report-plan').dataset.cells) > 0")
+    curves = p.eval_on_selector("#report-cdf", "c => c.dataset.curves")
+    assert curves == "auto:40,conic-pose:40"
+    p.wait_for_timeout(100)
+    green = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 0.235, 0.265))
+    red = _pixel(tab, "#report-plan", *_on_screen(tab, "#report-plan", 2.235, 2.265))
+    assert all(abs(a - b) <= 8 for a, b in zip(green, (131, 184, 142), strict=True)), green
+    assert all(abs(a - b) <= 8 for a, b in zip(red, (221, 126, 126), strict=True)), red
+    row = next(r for r in report["rows"] if r["grouping"] == [] and r["algorithm"] == "auto")
+    cells = p.locator("#report-table tr[data-algorithm=auto] td").all_inner_texts()
+    assert cells[3] == f"{row['horizontal']['median_cm']:.2f}"
+    assert not _serious_violations(tab)
+    tab.shot("report-published-desktop")
+    tab.assert_clean()
+
+    phone = tabs(PHONE, 2.0)
+    phone.sign_in(ADMIN_KEY)
+    phone.open("#/report")
+    phone.page.wait_for_selector("#rp-building option[value=eval-room]", state="attached")
+    phone.page.select_option("#rp-building", "eval-room")
+    phone.page.locator("#rp-published li button").first.click()
+    phone.page.locator("#report-message").get_by_text("Published report").wait_for()
+    phone.shot("report-published-phone")
+    phone.assert_clean()
+
+
 def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path: Path) -> None:
     bad = tmp_path / "notes.json"
     bad.write_text('{"hello": "world"}')
@@ -1073,3 +1195,80 @@ def test_a_floor_plan_image_placed_by_control_points_is_seen_by_every_installer(
     p.wait_for_function("() => document.querySelector('#level-plan').dataset.floorPlan === 'none'")
     tab.assert_clean()
     other.assert_clean(allowed_statuses=(412,))
+
+
+def test_a_placed_floor_plan_is_dragged_into_place(tabs: Any, live: Live, tmp_path: Path) -> None:
+    """Drag-to-place: the image follows the pointer on the level plan, and the drop stores a
+    placement whose every control point moved by the drag (the fit moves by exactly it)."""
+    import cv2
+    import numpy as np
+
+    img = np.full((300, 400, 3), 255, np.uint8)
+    cv2.rectangle(img, (50, 40), (120, 90), (0, 0, 255), -1)
+    png = cv2.imencode(".png", img)[1].tobytes()
+    # Placed 1 m west and 2 m north of where it belongs (x = 0.02 u, y = 6 - 0.02 v).
+    points = [{"pixel": [0, 0], "position": [-1, 8]}, {"pixel": [400, 300], "position": [7, 2]}]
+    base = "/v1/buildings/fpd/levels/0/floor-plan"
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "fpd", "name": "Drag"}).is_success
+        assert admin.post("/v1/buildings/fpd/levels", json={"ordinal": 0, "short_name": "G"})
+        r = admin.put(f"{base}/image", content=png, headers={"Content-Type": "image/png"})
+        assert r.status_code == 201, r.text
+        r = admin.put(
+            f"{base}/placement",
+            json={"control_points": points},
+            headers={"If-Match": r.headers["ETag"]},
+        )
+        assert r.status_code == 200, r.text
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/fpd/level/0")
+    p.wait_for_function(
+        "() => document.querySelector('#level-plan').dataset.floorPlan === 'placed'"
+    )
+    p.click("#floor-drag")
+    assert p.get_attribute("#floor-drag", "aria-pressed") == "true"
+    p.wait_for_timeout(100)
+    box = p.locator("#level-plan").bounding_box()
+    assert box is not None
+    # Grab the red room's centre, (0.7, 6.7) m as placed, and let it go at (1.7, 4.7) m.
+    start = _on_screen(tab, "#level-plan", 0.7, 6.7)
+    assert _pixel(tab, "#level-plan", *start)[0] > 230
+    end = _on_screen(tab, "#level-plan", 1.7, 4.7)
+    p.mouse.move(box["x"] + start[0], box["y"] + start[1])
+    p.mouse.down()
+    for k in range(1, 11):
+        t = k / 10
+        p.mouse.move(
+            box["x"] + start[0] + t * (end[0] - start[0]),
+            box["y"] + start[1] + t * (end[1] - start[1]),
+        )
+    with p.expect_response("**/floor-plan/placement") as answer:
+        p.mouse.up()
+    assert answer.value.status == 200, answer.value.text()
+    sent = json.loads(answer.value.request.post_data or "{}")
+    scale = _view(tab, "#level-plan")[0]
+    for before, after in zip(points, sent["control_points"], strict=True):
+        assert after["pixel"] == before["pixel"]
+        assert abs(after["position"][0] - before["position"][0] - 1.0) <= 1.5 / scale
+        assert abs(after["position"][1] - before["position"][1] + 2.0) <= 1.5 / scale
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    p.wait_for_timeout(100)
+    r, g, b = _pixel(tab, "#level-plan", *_on_screen(tab, "#level-plan", 1.7, 4.7))
+    assert r > 230 and g < 110 and b < 110, (r, g, b)
+    # Stored: the service's fit now puts pixel (85, 65) at (1.7, 4.7) m.
+    with _admin(live) as admin:
+        m = np.array(admin.get(base).json()["fit"]["matrix"])
+    assert np.allclose(m @ [85, 65, 1], [1.7, 4.7], atol=1.5 / scale)
+    tab.shot("level-floor-plan-dragged-desktop")
+    # From the keyboard: Shift+arrow on the plan nudges the image by ten screen pixels.
+    p.focus("#level-plan")
+    with p.expect_response("**/floor-plan/placement") as nudged:
+        p.keyboard.press("Shift+ArrowRight")
+    moved = json.loads(nudged.value.request.post_data or "{}")["control_points"][0]["position"]
+    assert moved[0] - sent["control_points"][0]["position"][0] == pytest.approx(
+        10 / scale, abs=1e-3
+    )
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    tab.assert_clean()

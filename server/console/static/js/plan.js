@@ -10,6 +10,8 @@ export const COLORS = {
 };
 
 const CHI2_2DOF_95 = 5.991; // the 95 % quantile of chi-square with two degrees of freedom
+// Pixels kept free above a fitted view: the zoom buttons and the north arrow sit there.
+const FIT_TOP_PX = 100;
 
 function niceStep(raw) {
   const p = 10 ** Math.floor(Math.log10(raw));
@@ -44,6 +46,10 @@ export class Plan {
     this.ox = 40;
     this.oy = 300;
     this.moveMode = false;
+    // Dragging moves the floor-plan image (its matrix shifted while the pointer moves), and
+    // onImageDrop(dx, dy) gets the shift in metres when it is let go.
+    this.imageMode = false;
+    this.onImageDrop = null;
     this.onSelect = onSelect;
     this.onHover = onHover;
     this.onMove = onMove;
@@ -114,11 +120,14 @@ export class Plan {
     const xs = pts.map((p) => p[0]);
     const ys = pts.map((p) => p[1]);
     const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
-    // At least 2 m in view: a lone lamp and its fix stay in context.
-    this.scale = Math.min((w - 80) / Math.max(x1 - x0, 2), (hgt - 80) / Math.max(y1 - y0, 2));
+    // At least 2 m in view: a lone lamp and its fix stay in context. The top margin clears
+    // the zoom buttons and north arrow drawn over the plan's top right, the bottom one the
+    // scale bar, the right one the lamps' ids (written right of each lamp).
+    const [top, bottom, left, right] = [FIT_TOP_PX, 40, 40, 80];
+    this.scale = Math.min((w - left - right) / Math.max(x1 - x0, 2), (hgt - top - bottom) / Math.max(y1 - y0, 2));
     this.scale = Math.max(Math.min(this.scale, 2000), 0.5);
-    this.ox = w / 2 - ((x0 + x1) / 2) * this.scale;
-    this.oy = hgt / 2 + ((y0 + y1) / 2) * this.scale;
+    this.ox = (left + w - right) / 2 - ((x0 + x1) / 2) * this.scale;
+    this.oy = (top + hgt - bottom) / 2 + ((y0 + y1) / 2) * this.scale;
     this.fitted = this.lamps.length > 0 || this.floorPlan !== null;
     this.draw();
   }
@@ -416,6 +425,10 @@ export class Plan {
       const moving = this.moveMode && lamp && lamp.lamp_id === this.selected && this.onMove;
       drag = { x: ev.offsetX, y: ev.offsetY, lamp: moving ? lamp : null, moved: false,
         start: moving ? { ...lamp.position } : null, hitLamp: lamp };
+      if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
+        drag.image = { from: this.toWorld(ev.offsetX, ev.offsetY),
+          matrix: this.floorPlan.matrix.map((row) => [...row]) };
+      }
     });
     c.addEventListener("pointermove", (ev) => {
       const prev = this.pointers.get(ev.pointerId);
@@ -427,7 +440,9 @@ export class Plan {
         const dx = ev.offsetX - prev[0];
         const dy = ev.offsetY - prev[1];
         if (Math.hypot(ev.offsetX - drag.x, ev.offsetY - drag.y) > 4) drag.moved = true;
-        if (drag.lamp) {
+        if (drag.image) {
+          this.#shiftImage(drag.image, ...this.#imageShift(drag.image, ev));
+        } else if (drag.lamp) {
           const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
           drag.lamp.position = { ...drag.lamp.position, x: wx, y: wy };
           this.draw();
@@ -442,7 +457,9 @@ export class Plan {
     const end = (ev) => {
       this.pointers.delete(ev.pointerId);
       if (!drag) return;
-      if (drag.lamp && drag.moved) {
+      if (drag.image) {
+        if (drag.moved) this.onImageDrop(...this.#imageShift(drag.image, ev));
+      } else if (drag.lamp && drag.moved) {
         this.onMove(drag.lamp, drag.start);
       } else if (!drag.moved) {
         this.onSelect(drag.hitLamp, ...this.toWorld(ev.offsetX, ev.offsetY));
@@ -464,9 +481,35 @@ export class Plan {
         "+": () => this.zoom(1.25), "=": () => this.zoom(1.25), "-": () => this.zoom(0.8),
         0: () => this.fit(),
       };
+      const step = 10 / this.scale; // ten screen pixels, in metres
+      const nudge = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] };
+      if (ev.shiftKey && this.imageMode && nudge[ev.key]) {
+        ev.preventDefault();
+        this.nudgeImage(...nudge[ev.key]);
+        return;
+      }
       const act = acts[ev.key];
       if (act) { ev.preventDefault(); act(); }
     });
+  }
+
+  #imageShift(image, ev) {
+    const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
+    return [wx - image.from[0], wy - image.from[1]];
+  }
+
+  /** Draw the floor plan shifted by (dx, dy) metres from its matrix at the drag's start. */
+  #shiftImage(image, dx, dy) {
+    const [r0, r1] = image.matrix;
+    this.floorPlan = { ...this.floorPlan, matrix: [[r0[0], r0[1], r0[2] + dx], [r1[0], r1[1], r1[2] + dy]] };
+    this.draw();
+  }
+
+  /** Move the floor-plan image by (dx, dy) metres from the keyboard (image mode, Shift+arrow). */
+  nudgeImage(dx, dy) {
+    if (!this.imageMode || !this.floorPlan || !this.onImageDrop) return;
+    this.#shiftImage({ matrix: this.floorPlan.matrix }, dx, dy);
+    this.onImageDrop(dx, dy);
   }
 
   #pinch(ev, prev) {
