@@ -137,8 +137,13 @@ class _Problem:
     pulse to the next). The pulse's *timing* -- where it starts and stops -- is what carries
     the period, and that is shared. Rows are split into cells, one per pulse (the rows
     nearer that pulse's middle than any other's), so the pulse columns have disjoint
-    supports and the least squares solve reduces to sums per cell (one ``bincount`` each)
-    and an ``m x m`` system for the dome (Woodbury).
+    supports and the least squares solve reduces to sums per cell and an ``m x m`` system
+    for the dome (Woodbury).
+
+    The models of one call are a few tens of parameter sets over ~100 rows: numpy's
+    per-call overhead, not arithmetic, is the cost, so :meth:`fit` is written for few
+    calls -- every per-cell sum is one batched product with the cells' indicator, and the
+    dome's ``m x m`` systems are one batched solve.
     """
 
     def __init__(self, profile: np.ndarray, exposure_rows: float | None) -> None:
@@ -154,6 +159,8 @@ class _Problem:
         self.m = self.Q.shape[1]
         self.p = p - self.Q @ (self.Q.T @ p)
         self.pp = float(self.p @ self.p)
+        # The columns every model's cell sums are taken of, after its g and g tau: p, Q.
+        self._fixed = np.vstack((self.p, self.Q.T))
         e = exposure_rows if exposure_rows and math.isfinite(exposure_rows) else 1.0
         self.widths = tuple(max(0.5, e + b) for b in _BLUR_EXTRA_ROWS)
 
@@ -180,30 +187,29 @@ class _Problem:
         whose pulses would need to be darker than the background (below ``-_DARK_PULSE`` of
         its brightest pulse, at either end of a pulse) explains nothing (``pp``).
         """
-        P, phi, d, w = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (P, phi, d, w)))
+        P, phi, d, w = _same_shape(P, phi, d, w)
         lead = P.shape
         P, phi, d, w = (v.reshape(-1) for v in (P, phi, d, w))
-        M = P.size
-        g = self.model(P, phi, d, w)  # (M, n)
+        M, m, n = P.size, self.m, self.n
+        # cols[:, 0] = g, cols[:, 1] = g tau, then p and the dome's columns.
+        cols = np.empty((M, 3 + m, n))
+        cols[:, 2:] = self._fixed
+        g = np.divide(self._exposed_on_time(P, phi, d, w), w[:, None], out=cols[:, 0])
         mid = phi + 0.5 * d * P
         pos = (self.y - mid[:, None]) / P[:, None]
-        cell = np.floor(pos + 0.5).astype(np.int64)
-        tau = pos - cell  # in [-0.5, 0.5)
+        cell = np.floor(pos + 0.5)
+        tau = np.subtract(pos, cell, out=pos)  # in [-0.5, 0.5)
+        np.multiply(g, tau, out=cols[:, 1])
         cell -= cell[:, :1]
         K = int(cell[:, -1].max()) + 1
-        idx = (cell + (np.arange(M) * K)[:, None]).ravel()
-
-        def per_cell(values: np.ndarray) -> np.ndarray:
-            return np.bincount(idx, weights=values.ravel(), minlength=M * K).reshape(M, K)
-
-        gt = g * tau
-        # Per cell, the 2x2 block [[g.g, g.gt], [g.gt, gt.gt]], the data terms and the
-        # columns' overlaps with the dome.
-        saa, sab, sbb = per_cell(g * g), per_cell(g * gt), per_cell(gt * gt)
+        onehot = np.equal(cell[:, :, None], np.arange(K, dtype=float), out=np.empty((M, n, K)))
+        # Per model and cell: sums of g and g tau times every column (M, 2, 3 + m, K).
+        sums = ((cols[:, :2, None] * cols[:, None]).reshape(M, -1, n) @ onehot).reshape(
+            M, 2, 3 + m, K
+        )
+        saa, sab, ra, Ca = sums[:, 0, 0], sums[:, 0, 1], sums[:, 0, 2], sums[:, 0, 3:]
+        sbb, rb, Cb = sums[:, 1, 1], sums[:, 1, 2], sums[:, 1, 3:]
         sbb = sbb + _SLOPE_RIDGE * saa / 12.0
-        ra, rb = per_cell(g * self.p), per_cell(gt * self.p)
-        Ca = np.stack([per_cell(g * self.Q[:, k]) for k in range(self.m)], axis=-1)
-        Cb = np.stack([per_cell(gt * self.Q[:, k]) for k in range(self.m)], axis=-1)
         det = saa * sbb - sab * sab
         scale = np.maximum(saa.max(axis=1, keepdims=True), 1e-300)
         active = saa > 1e-6 * scale
@@ -215,24 +221,16 @@ class _Problem:
         )
         iab = -sab * inv_det
         ibb = saa * inv_det
-
-        def s_inv(xa: np.ndarray, xb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return iaa * xa + iab * xb, iab * xa + ibb * xb
-
-        ua, ub = s_inv(ra, rb)
+        ua, ub = iaa * ra + iab * rb, iab * ra + ibb * rb
         # b = (S - C C^T)^-1 r by Woodbury, with the m dome columns as the low-rank part.
-        sca, scb = (
-            iaa[..., None] * Ca + iab[..., None] * Cb,
-            iab[..., None] * Ca + ibb[..., None] * Cb,
-        )
-        CtSC = np.einsum("mki,mkj->mij", Ca, sca) + np.einsum("mki,mkj->mij", Cb, scb)
-        CtSr = np.einsum("mki,mk->mi", Ca, ua) + np.einsum("mki,mk->mi", Cb, ub)
-        eye = np.eye(self.m)
-        A = [[eye[i, j] - CtSC[:, i, j] for j in range(self.m)] for i in range(self.m)]
-        z = np.stack(_solve_small(A, [CtSr[:, i] for i in range(self.m)]), axis=-1)
-        ba = ua + np.einsum("mki,mi->mk", sca, z)
-        bb = ub + np.einsum("mki,mi->mk", scb, z)
-        explained = np.einsum("mk,mk->m", ba, ra) + np.einsum("mk,mk->m", bb, rb)
+        sca = iaa[:, None] * Ca + iab[:, None] * Cb  # (M, m, K)
+        scb = iab[:, None] * Ca + ibb[:, None] * Cb
+        CtSC = Ca @ sca.transpose(0, 2, 1) + Cb @ scb.transpose(0, 2, 1)  # (M, m, m)
+        CtSr = Ca @ ua[:, :, None] + Cb @ ub[:, :, None]  # (M, m, 1)
+        z = _solve_small(np.eye(m) - CtSC, CtSr).transpose(0, 2, 1)  # (M, 1, m)
+        ba = ua + (z @ sca)[:, 0]
+        bb = ub + (z @ scb)[:, 0]
+        explained = (ba * ra + bb * rb).sum(axis=1)
         half = 0.5 * d[:, None]  # the pulse's ends, in periods from its middle
         low = np.minimum(ba - bb * half, ba + bb * half)
         bright = np.max(np.where(active, ba, 0.0), axis=1)
@@ -241,9 +239,24 @@ class _Problem:
             & (bright > 0.0)
             & np.all(~active | (low >= -_DARK_PULSE * bright[:, None]), axis=1)
         )
-        explained = np.clip(np.where(valid, explained, 0.0), 0.0, self.pp)
+        explained = np.minimum(np.maximum(np.where(valid, explained, 0.0), 0.0), self.pp)
         amplitudes = active.sum(axis=1) + slope_ok.sum(axis=1)
         return (self.pp - explained).reshape(lead), amplitudes.reshape(lead)
+
+    def _exposed_on_time(
+        self, P: np.ndarray, phi: np.ndarray, d: np.ndarray, w: np.ndarray
+    ) -> np.ndarray:
+        """``w g`` of flat parameter arrays, both ends of every row's exposure in one batch."""
+        n = self.n
+        half = (0.5 * w)[:, None]
+        r = np.empty((P.size, 2 * n))
+        np.add(self.y, half, out=r[:, :n])
+        np.subtract(self.y, half, out=r[:, n:])
+        r -= phi[:, None]
+        Pc, on = P[:, None], (d * P)[:, None]
+        k = np.floor(r / Pc)
+        cum = k * on + np.minimum(r - k * Pc, on)  # on-time in [phi, x)
+        return cum[:, :n] - cum[:, n:]
 
     def residual(self, P: float, phi: float, d: float, w: float) -> np.ndarray:
         """The residual rows of one model (for the noise's correlation)."""
@@ -257,26 +270,31 @@ class _Problem:
         return self.p - X @ coef
 
 
-def _solve_small(a: list[list[np.ndarray]], b: list[np.ndarray]) -> list[np.ndarray]:
-    """Solve ``k x k`` systems (``k`` <= 5) for many models at once by Gaussian elimination
-    without pivoting (the Gram matrices are symmetric positive semi-definite); a vanishing
-    pivot gives NaN, which the caller treats as "explains nothing"."""
-    k = len(b)
-    a = [row[:] for row in a]
-    b = b[:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for c in range(k):
-            pivot = np.where(np.abs(a[c][c]) > 1e-300, a[c][c], np.nan)
-            for r in range(c + 1, k):
-                f = a[r][c] / pivot
-                for j in range(c, k):
-                    a[r][j] = a[r][j] - f * a[c][j]
-                b[r] = b[r] - f * b[c]
-        x = [np.zeros_like(b[0])] * k
-        for r in range(k - 1, -1, -1):
-            acc = b[r] - sum((a[r][j] * x[j] for j in range(r + 1, k)), np.zeros_like(b[r]))
-            x[r] = acc / np.where(np.abs(a[r][r]) > 1e-300, a[r][r], np.nan)
-    return x
+def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve the ``(M, k, k)`` systems ``a x = b`` (``b``: ``(M, k, 1)``) in one batch.
+
+    The matrices are ``I - C^T S^-1 C`` of positive semi-definite Gram matrices; one that
+    is singular makes that model's ``x`` NaN, which the caller treats as "explains nothing".
+    """
+    try:
+        return np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:  # one singular system: solve them one by one
+        x = np.full(b.shape, np.nan)
+        for i in range(a.shape[0]):
+            try:
+                x[i] = np.linalg.solve(a[i], b[i])
+            except np.linalg.LinAlgError:
+                continue
+        return x
+
+
+def _same_shape(*v: np.ndarray) -> list[np.ndarray]:
+    """The parameters as float arrays of one shape (no copy when they already are)."""
+    if all(
+        isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape == v[0].shape for x in v
+    ):
+        return list(v)
+    return list(np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in v)))
 
 
 def _n_eff(problem: _Problem, P: float, phi: float, d: float, w: float) -> float:
