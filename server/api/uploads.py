@@ -256,18 +256,15 @@ async def read_whole(request: Request, settings: Settings, limit: int) -> AsyncI
     process's ``max_upload_memory_bytes`` as multipart uploads are, and refused with 413 as
     soon as it passes ``limit``. Held until the route is done with it.
 
-    A body without a declared length reserves ``limit``. One that does not fit what other
-    uploads leave of the budget is answered 503 with ``Retry-After``: unlike a multipart
-    part, it has no temporary file to go to (the route would only read it back whole)."""
+    A body with a declared length reserves it up front; one without (chunked) reserves what
+    it has sent so far, chunk by chunk, so a small chunked frame does not hold ``limit``. A
+    body that does not fit what other uploads leave of the budget is answered 503 with
+    ``Retry-After``: unlike a multipart part, it has no temporary file to go to (the route
+    would only read it back whole)."""
     declared = _declared_length(request)
-    size = declared if declared is not None else limit
-    held = _memory.reserve(size, settings.max_upload_memory_bytes)
-    if not held and size > 0:
-        raise Overloaded(
-            "This worker holds as many uploads in memory as it may; retry shortly.",
-            headers={"Retry-After": str(settings.overload_retry_after_s)},
-            retry_after_s=settings.overload_retry_after_s,
-        )
+    held = 0
+    if declared is not None and declared > 0:
+        held = _hold(declared, settings)
     try:
         chunks: list[bytes] = []
         seen = 0
@@ -276,6 +273,8 @@ async def read_whole(request: Request, settings: Settings, limit: int) -> AsyncI
                 seen += len(chunk)
                 if seen > limit:
                     raise PayloadTooLarge(f"The image exceeds {limit} bytes.")
+                if seen > held:  # no declared length: the hold grows with the body
+                    held += _hold(seen - held, settings)
                 chunks.append(chunk)
         request.state.upload_parsed = time.perf_counter()
         # Read outside the worker's request slots, as a multipart upload is: take one now.
@@ -284,6 +283,18 @@ async def read_whole(request: Request, settings: Settings, limit: int) -> AsyncI
         yield chunks[0] if len(chunks) == 1 else b"".join(chunks)
     finally:
         _memory.release(held)
+
+
+def _hold(size: int, settings: Settings) -> int:
+    """Reserve ``size`` more bytes of the worker's upload memory, or answer 503."""
+    held = _memory.reserve(size, settings.max_upload_memory_bytes)
+    if not held:
+        raise Overloaded(
+            "This worker holds as many uploads in memory as it may; retry shortly.",
+            headers={"Retry-After": str(settings.overload_retry_after_s)},
+            retry_after_s=settings.overload_retry_after_s,
+        )
+    return held
 
 
 def upload_after(key: Any, *parts: Part) -> Callable[..., AsyncIterator[Upload]]:

@@ -162,3 +162,27 @@ def test_a_whole_body_frame_is_held_within_the_budget(url: str, spooled: list) -
         assert r.headers["Retry-After"]
         assert r.json()["type"] == "/problems/overloaded"
     assert uploads._memory.held == 0
+
+
+def test_a_chunked_whole_body_frame_holds_what_it_sent_not_the_image_limit(
+    url: str, spooled: list
+) -> None:
+    """A body without a declared length grows its hold chunk by chunk: within a budget
+    smaller than the image limit (40 MB) a 2-3 MB chunked frame is read, where reserving the
+    limit up front answered 503; past the budget it is still 503, and the hold is given back."""
+    frame = _frame()
+    meta = {"Content-Type": "image/jpeg", "X-Frame-Meta": '{"building_id": "none"}'}
+    with app_client(url, max_upload_memory_bytes=len(frame) + 1000) as client:
+        chunked = client.post(
+            "/v1/locate/frame", content=iter([frame[:1000], frame[1000:]]), headers=meta
+        )
+        assert chunked.status_code in (404, 422), chunked.text
+        assert uploads._memory.held == 0
+    with app_client(url, max_upload_memory_bytes=len(frame) // 2) as client:
+        chunked = client.post(
+            "/v1/locate/frame", content=iter([frame[:1000], frame[1000:]]), headers=meta
+        )
+        assert chunked.status_code == 503, chunked.text
+        assert chunked.headers["Retry-After"]
+        assert uploads._memory.held == 0
+    assert not spooled
