@@ -105,7 +105,7 @@ def post_frame_epoch(
     cache: LampCacheDep,
     upload: EpochUpload,
 ) -> schemas.EpochOut:
-    body = parse_part(upload.text("epoch"), schemas.FramedEpochIn)
+    body = parse_part(upload.text("epoch"), schemas.FramedEpochIn, "epoch")
     files = upload.files("frame")
     if len(files) != len(body.frames):
         raise ValidationFailed(

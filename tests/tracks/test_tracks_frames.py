@@ -102,7 +102,9 @@ def test_bad_frame_epochs_are_problems(client, chen_dataset) -> None:
     track = _open(client, sc)
     two = {"sequence": 1, "frames": [_frame(line, 0.0), _frame(line, 0.1)]}
     assert_problem(_post(client, track, two, [image]), 422)  # a frame part missing
-    assert_problem(_post(client, track, {"sequence": 1, "frames": []}, [image]), 422)
+    empty = assert_problem(_post(client, track, {"sequence": 1, "frames": []}, [image]), 422)
+    # Located under the part's own name, not the frame route's "meta".
+    assert empty["errors"][0]["loc"][:3] == ["body", "epoch", "frames"], empty
     stale = {"sequence": 5, "frames": [_frame(line, 0.0)]}
     assert_problem(_post(client, track, stale, [image]), 409, "stale-sequence")
     not_image = _post(client, track, {"sequence": 1, "frames": [_frame(line, 0.0)]}, [b"x" * 64])
