@@ -337,28 +337,45 @@ def eval_walk_command(
             help="First create the building, level, lamps and camera (a survey or admin key).",
         ),
     ] = False,
+    walks: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--walk",
+            help="Replay a walk written by `onelamp simulate-walk` instead of simulating "
+            "(repeat for several; --seed, --duration, --area and --misid are then the file's).",
+        ),
+    ] = None,
 ) -> None:
-    """Simulate walks and replay them through the tracks API: trajectory error of the filter,
-    the smoother and two baselines (docs/tracking.md#evaluation-through-the-api)."""
+    """Simulate walks (or read saved ones) and replay them through the tracks API: trajectory
+    error of the filter, the smoother and two baselines
+    (docs/tracking.md#evaluation-through-the-api)."""
     import json
     from dataclasses import replace
 
     from client import OneLampClient
     from client.evaluate.tracks import replay_walk, setup_walk, summarize_walks
-    from client.sim.walk import WalkConfig, simulate_walk
+    from client.sim.walk import Walk, WalkConfig, load_walk, simulate_walk
 
     url, api_key = _server_and_key(ctx, server, key)
     factory = getattr(ctx.find_root().obj, "client_factory", OneLampClient)
     config = replace(WalkConfig(), duration_s=duration, area=area.value, misid_rate=misid)
+    sources: list[tuple[str, Any]] = (
+        [(str(p), p) for p in walks] if walks else [(f"seed {s}", s) for s in seeds or [1]]
+    )
     runs = []
     with factory(url, api_key) as onelamp:
-        for seed in seeds or [1]:
-            walk = simulate_walk(config, seed)
+        for name, source in sources:
+            try:
+                walk: Walk = (
+                    load_walk(source) if isinstance(source, Path) else simulate_walk(config, source)
+                )
+            except ValueError as exc:
+                raise typer.BadParameter(str(exc), param_hint="--walk") from exc
             if setup:
                 setup_walk(onelamp, walk, building)
             runs.append(replay_walk(onelamp, walk, building))
             typer.echo(
-                f"seed {seed}: {runs[-1].t.size} epochs scored, lamps seen "
+                f"{name}: {runs[-1].t.size} epochs scored, lamps seen "
                 f"{walk.seen_fraction:.1%} of the time, {runs[-1].lamps_used} lamp observations "
                 f"used, {runs[-1].lamps_rejected} not"
             )
@@ -373,7 +390,10 @@ def eval_walk_command(
             f"{method:16s} {row['mean']:8.3f} {row['p90']:8.3f} {row['max']:8.3f} "
             f"{row['within_0.5m']:8.1%} {cover}"
         )
-    typer.echo(json.dumps({"seeds": seeds or [1], "area": area.value, "methods": table}))
+    origin: dict[str, Any] = (
+        {"walks": [str(p) for p in walks]} if walks else {"seeds": seeds or [1], "area": area.value}
+    )
+    typer.echo(json.dumps({**origin, "methods": table}))
 
 
 def register(app: typer.Typer) -> None:

@@ -158,9 +158,37 @@ def demo_frame_command(
     )
 
 
+def simulate_walk_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Directory; one walk-SEED/ per seed."),
+    seeds: list[int] = typer.Option([1], "--seed", help="Walk seed (repeat for several)."),
+    duration: float = typer.Option(240.0, "--duration", min=5.0, max=3600.0, help="Length, s."),
+    area: str = typer.Option("corridor", "--area", help="corridor or office."),
+    misid: float = typer.Option(
+        0.0, "--misid", min=0.0, max=1.0, help="Share of observations naming a wrong lamp."
+    ),
+) -> None:
+    """Simulate walks (client/sim/walk.py) and write each to disk, to replay with
+    ``onelamp eval-walk --walk DIR`` (docs/tracking.md#walk-data-sets)."""
+    from dataclasses import replace
+
+    from client.sim.walk import WalkConfig, save_walk, simulate_walk
+
+    if area not in ("corridor", "office"):
+        raise typer.BadParameter("area must be corridor or office", param_hint="--area")
+    config = replace(WalkConfig(), duration_s=duration, area=area, misid_rate=misid)
+    for seed in seeds:
+        walk = simulate_walk(config, seed)
+        path = save_walk(walk, out / f"walk-{seed}", seed=seed, config=config)
+        typer.echo(
+            f"wrote {path}: {walk.t[-1] + walk.t[1]:g} s, {len(walk.frames)} lamp observations, "
+            f"{walk.baro_t.size} barometer readings"
+        )
+
+
 def register(app: typer.Typer) -> None:
-    """Add the ``simulate`` and ``demo-frame`` commands to ``app``."""
+    """Add the ``simulate``, ``simulate-walk`` and ``demo-frame`` commands to ``app``."""
     app.command("simulate")(simulate_command)
+    app.command("simulate-walk")(simulate_walk_command)
     app.command("demo-frame")(demo_frame_command)
 
 

@@ -20,9 +20,11 @@ observations name a wrong lamp of the level (a misdecoded identity).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,7 +34,7 @@ from client.sim.models import Camera, Lamp
 from client.sim.nuisance import Nuisance
 from client.sim.scenarios import building
 
-__all__ = ["Walk", "WalkConfig", "simulate_walk"]
+__all__ = ["WALK_FORMAT", "Walk", "WalkConfig", "load_walk", "save_walk", "simulate_walk"]
 
 G = 9.80665
 FloatArray = np.ndarray
@@ -75,6 +77,8 @@ class Walk:
     level: int
     true_steps: FloatArray
     seen_fraction: float
+    baro_t: FloatArray = field(default_factory=lambda: np.empty(0))  # barometer reading times
+    baro_pa: FloatArray = field(default_factory=lambda: np.empty(0))  # and pressures, Pa
 
     def truth_at(self, t: float | FloatArray) -> FloatArray:
         """True camera centre at time(s) ``t`` (linear between samples)."""
@@ -336,3 +340,68 @@ def _frames(
 def euler_matrix(yaw: float, pitch: float, roll: float) -> FloatArray:
     """``R_wc`` of Euler angles in degrees (re-exported for callers of this module)."""
     return euler_to_matrix(yaw, pitch, roll)
+
+
+WALK_FORMAT = "onelamp-walk/1"
+_ARRAYS = ("t", "position", "R_wc", "accel", "gyro", "true_steps", "baro_t", "baro_pa")
+
+
+def save_walk(
+    walk: Walk, out: Path, *, seed: int | None = None, config: WalkConfig | None = None
+) -> Path:
+    """Write ``walk`` to the directory ``out`` so it can be replayed without simulating.
+
+    Two files: ``walk.json`` (format :data:`WALK_FORMAT`, the seed and configuration it was
+    simulated with, the level, the camera profile and surveyed lamps as API bodies, the lamp
+    observations as ``POST /v1/tracks/{id}/epochs`` observations with their time ``t`` and a
+    ``misidentified`` truth flag) and ``samples.npz`` (numpy, exact): ``t`` (n,) IMU times,
+    ``position`` (n, 3) true camera centre, ``R_wc`` (n, 3, 3) true orientation, ``accel`` and
+    ``gyro`` (n, 3) the IMU in camera axes (m/s^2 specific force, rad/s), ``true_steps`` the
+    true heel strikes, ``baro_t`` and ``baro_pa`` the barometer readings.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "format": WALK_FORMAT,
+        "seed": seed,
+        "config": None if config is None else asdict(config),
+        "level": walk.level,
+        "seen_fraction": walk.seen_fraction,
+        "camera": walk.camera.to_body(),
+        "lamps": [lamp.to_body() for lamp in walk.lamps],
+        "observations": list(walk.frames),
+    }
+    (out / "walk.json").write_text(json.dumps(meta, indent=1) + "\n")
+    np.savez_compressed(out / "samples.npz", **{k: getattr(walk, k) for k in _ARRAYS})
+    return out
+
+
+def load_walk(path: Path) -> Walk:
+    """Read a walk written by :func:`save_walk` (the directory or its ``walk.json``).
+
+    Raises
+    ------
+    ValueError
+        When the directory does not hold a walk of this format.
+    """
+    root = path.parent if path.name == "walk.json" else path
+    try:
+        meta = json.loads((root / "walk.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{root} holds no readable walk.json: {exc}") from exc
+    if meta.get("format") != WALK_FORMAT:
+        raise ValueError(f"{root}/walk.json is not a {WALK_FORMAT} walk: {meta.get('format')!r}")
+    with np.load(root / "samples.npz") as npz:
+        arrays = {k: np.asarray(npz[k], dtype=float) for k in _ARRAYS}
+    return Walk(
+        frames=tuple(meta["observations"]),
+        lamps=tuple(Lamp.from_body(b) for b in meta["lamps"]),
+        camera=Camera.from_body(meta["camera"]),
+        level=int(meta["level"]),
+        seen_fraction=float(meta["seen_fraction"]),
+        **arrays,
+    )

@@ -66,3 +66,29 @@ def test_onelamp_eval_walk_prints_the_table(client) -> None:
     summary = json.loads(lines[-1])
     assert set(summary["methods"]) == {"filtered", "smoothed", "hold_last", "dead_reckoning"}
     assert summary["methods"]["filtered"]["p90"] > 0
+
+
+def test_a_walk_saved_to_disk_replays_as_the_simulated_one(client, tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    import client.cli as cli
+
+    def factory(url: str, key: str | None) -> OneLampClient:
+        return OneLampClient(url, key, transport=client._transport)
+
+    runner = CliRunner()
+    made = runner.invoke(
+        cli.app, ["simulate-walk", "--out", str(tmp_path), "--seed", "8", "--duration", "20"]
+    )
+    assert made.exit_code == 0, made.output
+    assert (tmp_path / "walk-8" / "walk.json").is_file()
+    base = ["--key", ADMIN_KEY, "eval-walk", "--duration", "20", "--setup"]
+    simulated = runner.invoke(cli.app, [*base, "--seed", "8"], obj=factory)
+    saved = runner.invoke(cli.app, [*base, "--walk", str(tmp_path / "walk-8")], obj=factory)
+    assert simulated.exit_code == 0 and saved.exit_code == 0, (simulated.output, saved.output)
+    a, b = json.loads(simulated.output.splitlines()[-1]), json.loads(saved.output.splitlines()[-1])
+    assert b["walks"] == [str(tmp_path / "walk-8")]
+    assert a["methods"] == b["methods"]  # the same numbers: the file is the walk
+
+    bad = runner.invoke(cli.app, [*base, "--walk", str(tmp_path)], obj=factory)
+    assert bad.exit_code != 0 and "walk.json" in bad.output
