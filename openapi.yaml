@@ -5539,12 +5539,19 @@ components:
           maximum: 120000.0
           exclusiveMinimum: 30000.0
           title: Pressure Pa
+        sigma_pa:
+          type: number
+          maximum: 1000.0
+          exclusiveMinimum: 0.0
+          title: Sigma Pa
+          default: 1.5
       additionalProperties: false
       type: object
       required:
       - t
       - pressure_pa
       title: BarometerIn
+      description: A static pressure reading; its noise (one sigma) defaults to a phone barometer's.
     Beacon:
       properties:
         offset_m:

@@ -905,10 +905,11 @@ class StepEvent(RequestModel):
 
 
 class BarometerReading(RequestModel):
-    """One barometer reading, pascals."""
+    """One barometer reading, pascals, and its noise (one sigma; the server's default 1.5)."""
 
     t: float
     pressure_pa: float
+    sigma_pa: float | None = None
 
 
 class TrackEpoch(RequestModel):

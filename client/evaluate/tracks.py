@@ -65,7 +65,12 @@ def walk_epochs(walk: Walk, epoch_s: float = EPOCH_S) -> list[dict[str, Any]]:
         ]
         imu = {"t": walk.t[sel].tolist(), "accel": walk.accel[sel].tolist()}
         imu["gyro"] = walk.gyro[sel].tolist()
-        out.append({"sequence": len(out) + 1, "observations": obs, "imu": imu})
+        bsel = (walk.baro_t >= start) & (walk.baro_t < start + epoch_s)
+        baro = [
+            {"t": float(t), "pressure_pa": float(p)}
+            for t, p in zip(walk.baro_t[bsel], walk.baro_pa[bsel], strict=True)
+        ]
+        out.append({"sequence": len(out) + 1, "observations": obs, "imu": imu, "barometer": baro})
     return out
 
 

@@ -60,6 +60,12 @@ class WalkConfig:
     accel_bias_sigma: float = 0.05
     accel_noise: float = 0.05
     session_on_s: float = 4.0
+    baro_hz: float = 10.0  # 0: no barometer
+    baro_noise_pa: float = 1.5
+    baro_drift_pa_per_h: float = 100.0  # weather: a linear trend drawn within +-this
+    baro_wander_pa: float = 2.0  # ventilation: Ornstein-Uhlenbeck, 60 s
+    ground_altitude_m: float = 50.0  # the building's floor 0 above the reference surface
+    air_temperature_k: float = 296.0
 
 
 @dataclass(frozen=True)
@@ -258,7 +264,8 @@ def simulate_walk(cfg: WalkConfig, seed: int) -> Walk:
     Walk
     """
     rng = np.random.default_rng(seed)
-    r_route, r_imu, r_cam, r_obs = rng.spawn(4)
+    # The barometer's stream is spawned last, so walks without it draw the same numbers.
+    r_route, r_imu, r_cam, r_obs, r_baro = rng.spawn(5)
     scen = building(np.random.default_rng(seed), n_poses=0)
     nuis = scen.nuisance
     true_cam = nuis.true_camera(scen.camera, r_cam)
@@ -279,10 +286,33 @@ def simulate_walk(cfg: WalkConfig, seed: int) -> Walk:
     R = _orientation(cfg, r_route, heading, phase)
     accel, gyro = _imu(cfg, r_imu, R, acc_w)
     frames, seen = _frames(cfg, r_obs, t, position, R, lamps_true, surveyed, true_cam, nuis)
+    baro_t, baro_pa = _barometer(cfg, r_baro, t, position[:, 2])
     return Walk(
         t=t, position=position, R_wc=R, accel=accel, gyro=gyro, frames=tuple(frames),
         lamps=surveyed, camera=scen.camera, level=level, true_steps=step_t, seen_fraction=seen,
+        baro_t=baro_t, baro_pa=baro_pa,
     )  # fmt: skip
+
+
+def _barometer(
+    cfg: WalkConfig, rng: np.random.Generator, t: FloatArray, height: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Pressure readings at ``baro_hz`` of the camera at ``height`` (world z, m)."""
+    if cfg.baro_hz <= 0:
+        return np.empty(0), np.empty(0)
+    tb = np.arange(0.0, float(t[-1]), 1.0 / cfg.baro_hz)
+    trend = rng.uniform(-1.0, 1.0) * cfg.baro_drift_pa_per_h / 3600.0
+    sea = (
+        101_325.0
+        + rng.normal(0.0, 1000.0)
+        + trend * tb
+        + _ou(rng, tb.size, 1.0 / cfg.baro_hz, 60.0, cfg.baro_wander_pa)
+    )
+    z = cfg.ground_altitude_m + np.interp(tb, t, height)
+    # R T / (g M) at the building's air temperature, which the phone does not know.
+    scale = 8.314462618 * cfg.air_temperature_k / (G * 0.0289644)
+    pa = sea * np.exp(-z / scale) + rng.normal(0.0, cfg.baro_noise_pa, tb.size)
+    return tb, pa
 
 
 def _frames(

@@ -9,6 +9,7 @@ from typing import Any
 from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
+from server.db.models import Level
 from server.db.track_models import TrackEpochRecord, TrackRecord
 
 
@@ -23,6 +24,16 @@ class TrackRepository:
 
     def get(self, track_id: str) -> TrackRecord | None:
         return self.session.get(TrackRecord, track_id)
+
+    def levels(self, building_pk: int) -> dict[int, tuple[float, str]]:
+        """Floor elevation (m) and short name of every level of the building, by ordinal
+        (the barometer's level, docs/tracking.md#barometer)."""
+        rows = self.session.execute(
+            select(Level.ordinal, Level.elevation_m, Level.short_name).where(
+                Level.building_pk == building_pk
+            )
+        )
+        return {int(o): (float(e), str(n)) for o, e, n in rows}
 
     def advance(self, track_id: str, expected_sequence: int, values: dict[str, Any]) -> bool:
         """Store a new state if the track is still at ``expected_sequence`` (compare-and-set:

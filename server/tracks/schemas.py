@@ -63,8 +63,11 @@ class StepIn(Request):
 
 
 class BarometerIn(Request):
+    """A static pressure reading; its noise (one sigma) defaults to a phone barometer's."""
+
     t: Stamp
     pressure_pa: Annotated[float, Field(gt=30_000, le=120_000)]
+    sigma_pa: Annotated[float, Field(gt=0, le=1_000)] = 1.5
 
 
 class EpochIn(Request):

@@ -27,6 +27,7 @@ from server.errors import Conflict, NotFound, OneLampError
 from server.positioning.projection import UndistortionError, undistort_observation
 from server.positioning.rotations import euler_from_R
 from server.positioning.tracking import (
+    BarometerReading,
     ImuBatch,
     LampMeasurement,
     MeasurementOutcome,
@@ -36,7 +37,7 @@ from server.positioning.tracking import (
     TrackFilter,
     rts_smooth,
 )
-from server.positioning.tracking.ekf import estimate_of
+from server.positioning.tracking.ekf import estimate_of, pad_state, pad_transition
 from server.positioning.types import CameraIntrinsics
 from server.services import fixlog
 from server.services import frames as frame_path
@@ -49,6 +50,9 @@ from server.tracks import schemas
 
 # Epochs read back for a trajectory (a 2 Hz track of 5.5 hours).
 MAX_EPOCHS_READ = 40_000
+# Camera height above its level's floor that a level's height band is centred on (a phone
+# held in front, 1.0-1.6 m): the barometer's level is the one whose floor is nearest z - this.
+HAND_HEIGHT_M = 1.3
 
 
 class StaleSequence(Conflict):
@@ -125,10 +129,12 @@ def _state(est: TrackEstimate | None, building_id: str, level: Any) -> schemas.T
     )
 
 
-def _level(snap: BuildingSnapshot, ordinal: int | None) -> schemas.Level | None:
+def _level(
+    snap: BuildingSnapshot, ordinal: int | None, name: str | None = None
+) -> schemas.Level | None:
     if ordinal is None:
         return None
-    return schemas.Level(ordinal=ordinal, short_name=snap.levels.get(ordinal))
+    return schemas.Level(ordinal=ordinal, short_name=name or snap.levels.get(ordinal))
 
 
 def _view(row: TrackRecord, building_id: str, state: schemas.TrackState | None) -> schemas.TrackOut:
@@ -234,6 +240,18 @@ def _steps(body: schemas.EpochIn) -> list[StepEvent]:
     ]
 
 
+def _barometer(body: schemas.EpochIn) -> list[BarometerReading]:
+    return [BarometerReading(b.t, b.pressure_pa, b.sigma_pa) for b in body.barometer]
+
+
+def level_at_height(z: float, elevations: dict[int, float], current: int | None) -> int | None:
+    """The level a camera at height ``z`` is on: the floor nearest ``z - HAND_HEIGHT_M``;
+    ``current`` when the building's levels do not have distinct elevations (the default 0)."""
+    if len(set(elevations.values())) < 2:
+        return current
+    return min(elevations, key=lambda o: abs(z - HAND_HEIGHT_M - elevations[o]))
+
+
 def _frames(body: schemas.EpochIn) -> list[schemas.FrameIn]:
     return body.frames if isinstance(body, schemas.FramedEpochIn) else []
 
@@ -275,7 +293,7 @@ def _frame_observations(
 
 def _check_order(filt: TrackFilter, body: schemas.EpochIn) -> None:
     stamps = [o.t for o in body.observations] + [s.t for s in body.steps]
-    stamps += [f.t for f in _frames(body)]
+    stamps += [f.t for f in _frames(body)] + [b.t for b in body.barometer]
     if body.imu is not None:
         stamps.append(body.imu.t[0])
     if filt.t is not None and stamps and min(stamps) < filt.t:
@@ -293,6 +311,10 @@ def _node_dict(n: Node) -> dict[str, Any]:
 
 def _node(d: dict[str, Any]) -> Node:
     arr = {k: np.asarray(d[k], dtype=float) for k in ("F", "x_pred", "P_pred", "x", "P")}
+    # A node stored before the barometer's state: b_h unset (it is independent of the rest).
+    arr["x_pred"], arr["P_pred"] = pad_state(arr["x_pred"], arr["P_pred"])
+    arr["x"], arr["P"] = pad_state(arr["x"], arr["P"])
+    arr["F"] = pad_transition(arr["F"])
     return Node(t=float(d["t"]), walking=bool(d["walking"]), reset=bool(d["reset"]), **arr)
 
 
@@ -340,20 +362,11 @@ def post_epoch(
             level = lamp_level if level is None else level
         if outcome is not None:
             early.append(outcome)
-    res = filt.process(_imu(body), _steps(body), lamps)
+    res = filt.process(_imu(body), _steps(body), lamps, barometer=_barometer(body))
     outcomes = early + list(res.outcomes)
-    outcomes += [
-        MeasurementOutcome("barometer", b.t, False, reason="barometer-not-modelled")
-        for b in body.barometer
-    ]
-    used_levels = [
-        lvl
-        for m, lvl in ((m, _lamp_level(ctx, m.lamp_id)) for m in lamps)
-        if any(o.used and o.lamp_id == m.lamp_id and o.t == m.t for o in res.outcomes)
-    ]
-    level = used_levels[-1] if used_levels else row.level_ordinal
+    level, name = _epoch_level(ctx, repo, row, lamps, res.outcomes, res.estimate)
     now = utcnow()
-    state = _state(res.estimate, building_id, _level(ctx.snap, level))
+    state = _state(res.estimate, building_id, _level(ctx.snap, level, name))
     values = {
         "sequence": body.sequence,
         "state": filt.to_dict(),
@@ -387,6 +400,32 @@ def _lamp_level(ctx: _Context, lamp_id: str) -> int:
     return ctx.snap.lamps[lamp_id].level_ordinal
 
 
+def _epoch_level(
+    ctx: _Context,
+    repo: TrackRepository,
+    row: TrackRecord,
+    lamps: Sequence[LampMeasurement],
+    outcomes: Sequence[MeasurementOutcome],
+    estimate: TrackEstimate | None,
+) -> tuple[int | None, str | None]:
+    """The level of the last lamp used; without one, where the barometer puts the height
+    (the levels' elevations); else the track's. With the level's short name when it was read
+    (a level without lamps is not in the snapshot)."""
+    used_levels = [
+        _lamp_level(ctx, m.lamp_id)
+        for m in lamps
+        if any(o.used and o.lamp_id == m.lamp_id and o.t == m.t for o in outcomes)
+    ]
+    if used_levels:
+        return used_levels[-1], None
+    if estimate is not None and any(o.kind == "barometer" and o.used for o in outcomes):
+        levels = repo.levels(ctx.snap.building_pk)
+        elevations = {o: e for o, (e, _) in levels.items()}
+        ordinal = level_at_height(float(estimate.position[2]), elevations, row.level_ordinal)
+        return ordinal, levels[ordinal][1] if ordinal in levels else None
+    return row.level_ordinal, None
+
+
 def get_track(
     session: Session, cache: LampCache, settings: Settings, track_id: str
 ) -> schemas.TrackDetail:
@@ -408,7 +447,11 @@ def get_track(
         )
 
     filt = TrackFilter.from_dict(row.state)
-    level = _level(ctx.snap, row.level_ordinal)
+    name = None
+    if row.level_ordinal is not None and row.level_ordinal not in ctx.snap.levels:
+        # A level the barometer put the track on may have no lamps (not in the snapshot).
+        name = repo.levels(ctx.snap.building_pk).get(row.level_ordinal, (0.0, ""))[1] or None
+    level = _level(ctx.snap, row.level_ordinal, name)
     view = _view(row, building_id, _state(filt.estimate(), building_id, level))
     return schemas.TrackDetail(
         **view.model_dump(),

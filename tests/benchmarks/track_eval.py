@@ -3,7 +3,7 @@
 A script, not a test::
 
     .venv/bin/python tests/benchmarks/track_eval.py --seeds 1 2 3 4 5 6 [--duration 240]
-        [--area corridor|office] [--misid 0.02] [--plot runs/track.png]
+        [--area corridor|office] [--misid 0.02] [--plot runs/track.png] [--no-barometer]
 
 Each seed simulates one walk (``client.sim.walk``: 0.8-1.5 m/s, turns, stops, the single-fix
 nuisance, lamps seen ~20 % of the time) and runs it in 0.5 s epochs through
@@ -117,14 +117,18 @@ def main() -> None:
         metavar="NAME=VALUE",
         help="MotionNoise overrides for an experiment, e.g. transient_steps=2",
     )
+    ap.add_argument(
+        "--no-barometer", action="store_true", help="Leave the walks' barometer readings out."
+    )
     args = ap.parse_args()
     config = _config(args.noise)
+    baro = not args.no_barometer
     clean, wrong = [], []
     for seed in args.seeds:
         walk = simulate(seed, duration_s=args.duration, area=args.area)
-        clean.append(run_walk(walk, config))
+        clean.append(run_walk(walk, config, barometer=baro))
         bad = simulate(seed, duration_s=args.duration, area=args.area, misid_rate=args.misid)
-        wrong.append(run_walk(bad, config))
+        wrong.append(run_walk(bad, config, barometer=baro))
         r, b = clean[-1], wrong[-1]
         print(f"seed {seed}: lamps seen {walk.seen_fraction:.1%} of the time, "
               f"{len(walk.frames)} lamp observations ({r.lamps_used} used, {r.lamps_rejected} "

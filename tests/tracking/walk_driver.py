@@ -13,6 +13,7 @@ import numpy as np
 from client.sim.walk import Walk, WalkConfig, simulate_walk
 from server.positioning.rotations import R_from_euler_deg, euler_from_R
 from server.positioning.tracking import (
+    BarometerReading,
     FilterConfig,
     ImuBatch,
     LampMeasurement,
@@ -82,8 +83,9 @@ def _fix(m: LampMeasurement) -> np.ndarray:
     return out
 
 
-def run_walk(walk: Walk, config: FilterConfig | None = None) -> Run:
-    """Feed ``walk`` in 0.5 s epochs to the filter, a dead-reckoning filter and hold-last-fix."""
+def run_walk(walk: Walk, config: FilterConfig | None = None, *, barometer: bool = True) -> Run:
+    """Feed ``walk`` in 0.5 s epochs to the filter, a dead-reckoning filter and hold-last-fix
+    (with the walk's barometer readings unless ``barometer`` is false)."""
     import time
 
     cam = camera_of(walk)
@@ -101,16 +103,21 @@ def run_walk(walk: Walk, config: FilterConfig | None = None) -> Run:
         if not sel.any():
             continue
         imu = ImuBatch(walk.t[sel], walk.accel[sel], walk.gyro[sel])
+        bsel = (walk.baro_t >= start) & (walk.baro_t < start + EPOCH_S)
+        baro = [
+            BarometerReading(float(t), float(p))
+            for t, p in zip(walk.baro_t[bsel], walk.baro_pa[bsel], strict=True)
+        ] if barometer else []  # fmt: skip
         batch = []
         while j < len(meas) and meas[j][1].t < start + EPOCH_S:
             batch.append(meas[j])
             j += 1
         c0 = time.process_time()
-        res = filt.process(imu, lamps=[m for _, m in batch])
+        res = filt.process(imu, lamps=[m for _, m in batch], barometer=baro)
         cpu += time.process_time() - c0
         n_epochs += 1
         # Dead reckoning: the first lamp starts it, nothing after.
-        dr.process(imu, lamps=[m for _, m in batch] if not dr.initialized else [])
+        dr.process(imu, lamps=[m for _, m in batch] if not dr.initialized else [], barometer=baro)
         by_t = {}
         for o in res.outcomes:
             if o.kind == "lamp":

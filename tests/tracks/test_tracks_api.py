@@ -3,12 +3,14 @@ the library's own answer, sequences order concurrent posts, bad input is a probl
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import pytest
 
 from server.positioning.tracking import ImuBatch, TrackFilter
+from server.positioning.tracking.barometer import scale_height
 from tests.api.bodies import assert_problem
 from tests.tracking.walk_driver import camera_of, measurement, simulate
 
@@ -147,10 +149,44 @@ def test_misidentified_and_unknown_lamps_are_reported_not_used(client, walk) -> 
     assert reasons == {far.lamp_id: "mahalanobis-gate", "NOPE": "unknown-lamp"}
     assert not any(m["used"] for m in lamps)
     baro = [m for m in r.json()["measurements"] if m["kind"] == "barometer"]
+    # The track's first reading sets the barometric reference (docs/tracking.md#barometer).
     assert baro == [
-        {"kind": "barometer", "t": t0, "used": False, "lamp_id": None,
-         "reason": "barometer-not-modelled", "mahalanobis_d2": None, "gate_d2": None}
+        {"kind": "barometer", "t": t0, "used": True, "lamp_id": None,
+         "reason": "barometer-reference-set", "mahalanobis_d2": None, "gate_d2": None}
     ]  # fmt: skip
+
+
+def test_the_barometer_moves_the_track_to_the_level_it_climbed_to(client, walk) -> None:
+    _setup(client, walk)
+    upper = {"ordinal": 1, "short_name": "1", "elevation_m": 3.5}
+    assert client.post("/v1/buildings/hq/levels", json=upper).status_code == 201
+    track = _open(client, walk)
+    epochs = _epochs(walk)
+    seen = next(i for i, e in enumerate(epochs) if e["observations"])
+    pa = dict(zip(walk.baro_t.round(3).tolist(), walk.baro_pa.tolist(), strict=True))
+
+    def post(body: dict[str, Any], lift_m: float) -> dict[str, Any]:
+        t = body["imu"]["t"]
+        baro = [
+            {"t": tb, "pressure_pa": p * math.exp(-lift_m / scale_height())}
+            for tb, p in pa.items()
+            if t[0] <= tb <= t[-1]
+        ]
+        r = client.post(f"/v1/tracks/{track}/epochs", json={**body, "barometer": baro})
+        assert r.status_code == 200, r.text
+        return dict(r.json())
+
+    for e in epochs[: seen + 6]:
+        out = post(e, 0.0)
+    assert out["state"]["level"]["ordinal"] == 0
+    # Then a lift: the pressure falls by 3.5 m's worth, no lamp is seen.
+    reasons = []
+    for e in epochs[seen + 6 : seen + 14]:
+        out = post({**e, "observations": []}, 3.5)
+        reasons += [m["reason"] for m in out["measurements"] if m["kind"] == "barometer"]
+    assert "height-reset-to-barometer" in reasons, reasons
+    assert out["state"]["level"] == {"ordinal": 1, "short_name": "1"}
+    assert out["state"]["position"]["z"] == pytest.approx(walk.position[0, 2] + 3.5, abs=0.3)
 
 
 @pytest.mark.parametrize(

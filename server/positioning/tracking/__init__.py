@@ -10,6 +10,7 @@ from .smoother import rts_smooth
 from .types import (
     N_STATE,
     STATE_NAMES,
+    BarometerReading,
     ImuBatch,
     LampMeasurement,
     MeasurementOutcome,
@@ -22,6 +23,7 @@ from .types import (
 __all__ = [
     "N_STATE",
     "STATE_NAMES",
+    "BarometerReading",
     "DetectorState",
     "EpochResult",
     "FilterConfig",

@@ -4,10 +4,12 @@ Motion model (pedestrian dead reckoning): the yaw ``psi`` turns with the gyro's 
 minus its bias; position moves only at steps, by the step length along ``psi``; the bias and the
 step length are random walks; position and height get a small random walk for what steps do not
 explain. Measurements: a lamp's pixel centre and outline size (:mod:`.measurement`), the IMU yaw
-of each frame, or a phone's own step events (heading, length). Lamp measurements are gated by
-their Mahalanobis distance against the chi-square quantile of ``gate_probability``; a lamp that
-fails is reported, not used. Updates of a lamp are iterated (Gauss-Newton on the prior) while
-the position is uncertain, where one linearisation would overshoot.
+of each frame, a phone's own step events (heading, length), and barometer readings as the
+pressure altitude ``z + b_h`` (:mod:`.barometer`; ``b_h``, the unknown reference, is a state).
+Lamp measurements are gated by their Mahalanobis distance against the chi-square quantile of
+``gate_probability``; a lamp that fails is reported, not used. Updates of a lamp are iterated
+(Gauss-Newton on the prior) while the position is uncertain, where one linearisation would
+overshoot.
 
 Every event (step, lamp, end of a batch) stores a :class:`~.types.Node` for the fixed-interval
 smoother (:mod:`.smoother`).
@@ -27,6 +29,7 @@ from .._util import wrap_angle
 from ..rotations import R_from_euler
 from ..types import FloatArray
 from ..uncertainty import horizontal_radius
+from .barometer import altitude_sigma, pressure_altitude
 from .measurement import MeasurementError, linearise
 from .pdr import (
     DetectorState,
@@ -38,6 +41,7 @@ from .pdr import (
 )
 from .types import (
     IBG,
+    IBH,
     IDL,
     IL,
     IPSI,
@@ -45,6 +49,7 @@ from .types import (
     IY,
     IZ,
     N_STATE,
+    BarometerReading,
     ImuBatch,
     LampMeasurement,
     MeasurementOutcome,
@@ -66,6 +71,29 @@ _REINIT_AFTER, _REINIT_SPAN_S = 4, 0.3
 # A first lamp is confirmed by a second whose fix is within this (m, plus walking at most
 # _WALK_MAX_M_S for the time between them), at most _CONFIRM_WITHIN_S later.
 _CONFIRM_M, _WALK_MAX_M_S, _CONFIRM_WITHIN_S = 0.5, 1.5, 3.0
+# Variance of b_h before the first barometer reading sets it: a placeholder that keeps the
+# smoother's priors invertible; the first reading replaces b_h's row and column.
+_UNSET_BARO_VAR = 1.0
+
+
+def pad_state(x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """A state stored before ``b_h`` existed (7 states), with ``b_h`` unset."""
+    if x.size == N_STATE:
+        return x, P
+    k = x.size
+    xn, Pn = np.zeros(N_STATE), np.zeros((N_STATE, N_STATE))
+    xn[:k], Pn[:k, :k] = x, P
+    Pn[IBH, IBH] = _UNSET_BARO_VAR
+    return xn, Pn
+
+
+def pad_transition(F: FloatArray) -> FloatArray:
+    """A transition Jacobian stored before ``b_h`` existed, ``b_h`` constant."""
+    if F.shape[0] == N_STATE:
+        return F
+    Fn = np.eye(N_STATE)
+    Fn[: F.shape[0], : F.shape[1]] = F
+    return Fn
 
 
 @dataclass(frozen=True)
@@ -90,9 +118,26 @@ class EpochResult:
 @dataclass(frozen=True)
 class _Event:
     t: float
-    order: int  # steps before frames at one instant
+    order: int  # steps before frames before barometer readings at one instant
     step: StepEvent | None = None
     lamp: LampMeasurement | None = None
+    baro: BarometerReading | None = None
+
+
+def _pooled_pressure(readings: Sequence[BarometerReading]) -> BarometerReading | None:
+    """A batch's readings as one: the mean time and pressure, the noise of a mean of
+    independent readings. Phones report 1-25 Hz; one update per batch keeps the smoother's
+    nodes (one per update) at the lamps' and steps' rate, and the height hardly moves in 0.5 s.
+    """
+    if not readings:
+        return None
+    n = len(readings)
+    var = sum(r.sigma_pa**2 for r in readings) / n
+    return BarometerReading(
+        t=sum(r.t for r in readings) / n,
+        pressure_pa=sum(r.pressure_pa for r in readings) / n,
+        sigma_pa=math.sqrt(var / n),
+    )
 
 
 def _gate(dof: int, probability: float) -> float:
@@ -117,6 +162,10 @@ class TrackFilter:
         self._restarted = False  # the last lamp restarted the track (a smoother boundary)
         # The first lamp's fix, waiting for a second to agree: {t, C, lamp_id}.
         self.candidate: dict[str, Any] = {}
+        # Barometer readings beyond the gate in a row, [time, altitude], and whether b_h
+        # has been set from a first reading.
+        self.baro_rejected: list[list[float]] = []
+        self.baro_ready = False
         self._F = np.eye(N_STATE)
         self._gates = {d: _gate(d, self.config.gate_probability) for d in (1, 2, 3)}
 
@@ -135,14 +184,15 @@ class TrackFilter:
             "rejected": [list(r) for r in self.rejected],
             "candidate": dict(self.candidate),
             "F": self._F.tolist(),
+            "baro_rejected": [list(r) for r in self.baro_rejected],
+            "baro_ready": self.baro_ready,
         }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], config: FilterConfig | None = None) -> TrackFilter:
         """Inverse of :meth:`to_dict`."""
         f = cls(config)
-        f.x = np.asarray(d["x"], dtype=float)
-        f.P = np.asarray(d["P"], dtype=float)
+        f.x, f.P = pad_state(np.asarray(d["x"], dtype=float), np.asarray(d["P"], dtype=float))
         f.t = None if d.get("t") is None else float(d["t"])
         f.initialized = bool(d["initialized"])
         f.detector = DetectorState.from_dict(d.get("detector", {}))
@@ -150,7 +200,9 @@ class TrackFilter:
         f.motion = dict(d.get("motion", {}))
         f.rejected = [list(r) for r in d.get("rejected", [])]
         f.candidate = dict(d.get("candidate", {}))
-        f._F = np.asarray(d.get("F", np.eye(N_STATE).tolist()), dtype=float)
+        f._F = pad_transition(np.asarray(d.get("F", np.eye(N_STATE).tolist()), dtype=float))
+        f.baro_rejected = [list(r) for r in d.get("baro_rejected", [])]
+        f.baro_ready = bool(d.get("baro_ready", False))
         return f
 
     # ------------------------------------------------------------------ time update
@@ -183,6 +235,7 @@ class TrackFilter:
         q[IX, IX] = q[IY, IY] = n.position_walk**2 * dt
         q[IZ, IZ] = n.height_walk**2 * dt
         q[IDL, IDL] = n.walk_offset_walk**2 * dt
+        q[IBH, IBH] = n.baro_offset_walk**2 * dt
         self.P = F @ self.P @ F.T + q
         self._F = F @ self._F
         m = self.motion
@@ -327,6 +380,53 @@ class TrackFilter:
         self.x[IPSI] = wrap_angle(float(self.x[IPSI]))
         self.P = 0.5 * (P + P.T)
 
+    def _barometer(self, b: BarometerReading) -> MeasurementOutcome:
+        """A pressure altitude ``h = z + b_h``. The first reading sets ``b_h = h - z`` (its
+        prior is unbounded: only changes of pressure carry height); later ones are gated
+        and update ``z`` and ``b_h``; a run of gated ones over ``level_change_span_s`` is a
+        vertical move the height random walk cannot follow, and restarts ``z`` from them."""
+        h = pressure_altitude(b.pressure_pa)
+        r = altitude_sigma(b.pressure_pa, b.sigma_pa) ** 2
+        if not self.baro_ready:
+            # b = h - z: its covariance follows z's, plus the reading's noise.
+            self.x[IBH] = h - self.x[IZ]
+            self.P[IBH, :] = self.P[:, IBH] = -self.P[IZ, :]
+            self.P[IBH, IBH] = self.P[IZ, IZ] + r
+            self.baro_ready = True
+            return MeasurementOutcome("barometer", b.t, True, reason="barometer-reference-set")
+        H = np.zeros((1, N_STATE))
+        H[0, IZ] = H[0, IBH] = 1.0
+        nu = h - float(self.x[IZ] + self.x[IBH])
+        S = float((H @ self.P @ H.T)[0, 0]) + r
+        d2, gate = nu * nu / S, self._gates[1]
+        if d2 <= gate:
+            self.baro_rejected = []
+            self._apply(H, np.array([[r]]), np.array([nu]))
+            return MeasurementOutcome("barometer", b.t, True, mahalanobis_d2=d2, gate_d2=gate)
+        n = self.config.noise
+        self.baro_rejected = [*self.baro_rejected[-(n.level_change_after - 1) :], [b.t, h]]
+        run = self.baro_rejected
+        if len(run) >= n.level_change_after and run[-1][0] - run[0][0] >= n.level_change_span_s:
+            self._vertical_restart(h, r)
+            return MeasurementOutcome(
+                "barometer", b.t, True, reason="height-reset-to-barometer", mahalanobis_d2=d2,
+                gate_d2=gate,
+            )  # fmt: skip
+        return MeasurementOutcome(
+            "barometer", b.t, False, reason="barometer-gated", mahalanobis_d2=d2, gate_d2=gate
+        )
+
+    def _vertical_restart(self, h: float, r: float) -> None:
+        """The walker changed height (stairs, a lift): ``z = h - b_h``, its covariance
+        ``b_h``'s plus the reading's, uncorrelated with the horizontal state."""
+        self.x[IZ] = h - self.x[IBH]
+        pzz = float(self.P[IBH, IBH]) + r
+        self.P[IZ, :] = self.P[:, IZ] = 0.0
+        self.P[IZ, IBH] = self.P[IBH, IZ] = -float(self.P[IBH, IBH])
+        self.P[IZ, IZ] = pzz
+        self.baro_rejected = []
+        self._restarted = True
+
     # ------------------------------------------------------------------ first fix
 
     def _first_lamp(self, m: LampMeasurement) -> MeasurementOutcome:
@@ -380,12 +480,13 @@ class TrackFilter:
         if C is None:
             return reason
         n = self.config.noise
-        self.x = np.array([C[0], C[1], C[2], m.yaw, 0.0, n.step_length0, 0.0])
+        self.x = np.array([C[0], C[1], C[2], m.yaw, 0.0, n.step_length0, 0.0, 0.0])
         ps = _INIT_POSITION_SIGMA_M
         self.P = np.diag(
             [ps**2, ps**2, ps**2, m.sigmas.yaw_rad**2, n.gyro_bias_sigma0**2,
-             n.step_length_sigma0**2, n.walk_offset_sigma0**2]
+             n.step_length_sigma0**2, n.walk_offset_sigma0**2, _UNSET_BARO_VAR]
         )  # fmt: skip
+        self.baro_ready, self.baro_rejected = False, []
         self.initialized = True
         self._F = np.eye(N_STATE)
         return None
@@ -444,8 +545,10 @@ class TrackFilter:
         steps: Sequence[StepEvent] = (),
         lamps: Sequence[LampMeasurement] = (),
         until: float | None = None,
+        barometer: Sequence[BarometerReading] = (),
     ) -> EpochResult:
-        """Run one batch: IMU samples, step events and lamp frames, in time order.
+        """Run one batch: IMU samples, step events, lamp frames and barometer readings, in
+        time order.
 
         Parameters
         ----------
@@ -457,6 +560,8 @@ class TrackFilter:
             Lamp observations, each with its frame's IMU orientation.
         until : float, optional
             Time to report the state at (default: the batch's last stamp).
+        barometer : sequence of BarometerReading
+            Static pressure readings (ignored before the first lamp starts the track).
 
         Returns
         -------
@@ -467,6 +572,8 @@ class TrackFilter:
         if pdr is not None:
             events += [_Event(float(t), 0, step=StepEvent(float(t))) for t in pdr.steps]
         events += [_Event(m.t, 1, lamp=m) for m in lamps]
+        baro = _pooled_pressure(barometer)
+        events += [_Event(baro.t, 2, baro=baro)] if baro is not None else []
         events.sort(key=lambda e: (e.t, e.order))
         outcomes: list[MeasurementOutcome] = []
         nodes: list[Node] = []
@@ -481,6 +588,14 @@ class TrackFilter:
                 outcomes.append(self._update_heading(ev.step.heading, ev.step.heading_sigma))
             if ev.lamp is not None:
                 outcomes.extend(self._lamp_event(ev.lamp))
+            if ev.baro is not None:
+                o = (
+                    self._barometer(ev.baro)
+                    if self.initialized
+                    else MeasurementOutcome("barometer", ev.t, False, reason="not-initialized")
+                )
+                # The batch's readings entered as their mean: each has the mean's outcome.
+                outcomes += [replace(o, t=r.t) for r in barometer]
             if self.initialized:
                 restarted = not was_init or self._restarted
                 prior = (self.x.copy(), self.P.copy()) if restarted else (x_pred, P_pred)

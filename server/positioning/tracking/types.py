@@ -3,8 +3,10 @@
 State vector (index constants below): camera optical centre ``x, y, z`` (world, metres), the
 phone's yaw ``psi`` (rad, the ``R_wc`` yaw of docs/conventions.md#orientation, which is also the
 walking direction of a phone held in front of the walker, up to the offset ``delta``), the gyro's
-bias about the world vertical ``b_g`` (rad/s), the step length ``L`` (m) at the reference cadence
-and ``delta`` (rad), the walking direction minus the phone's yaw (how the hand holds the phone).
+bias about the world vertical ``b_g`` (rad/s), the step length ``L`` (m) at the reference cadence,
+``delta`` (rad), the walking direction minus the phone's yaw (how the hand holds the phone), and
+``b_h`` (m), the barometric altitude minus the camera height (the unknown sea-level pressure of the
+day and its drift, see :mod:`.barometer`).
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ import numpy as np
 
 from ..types import CameraIntrinsics, FloatArray, InputSigmas
 
-IX, IY, IZ, IPSI, IBG, IL, IDL = range(7)
-N_STATE = 7
-STATE_NAMES = ("x", "y", "z", "heading", "gyro_bias", "step_length", "walk_offset")
+IX, IY, IZ, IPSI, IBG, IL, IDL, IBH = range(8)
+N_STATE = 8
+STATE_NAMES = (
+    "x", "y", "z", "heading", "gyro_bias", "step_length", "walk_offset", "baro_offset",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,12 @@ class MotionNoise:
         Horizontal motion no step explains (sway, shuffling), m/sqrt(s).
     height_walk : float
         Random walk of the camera height, m/sqrt(s).
+    baro_offset_walk : float
+        Random walk of the barometric offset ``b_h``, m/sqrt(s): weather (about 1 hPa in 3 h,
+        8 m) and ventilation (2 Pa wandering over a minute is about 0.03 m/sqrt(s)).
+    level_change_after, level_change_span_s : int, float
+        A vertical move (stairs, a lift): after this many consecutive barometer readings
+        beyond the gate, over at least this span, the height restarts from the barometer.
     """
 
     gyro_arw: float = 0.005
@@ -84,6 +94,9 @@ class MotionNoise:
     transient_along_rel: float = 0.5
     position_walk: float = 0.01
     height_walk: float = 0.02
+    baro_offset_walk: float = 0.03
+    level_change_after: int = 5
+    level_change_span_s: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -123,6 +136,16 @@ class StepEvent:
 
 
 @dataclass(frozen=True)
+class BarometerReading:
+    """One barometer reading: time (s), static pressure (Pa) and its noise (Pa, one sigma;
+    phone barometers resolve about 1-2 Pa, 0.1-0.2 m)."""
+
+    t: float
+    pressure_pa: float
+    sigma_pa: float = 1.5
+
+
+@dataclass(frozen=True)
 class ImuBatch:
     """Raw inertial samples: times (s), accelerometer (m/s^2) and gyro (rad/s) in device axes.
 
@@ -138,7 +161,7 @@ class ImuBatch:
 class MeasurementOutcome:
     """What the filter did with one measurement."""
 
-    kind: str  # "lamp", "heading" or "step"
+    kind: str  # "lamp", "heading", "step" or "barometer"
     t: float
     used: bool
     lamp_id: str | None = None
