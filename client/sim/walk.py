@@ -20,9 +20,11 @@ observations name a wrong lamp of the level (a misdecoded identity).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,7 +34,7 @@ from client.sim.models import Camera, Lamp
 from client.sim.nuisance import Nuisance
 from client.sim.scenarios import building
 
-__all__ = ["Walk", "WalkConfig", "simulate_walk"]
+__all__ = ["WALK_FORMAT", "Walk", "WalkConfig", "load_walk", "save_walk", "simulate_walk"]
 
 G = 9.80665
 FloatArray = np.ndarray
@@ -58,6 +60,12 @@ class WalkConfig:
     accel_bias_sigma: float = 0.05
     accel_noise: float = 0.05
     session_on_s: float = 4.0
+    baro_hz: float = 10.0  # 0: no barometer
+    baro_noise_pa: float = 1.5
+    baro_drift_pa_per_h: float = 100.0  # weather: a linear trend drawn within +-this
+    baro_wander_pa: float = 2.0  # ventilation: Ornstein-Uhlenbeck, 60 s
+    ground_altitude_m: float = 50.0  # the building's floor 0 above the reference surface
+    air_temperature_k: float = 296.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,8 @@ class Walk:
     level: int
     true_steps: FloatArray
     seen_fraction: float
+    baro_t: FloatArray = field(default_factory=lambda: np.empty(0))  # barometer reading times
+    baro_pa: FloatArray = field(default_factory=lambda: np.empty(0))  # and pressures, Pa
 
     def truth_at(self, t: float | FloatArray) -> FloatArray:
         """True camera centre at time(s) ``t`` (linear between samples)."""
@@ -254,7 +264,8 @@ def simulate_walk(cfg: WalkConfig, seed: int) -> Walk:
     Walk
     """
     rng = np.random.default_rng(seed)
-    r_route, r_imu, r_cam, r_obs = rng.spawn(4)
+    # The barometer's stream is spawned last, so walks without it draw the same numbers.
+    r_route, r_imu, r_cam, r_obs, r_baro = rng.spawn(5)
     scen = building(np.random.default_rng(seed), n_poses=0)
     nuis = scen.nuisance
     true_cam = nuis.true_camera(scen.camera, r_cam)
@@ -275,10 +286,33 @@ def simulate_walk(cfg: WalkConfig, seed: int) -> Walk:
     R = _orientation(cfg, r_route, heading, phase)
     accel, gyro = _imu(cfg, r_imu, R, acc_w)
     frames, seen = _frames(cfg, r_obs, t, position, R, lamps_true, surveyed, true_cam, nuis)
+    baro_t, baro_pa = _barometer(cfg, r_baro, t, position[:, 2])
     return Walk(
         t=t, position=position, R_wc=R, accel=accel, gyro=gyro, frames=tuple(frames),
         lamps=surveyed, camera=scen.camera, level=level, true_steps=step_t, seen_fraction=seen,
+        baro_t=baro_t, baro_pa=baro_pa,
     )  # fmt: skip
+
+
+def _barometer(
+    cfg: WalkConfig, rng: np.random.Generator, t: FloatArray, height: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Pressure readings at ``baro_hz`` of the camera at ``height`` (world z, m)."""
+    if cfg.baro_hz <= 0:
+        return np.empty(0), np.empty(0)
+    tb = np.arange(0.0, float(t[-1]), 1.0 / cfg.baro_hz)
+    trend = rng.uniform(-1.0, 1.0) * cfg.baro_drift_pa_per_h / 3600.0
+    sea = (
+        101_325.0
+        + rng.normal(0.0, 1000.0)
+        + trend * tb
+        + _ou(rng, tb.size, 1.0 / cfg.baro_hz, 60.0, cfg.baro_wander_pa)
+    )
+    z = cfg.ground_altitude_m + np.interp(tb, t, height)
+    # R T / (g M) at the building's air temperature, which the phone does not know.
+    scale = 8.314462618 * cfg.air_temperature_k / (G * 0.0289644)
+    pa = sea * np.exp(-z / scale) + rng.normal(0.0, cfg.baro_noise_pa, tb.size)
+    return tb, pa
 
 
 def _frames(
@@ -336,3 +370,68 @@ def _frames(
 def euler_matrix(yaw: float, pitch: float, roll: float) -> FloatArray:
     """``R_wc`` of Euler angles in degrees (re-exported for callers of this module)."""
     return euler_to_matrix(yaw, pitch, roll)
+
+
+WALK_FORMAT = "onelamp-walk/1"
+_ARRAYS = ("t", "position", "R_wc", "accel", "gyro", "true_steps", "baro_t", "baro_pa")
+
+
+def save_walk(
+    walk: Walk, out: Path, *, seed: int | None = None, config: WalkConfig | None = None
+) -> Path:
+    """Write ``walk`` to the directory ``out`` so it can be replayed without simulating.
+
+    Two files: ``walk.json`` (format :data:`WALK_FORMAT`, the seed and configuration it was
+    simulated with, the level, the camera profile and surveyed lamps as API bodies, the lamp
+    observations as ``POST /v1/tracks/{id}/epochs`` observations with their time ``t`` and a
+    ``misidentified`` truth flag) and ``samples.npz`` (numpy, exact): ``t`` (n,) IMU times,
+    ``position`` (n, 3) true camera centre, ``R_wc`` (n, 3, 3) true orientation, ``accel`` and
+    ``gyro`` (n, 3) the IMU in camera axes (m/s^2 specific force, rad/s), ``true_steps`` the
+    true heel strikes, ``baro_t`` and ``baro_pa`` the barometer readings.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "format": WALK_FORMAT,
+        "seed": seed,
+        "config": None if config is None else asdict(config),
+        "level": walk.level,
+        "seen_fraction": walk.seen_fraction,
+        "camera": walk.camera.to_body(),
+        "lamps": [lamp.to_body() for lamp in walk.lamps],
+        "observations": list(walk.frames),
+    }
+    (out / "walk.json").write_text(json.dumps(meta, indent=1) + "\n")
+    np.savez_compressed(out / "samples.npz", **{k: getattr(walk, k) for k in _ARRAYS})
+    return out
+
+
+def load_walk(path: Path) -> Walk:
+    """Read a walk written by :func:`save_walk` (the directory or its ``walk.json``).
+
+    Raises
+    ------
+    ValueError
+        When the directory does not hold a walk of this format.
+    """
+    root = path.parent if path.name == "walk.json" else path
+    try:
+        meta = json.loads((root / "walk.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{root} holds no readable walk.json: {exc}") from exc
+    if meta.get("format") != WALK_FORMAT:
+        raise ValueError(f"{root}/walk.json is not a {WALK_FORMAT} walk: {meta.get('format')!r}")
+    with np.load(root / "samples.npz") as npz:
+        arrays = {k: np.asarray(npz[k], dtype=float) for k in _ARRAYS}
+    return Walk(
+        frames=tuple(meta["observations"]),
+        lamps=tuple(Lamp.from_body(b) for b in meta["lamps"]),
+        camera=Camera.from_body(meta["camera"]),
+        level=int(meta["level"]),
+        seen_fraction=float(meta["seen_fraction"]),
+        **arrays,
+    )
