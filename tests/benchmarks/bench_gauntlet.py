@@ -20,7 +20,8 @@ Every frame goes through the service's own stages without HTTP: ``extract_lamps`
 registered signals, association (``server.services.association``), then the multi-lamp fit
 with the service's default sigmas. Printed per profile and condition: lamps in view (wholly
 inside the frame), identified right, wrong, missed; spurious (a fix input that is no true
-lamp); fixes; and coverage -- the share of fixes whose horizontal error is within their
+lamp); off-centre (a fix input on its lamp's image but more than ``MATCH_PX`` from its centre:
+a lamp cut by the frame's edge, a blob split by LED chips); fixes; and coverage -- the share of fixes whose horizontal error is within their
 stated 95 % radius.
 
 With ``--imu`` each request also carries the phone's orientation (:data:`IMU_SIGMAS`), as a
@@ -181,7 +182,7 @@ def render(lamps, C, R, profile, condition, rng):
                 )
         whole = e.center[0] - e.major_px / 2 > 2 and e.center[0] + e.major_px / 2 < W - 2
         whole &= e.center[1] - e.major_px / 2 > 2 and e.center[1] + e.major_px / 2 < H - 2
-        truth.append((lamp.lamp_id, np.asarray(e.center), bool(whole)))
+        truth.append((lamp.lamp_id, np.asarray(e.center), bool(whole), e.major_px / 2))
     if condition in ("saturated", "all"):  # bloom of what saturates
         over = np.clip(img - 255.0, 0, None)
         img += cv2.GaussianBlur(over, (0, 0), 6.0) * 0.5
@@ -224,9 +225,11 @@ def run_frame(
     )
     dets = [_detection(i, lp, snap, CAMERA, None) for i, lp in enumerate(found.lamps)]
     assoc = associate(dets, snap, CAMERA, R_imu, sigmas)
-    out = {"in_view": 0, "right": 0, "wrong": 0, "missed": 0, "spurious": 0, "fix": 0, "covered": 0}
+    out = dict.fromkeys(
+        ("in_view", "right", "wrong", "missed", "spurious", "off_centre", "fix", "covered"), 0
+    )
     assigned = {i: lid for i, lid in assoc.assigned}
-    for lamp_id, centre, whole in truth:
+    for lamp_id, centre, whole, _ in truth:
         if not whole:
             continue
         out["in_view"] += 1
@@ -244,8 +247,12 @@ def run_frame(
             out["missed"] += 1
     for i in assigned:
         c = np.asarray(found.lamps[i].center_px)
-        if not any(np.hypot(*(c - t[1])) < MATCH_PX and t[0] == assigned[i] for t in truth):
-            out["spurious"] += 1
+        mine = [t for t in truth if t[0] == assigned[i]]
+        off = np.hypot(*(c - mine[0][1])) if mine else np.inf
+        if off >= MATCH_PX:
+            # On the named lamp's image but off its centre (a lamp cut by the frame's edge,
+            # a blob split by LED chips) is that lamp, not a spurious one.
+            out["off_centre" if off < max(mine[0][3], MATCH_PX) else "spurious"] += 1
     if len(assigned) >= 3:
         pairs = [(dets[i].observation, snap.lamps[lid].model) for i, lid in assoc.assigned]
         est = multi_lamp(pairs, CAMERA, R_imu, sigmas=sigmas)
@@ -265,7 +272,10 @@ def main() -> None:
     args = ap.parse_args()
     lamps, snap = _building()
     print(f"seed {args.seed}, {args.frames} frames per row, IMU {'on' if args.imu else 'off'}")
-    head = "profile condition   | in view  right%  wrong  missed%  spurious | fixes covered%"
+    head = (
+        "profile condition   | in view  right%  wrong  missed%  spurious off-centre"
+        " | fixes covered%"
+    )
     print(head)
     print("-" * len(head))
     total: dict[str, float] = {}
@@ -288,7 +298,8 @@ def _print_row(label: str, a: dict[str, float]) -> None:
     n = max(a["in_view"], 1)
     print(
         f"{label} | {a['in_view']:7.0f} {100 * a['right'] / n:6.1f} {a['wrong']:6.0f}"
-        f" {100 * a['missed'] / n:7.1f} {a['spurious']:9.0f} | {a['fix']:5.0f}"
+        f" {100 * a['missed'] / n:7.1f} {a['spurious']:9.0f} {a['off_centre']:10.0f}"
+        f" | {a['fix']:5.0f}"
         f" {100 * a['covered'] / max(a['fix'], 1):8.1f}"
     )
 
