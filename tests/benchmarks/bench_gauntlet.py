@@ -248,11 +248,11 @@ def run_frame(
     for i in assigned:
         c = np.asarray(found.lamps[i].center_px)
         mine = [t for t in truth if t[0] == assigned[i]]
-        off = np.hypot(*(c - mine[0][1])) if mine else np.inf
+        off, radius = (np.hypot(*(c - mine[0][1])), mine[0][3]) if mine else (np.inf, 0.0)
         if off >= MATCH_PX:
             # On the named lamp's image but off its centre (a lamp cut by the frame's edge,
             # a blob split by LED chips) is that lamp, not a spurious one.
-            out["off_centre" if off < max(mine[0][3], MATCH_PX) else "spurious"] += 1
+            out["off_centre" if off < max(radius, MATCH_PX) else "spurious"] += 1
     if len(assigned) >= 3:
         pairs = [(dets[i].observation, snap.lamps[lid].model) for i, lid in assoc.assigned]
         est = multi_lamp(pairs, CAMERA, R_imu, sigmas=sigmas)
