@@ -30,7 +30,7 @@ from server.api.routes import (
     row_time,
     survey,
 )
-from server.api.routing import KeyFirstRoute, key_first
+from server.api.routing import KeyFirstRoute
 from server.api.slow_clients import BodyDeadline
 from server.buildings import endpoints as buildings
 from server.cameras import endpoints as cameras
@@ -184,19 +184,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             max_age=600,
         )
 
-    # Every route that needs a key screens it before its body is read (server/api/routing.py),
-    # routes added to the app itself included.
+    # Every route that needs a key screens it before its body is read (server/api/routing.py):
+    # the routers declare route_class=KeyFirstRoute, and routes added to the app itself get it here.
     app.router.route_class = KeyFirstRoute
     install_docs(app)
     install_problem_pages(app)
-    app.include_router(key_first(health.router))
+    app.include_router(health.router)
     for router in (buildings.router, buildings.lamps_router):
-        app.include_router(key_first(router))
+        app.include_router(router)
     for module in (cameras, calibrations, keys, audit, locate, frames):
-        app.include_router(key_first(module.router))
+        app.include_router(module.router)
     for module in (survey, camera_calibration, row_time, tracks, floorplans, reports):
-        app.include_router(key_first(module.router))
+        app.include_router(module.router)
     for router in operations.routers(settings):
-        app.include_router(key_first(router))
+        app.include_router(router)
     app.include_router(console_router)
     return app

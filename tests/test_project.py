@@ -223,3 +223,39 @@ def test_route_policy_is_declared_not_matched_on_paths() -> None:
     for rel in ("server/app.py", "server/api/limits.py", "server/api/idempotency.py",
                 "server/api/operations.py"):  # fmt: skip
         assert not spelled.search((ROOT / rel).read_text()), rel
+
+
+# The one router that stays a plain APIRoute: the console's static files need no key, carry no
+# body and take no slot of the worker's bound on requests in flight (it limits per address).
+PLAIN_ROUTERS = {"server/console/router.py"}
+
+
+def test_every_router_declares_the_key_first_route_class() -> None:
+    """Each ``APIRouter`` of the server is declared with ``route_class=KeyFirstRoute``
+    (server/api/routing.py), so its routes screen the key before the body is read; and the
+    app ``create_app`` builds serves every API route as that class."""
+    import ast
+
+    from fastapi.routing import APIRoute, iter_route_contexts
+
+    from server.api.routing import KeyFirstRoute
+    from server.app import create_app
+    from server.settings import Settings
+
+    for path in (ROOT / "server").rglob("*.py"):
+        rel = path.relative_to(ROOT).as_posix()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "APIRouter"):
+                continue
+            route_class = {k.arg: k.value for k in node.keywords}.get("route_class")
+            declared = isinstance(route_class, ast.Name) and route_class.id == "KeyFirstRoute"
+            assert declared or rel in PLAIN_ROUTERS, f"{rel}:{node.lineno}: no route_class"
+
+    settings = Settings(database_url="postgresql+psycopg://nobody@127.0.0.1:1/none",
+                        admin_key="k" * 32, metrics_enabled=True)  # fmt: skip
+    app = create_app(settings)
+    routes = [r.original_route for r in iter_route_contexts(list(app.router.routes))]
+    api = [r for r in routes if isinstance(r, APIRoute) and not r.path.startswith("/console")]
+    assert len(api) > 50
+    plain = [r.path for r in api if not isinstance(r, KeyFirstRoute)]
+    assert not plain, plain

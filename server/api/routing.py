@@ -15,18 +15,20 @@ request take its slot of the worker's bound on requests in flight
 (:func:`server.api.concurrency.admit`). An endpoint marked
 :func:`server.api.concurrency.cpu_bound` then takes a slot of its pool (503 past the pool's
 bound) before FastAPI validates anything. A request that queued for those slots is dropped
-(499) if its client left meanwhile. ``create_app`` includes
-every router through :func:`key_first`, so a new route gets this without declaring anything.
+(499) if its client left meanwhile.
+
+Every router is declared with ``route_class=KeyFirstRoute`` (FastAPI includes a route as the
+object it is, class and all), and so is the app's own router; ``tests/test_project.py`` checks
+that no router of the API is declared without it.
 """
 
 from __future__ import annotations
 
-import inspect
 import time
 from collections.abc import Callable, Coroutine
 from typing import Any
 
-from fastapi import APIRouter, Request, Response
+from fastapi import Request, Response
 from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
@@ -134,24 +136,3 @@ class KeyFirstRoute(APIRoute):
                 pool.release()
 
         return guarded
-
-
-# Every argument of APIRoute's constructor, read back from a built route under its own name
-# (resolved values, as FastAPI's include machinery copies routes too).
-_ROUTE_ARGUMENTS = tuple(inspect.signature(APIRoute.__init__).parameters)[1:]
-
-
-def key_first(router: APIRouter) -> APIRouter:
-    """``router`` with its plain ``APIRoute``s rebuilt as :class:`KeyFirstRoute`s.
-
-    FastAPI builds an included route's handler from the route object's own class, so the
-    check has to be on the route itself: rebuilding here installs it once for every router the
-    app includes, with no module declaring ``route_class``, and leaves the module-level
-    routers (shared by every app ``create_app`` builds) untouched."""
-    routes = [
-        KeyFirstRoute(**{arg: getattr(route, arg) for arg in _ROUTE_ARGUMENTS})
-        if type(route) is APIRoute
-        else route
-        for route in router.routes
-    ]
-    return APIRouter(routes=routes, route_class=KeyFirstRoute)

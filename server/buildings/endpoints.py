@@ -18,6 +18,7 @@ from server.api.bodies import decode_text, parse_json, read_limited, require_med
 from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, PagingDep, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
 from server.buildings import schemas, service
 from server.buildings.domain import BuildingChange, ImportItem
@@ -41,8 +42,10 @@ from server.services import lamp_import
 from server.services.georef import georeference_of
 from server.services.lamp_import import RawRow
 
-router = APIRouter(prefix="/v1/buildings", tags=["buildings"])
-lamps_router = APIRouter(prefix="/v1/buildings/{building_id}/lamps", tags=["lamps"])
+router = APIRouter(prefix="/v1/buildings", tags=["buildings"], route_class=KeyFirstRoute)
+lamps_router = APIRouter(
+    prefix="/v1/buildings/{building_id}/lamps", tags=["lamps"], route_class=KeyFirstRoute
+)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed)
 WRITE = (*AUTH, NotFound, PreconditionFailed, PreconditionRequired)

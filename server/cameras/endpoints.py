@@ -11,6 +11,7 @@ from fastapi import APIRouter, Response, status
 
 from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, PagingDep, SessionDep, SurveyKey
+from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
 from server.cameras import schemas, service
 from server.errors import (
@@ -24,7 +25,7 @@ from server.errors import (
     responses,
 )
 
-router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
+router = APIRouter(prefix="/v1/cameras", tags=["cameras"], route_class=KeyFirstRoute)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed)
 WRITE = (*AUTH, NotFound, PreconditionFailed, PreconditionRequired)

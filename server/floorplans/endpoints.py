@@ -12,6 +12,7 @@ from server.api.bodies import read_limited, require_media
 from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.errors import (
     Forbidden,
@@ -26,7 +27,7 @@ from server.errors import (
 )
 from server.floorplans import schemas, service
 
-router = APIRouter(tags=["floor plans"])
+router = APIRouter(tags=["floor plans"], route_class=KeyFirstRoute)
 PLAN = "/v1/buildings/{building_id}/levels/{ordinal}/floor-plan"
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)

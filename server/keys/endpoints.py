@@ -9,11 +9,12 @@ from __future__ import annotations
 from fastapi import APIRouter, Response, status
 
 from server.api.deps import AdminKey, PagingDep, SessionDep
+from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
 from server.errors import Forbidden, NotFound, Unauthorized, ValidationFailed, responses
 from server.keys import schemas, service
 
-router = APIRouter(prefix="/v1/keys", tags=["keys"])
+router = APIRouter(prefix="/v1/keys", tags=["keys"], route_class=KeyFirstRoute)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed)
 

@@ -7,6 +7,7 @@ from fastapi import APIRouter, Response, status
 
 from server.api.deps import SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.errors import (
     Conflict,
@@ -20,7 +21,7 @@ from server.errors import (
 )
 from server.reports import schemas, service
 
-router = APIRouter(tags=["evaluation reports"])
+router = APIRouter(tags=["evaluation reports"], route_class=KeyFirstRoute)
 REPORTS = "/v1/buildings/{building_id}/reports"
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)

@@ -10,6 +10,7 @@ from server.api.bodies import parse_part
 from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
 from server.api.policy import MULTIPART, route_policy
+from server.api.routing import KeyFirstRoute
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
     Forbidden,
@@ -22,7 +23,7 @@ from server.errors import (
 )
 from server.tracks import schemas, service
 
-router = APIRouter(prefix="/v1/tracks", tags=["tracks"])
+router = APIRouter(prefix="/v1/tracks", tags=["tracks"], route_class=KeyFirstRoute)
 
 TrackId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 AUTH = (Unauthorized, Forbidden, ValidationFailed)

@@ -9,11 +9,12 @@ from fastapi import APIRouter, Query
 
 from server.api import ops_schemas
 from server.api.deps import AdminKey, PagingDep, SessionDep, SettingsDep
+from server.api.routing import KeyFirstRoute
 from server.db.ops_repositories import AuditFilter
 from server.errors import Forbidden, Unauthorized, ValidationFailed, responses
 from server.services import audit
 
-router = APIRouter(prefix="/v1/audit", tags=["keys"])
+router = APIRouter(prefix="/v1/audit", tags=["keys"], route_class=KeyFirstRoute)
 
 Method = Literal["POST", "PUT", "PATCH", "DELETE"]
 

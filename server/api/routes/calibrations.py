@@ -11,6 +11,7 @@ from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach
 from server.api.observe import client_present
 from server.api.policy import JSON_OR_MULTIPART, route_policy
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
+from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.db.repositories import CalibrationRepository, ReferenceRepository
 from server.errors import (
@@ -27,7 +28,7 @@ from server.errors import (
 from server.services import calibration, reference_frames
 from server.services.views import calibration_view, reference_view
 
-router = APIRouter(tags=["calibration"])
+router = APIRouter(tags=["calibration"], route_class=KeyFirstRoute)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
 

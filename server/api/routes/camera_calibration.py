@@ -22,6 +22,7 @@ from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
+from server.api.routing import KeyFirstRoute
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.cameras import service as cameras
 from server.db.models import CameraProfile
@@ -39,7 +40,7 @@ from server.errors import (
 from server.services.intrinsics import CalibrationRejected, calibrate_camera
 from server.settings import Settings
 
-router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
+router = APIRouter(prefix="/v1/cameras", tags=["cameras"], route_class=KeyFirstRoute)
 
 # The problems every frame-based camera calibration can answer.
 CALIBRATION_PROBLEMS = (

@@ -22,6 +22,7 @@ from server.api.deps import (
 from server.api.examples import FRAME_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver, client_present
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.api.uploads import Part, form_schema, parse_upload, read_whole
 from server.errors import (
     AmbiguousLamp,
@@ -39,7 +40,7 @@ from server.errors import (
 from server.services import frames
 from server.services import locate as locate_service
 
-router = APIRouter(prefix="/v1", tags=["locate"])
+router = APIRouter(prefix="/v1", tags=["locate"], route_class=KeyFirstRoute)
 
 FRAME_PARTS = (
     Part("image", "The camera frame: JPEG, PNG or WebP", file=True),

@@ -9,10 +9,11 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from server.api.routing import KeyFirstRoute
 from server.db.session import ping
 from server.errors import RateLimited, problem_response, responses
 
-router = APIRouter(tags=["health"])
+router = APIRouter(tags=["health"], route_class=KeyFirstRoute)
 
 
 @router.get(

@@ -13,6 +13,7 @@ from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, re
 from server.api.examples import LOCATE_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.errors import (
     AmbiguousLamp,
     Forbidden,
@@ -26,7 +27,7 @@ from server.errors import (
 )
 from server.services import locate as locate_service
 
-router = APIRouter(prefix="/v1", tags=["locate"])
+router = APIRouter(prefix="/v1", tags=["locate"], route_class=KeyFirstRoute)
 
 
 @router.post(

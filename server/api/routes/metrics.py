@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
+from server.api.routing import KeyFirstRoute
 from server.errors import RateLimited, responses
 from server.observability.metrics import render
 
-router = APIRouter(tags=["health"])
+router = APIRouter(tags=["health"], route_class=KeyFirstRoute)
 
 
 @router.get(

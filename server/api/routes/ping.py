@@ -14,9 +14,10 @@ from fastapi import APIRouter
 
 from server.api import ops_schemas
 from server.api.deps import LocateKey, SettingsDep
+from server.api.routing import KeyFirstRoute
 from server.errors import Forbidden, Unauthorized, responses
 
-router = APIRouter(prefix="/v1", tags=["locate"])
+router = APIRouter(prefix="/v1", tags=["locate"], route_class=KeyFirstRoute)
 
 
 @router.get(

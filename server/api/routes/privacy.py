@@ -10,6 +10,7 @@ from fastapi import APIRouter, Path, Query, Response
 from server.api import ops_schemas
 from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, LocateKey, PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.db.base import utcnow
 from server.db.ops_repositories import FixLogRepository
@@ -25,7 +26,7 @@ from server.errors import (
 from server.services import fixlog
 from server.tracks import service as track_service
 
-router = APIRouter(tags=["privacy"])
+router = APIRouter(tags=["privacy"], route_class=KeyFirstRoute)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed)
 DeviceId = Annotated[str, Path(pattern=fixlog.DEVICE_ID_PATTERN)]

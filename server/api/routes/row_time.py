@@ -27,11 +27,12 @@ from server.api.routes.camera_calibration import (
     calibration_parts,
     camera_to_calibrate,
 )
+from server.api.routing import KeyFirstRoute
 from server.api.uploads import Upload, openapi_body, upload_after
 from server.errors import responses
 from server.services import row_time as row_time_service
 
-router = APIRouter(prefix="/v1/cameras", tags=["cameras"])
+router = APIRouter(prefix="/v1/cameras", tags=["cameras"], route_class=KeyFirstRoute)
 
 ROW_TIME_PARTS = calibration_parts(
     "Frames of PWM lamps, JPEG, PNG or WebP.", "JSON: the known frequencies (RowTimeMeta)."

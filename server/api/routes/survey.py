@@ -17,6 +17,7 @@ from server.api import survey_schemas as ss
 from server.api.conditional import check_if_match, etag
 from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
 from server.api.policy import route_policy
+from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.buildings.schemas import LampOut
 from server.db.repositories import LampRepository
@@ -33,7 +34,7 @@ from server.errors import (
 )
 from server.services import georef, lamp_import, rss_fit, survey
 
-router = APIRouter(prefix="/v1/buildings/{building_id}", tags=["survey"])
+router = APIRouter(prefix="/v1/buildings/{building_id}", tags=["survey"], route_class=KeyFirstRoute)
 
 AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
 WRITE = (*AUTH, PreconditionFailed, PreconditionRequired)
