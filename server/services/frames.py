@@ -328,6 +328,7 @@ def frame_features(
     *,
     locate_inputs_epoch: int | None = None,
     client_present: ClientPresent = always_present,
+    path: str = "frame",
 ) -> FrameFeatures:
     """Decode ``image``, find its lamps and identify them (docs/algorithms.md#frame-pipeline);
     the problem of ``/v1/locate/frame`` when no lamp is identified.
@@ -337,10 +338,11 @@ def frame_features(
     for the answer; it is asked between the stages (before the decode, before the vision,
     between the two turns of a turned frame, and inside the vision before each candidate
     lamp), and a client that left gets ``ClientGone`` instead of the rest of the work
-    (:mod:`server.services.abandon`). The decode, one call into the codec, runs to its end:
-    it is bounded by bytes, pixels and scans (docs/api.md#request-bounds).
+    (:mod:`server.services.abandon`), counted under the route's ``path``. The decode, one
+    call into the codec, runs to its end: it is bounded by bytes, pixels and scans
+    (docs/api.md#request-bounds).
     """
-    abandon_if_gone(client_present, "frame", "before-decode")
+    abandon_if_gone(client_present, path, "before-decode")
     snap, stored = load_for_locate(
         session, cache, meta.building_id, meta.camera_id, locate_inputs_epoch
     )
@@ -362,17 +364,17 @@ def frame_features(
     except ImageError as exc:
         raise _image_problem(exc) from None
     decode_ms = (time.perf_counter() - t0) * 1e3
-    abandon_if_gone(client_present, "frame", "before-vision")
+    abandon_if_gone(client_present, path, "before-vision")
     h, w = grey.shape
     turned = (w, h) == (camera.height, camera.width) and camera.width != camera.height
     tol = Tolerances(settings.pwm_frequency_tolerance_rel, settings.pwm_duty_tolerance)
     t1 = time.perf_counter()
-    checkpoint = during(client_present, "frame", "during-vision")
+    checkpoint = during(client_present, path, "during-vision")
     # Turned frames are read in the sensor grid (server.vision.turn); if nothing decodes the
     # likelier way, the other turn is tried.
     for n, (turn, sensor) in enumerate(sensor_views(grey, turned)):  # noqa: B007 - read after
         if n:
-            abandon_if_gone(client_present, "frame", "between-turns")
+            abandon_if_gone(client_present, path, "between-turns")
         found = extract_lamps(
             sensor,
             row_time_s=camera.row_time_s,

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, Path, Request, Response
 from server.api.bodies import parse_part
 from server.api.concurrency import cpu_bound
 from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.uploads import Part, Upload, openapi_body, upload_after
 from server.errors import (
@@ -117,9 +118,12 @@ def post_frame_epoch(
         if len(data) > settings.max_image_bytes:
             raise PayloadTooLarge(f"A frame exceeds {settings.max_image_bytes} bytes.")
         images.append(data)
-    # The frame pool, as /v1/locate/frame: taken once the upload is in.
+    # The frame pool, as /v1/locate/frame: taken once the upload is in; a client that left
+    # while it queued, or between frames, gets no further decode (499, as that route).
     with request.app.state.cpu_pools.slot("frame"):
-        return service.post_epoch(session, cache, settings, track_id, body, images)
+        return service.post_epoch(
+            session, cache, settings, track_id, body, images, client_present(request)
+        )
 
 
 @router.get(

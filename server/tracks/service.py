@@ -23,7 +23,7 @@ from server.api import schemas as api_schemas
 from server.db.base import utcnow
 from server.db.track_models import TrackEpochRecord, TrackRecord
 from server.db.track_repositories import TrackRepository
-from server.errors import Conflict, NotFound, OneLampError
+from server.errors import ClientGone, Conflict, NotFound, OneLampError
 from server.positioning.projection import UndistortionError, undistort_observation
 from server.positioning.rotations import euler_from_R
 from server.positioning.tracking import (
@@ -41,6 +41,7 @@ from server.positioning.tracking.ekf import estimate_of, pad_state, pad_transiti
 from server.positioning.types import CameraIntrinsics
 from server.services import fixlog
 from server.services import frames as frame_path
+from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.services.cache import BuildingSnapshot, LampCache
 from server.services.fixlog import device_hash, device_hashes
 from server.services.identify import Tolerances, identify, load_for_locate
@@ -53,6 +54,8 @@ MAX_EPOCHS_READ = 40_000
 # Camera height above its level's floor that a level's height band is centred on (a phone
 # held in front, 1.0-1.6 m): the barometer's level is the one whose floor is nearest z - this.
 HAND_HEIGHT_M = 1.3
+# The ``path`` label of onelamp_abandoned_requests_total for epochs:frames.
+TRACK_FRAMES_PATH = "track-frame"
 
 
 class StaleSequence(Conflict):
@@ -263,10 +266,12 @@ def _frame_observations(
     row: TrackRecord,
     frames: list[schemas.FrameIn],
     images: Sequence[bytes],
+    client_present: ClientPresent,
 ) -> tuple[list[schemas.TrackObservation], list[MeasurementOutcome]]:
     """Each frame through the frame path of ``/v1/locate/frame``
     (docs/algorithms.md#frame-pipeline): the lamps it identified become observations at its
-    time and orientation, a frame without one an outcome with the problem's slug."""
+    time and orientation, a frame without one an outcome with the problem's slug. A client
+    that left (``client_present``, asked by the frame path at its stages) ends the epoch."""
     out: list[schemas.TrackObservation] = []
     failed: list[MeasurementOutcome] = []
     for frame, image in zip(frames, images, strict=True):
@@ -280,7 +285,17 @@ def _frame_observations(
             }
         )
         try:
-            seen = frame_path.frame_features(session, cache, settings, meta, image)
+            seen = frame_path.frame_features(
+                session,
+                cache,
+                settings,
+                meta,
+                image,
+                client_present=client_present,
+                path=TRACK_FRAMES_PATH,
+            )
+        except ClientGone:
+            raise
         except OneLampError as exc:
             failed.append(MeasurementOutcome("frame", frame.t, False, reason=exc.slug))
             continue
@@ -337,11 +352,15 @@ def post_epoch(
     track_id: str,
     body: schemas.EpochIn,
     images: Sequence[bytes] = (),
+    client_present: ClientPresent = always_present,
 ) -> schemas.EpochOut:
     """Apply one epoch and answer the filtered state at its last stamp.
 
     An epoch with frames (:class:`~server.tracks.schemas.FramedEpochIn`) brings ``images``,
     one per ``frames`` entry; they are read only once the sequence and the stamps are checked.
+    A client that left (``client_present``, :mod:`server.services.abandon`) gets
+    ``ClientGone`` instead of its remaining frames, and before the filter, so the track does
+    not advance past a sequence whose answer nobody read.
     """
     repo = TrackRepository(session)
     row, retention = _live(session, settings, repo, track_id)
@@ -353,7 +372,10 @@ def post_epoch(
     ctx = _context(session, cache, settings, building_id, row.camera_id)
     filt = TrackFilter.from_dict(row.state)
     _check_order(filt, body)
-    seen, early = _frame_observations(session, cache, settings, row, _frames(body), images)
+    frames = _frames(body)
+    seen, early = _frame_observations(session, cache, settings, row, frames, images, client_present)
+    if frames:
+        abandon_if_gone(client_present, TRACK_FRAMES_PATH, "before-filter")
     lamps, level = [], row.level_ordinal
     for obs in sorted([*body.observations, *seen], key=lambda o: o.t):
         m, outcome, lamp_level = _measurement(ctx, obs, level)

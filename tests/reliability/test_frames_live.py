@@ -310,3 +310,53 @@ def test_a_reference_from_a_frame_whose_client_left_gets_no_further_work(
         assert gone_at.replace("-", " ") in r.json()["detail"]
         assert measured == []
         assert f'path="reference",stage="{gone_at}"' in c.get("/metrics").text
+
+
+def test_a_track_epoch_whose_client_left_gets_no_further_frame(
+    sqlite_url: str, monkeypatch
+) -> None:
+    # Issues 13/16: epochs:frames ran the frame path for every frame of a client that had left
+    # (no client check was passed), and advanced the track past a sequence nobody read.
+    from server.services import frames
+    from tests.api.bodies import make_lab
+    from tests.reliability.helpers import app_client, migrate
+
+    visions: list[int] = []
+    vision = frames.extract_lamps
+
+    def counted(*a, **k):
+        found = vision(*a, **k)
+        visions.append(1)  # gone once the first frame's vision is done
+        return found
+
+    monkeypatch.setattr(frames, "extract_lamps", counted)
+    monkeypatch.setattr(  # not there before the fix, hence raising=False: then a 200
+        "server.tracks.endpoints.client_present",
+        lambda request: lambda: not visions,
+        raising=False,
+    )
+    migrate(sqlite_url)
+    with app_client(sqlite_url) as c:
+        make_lab(c)
+        r = c.post("/v1/tracks", json={"building_id": "lab", "camera_id": CAMERA["camera_id"]})
+        assert r.status_code == 201, r.text
+        track = r.json()["track_id"]
+        frame = progressive_jpeg(CAMERA["height"], CAMERA["width"])
+        pose = {"orientation": META["orientation"]}
+        epoch = {"sequence": 1, "frames": [{"t": 0.0, **pose}, {"t": 0.1, **pose}]}
+        files = [("frame", (f"f{i}.jpg", frame, "image/jpeg")) for i in range(2)]
+        r = c.post(
+            f"/v1/tracks/{track}/epochs:frames", data={"epoch": json.dumps(epoch)}, files=files
+        )
+        assert r.status_code == 499 and r.json()["type"] == "/problems/client-closed-request"
+        assert "before decode" in r.json()["detail"], r.text
+        assert visions == [1]  # of two frames, the first only
+        assert 'path="track-frame",stage="before-decode"' in c.get("/metrics").text
+        # The track did not advance: the same sequence applies once the client stays.
+        visions.clear()
+        monkeypatch.setattr(frames, "extract_lamps", vision)
+        r = c.post(
+            f"/v1/tracks/{track}/epochs:frames", data={"epoch": json.dumps(epoch)}, files=files
+        )
+        assert r.status_code == 200, r.text
+        assert [m["reason"] for m in r.json()["measurements"]] == ["undecodable-frame"] * 2
