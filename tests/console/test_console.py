@@ -1064,7 +1064,7 @@ def test_a_report_published_by_onelamp_eval_is_listed_and_drawn(
     item = p.locator(f"#rp-published li[data-report='{done['report_id']}']")
     item.wait_for()
     assert "two rooms, best" in item.inner_text() and "40 results" in item.inner_text()
-    item.get_by_role("button").click()
+    item.get_by_role("button", name="Open the report two rooms, best").click()
     p.locator("#report-message").get_by_text("Published report").wait_for()
     p.wait_for_function("() => Number(document.querySelector('#report-plan').dataset.cells) > 0")
     curves = p.eval_on_selector("#report-cdf", "c => c.dataset.curves")
@@ -1090,6 +1090,77 @@ def test_a_report_published_by_onelamp_eval_is_listed_and_drawn(
     phone.page.locator("#report-message").get_by_text("Published report").wait_for()
     phone.shot("report-published-phone")
     phone.assert_clean()
+
+
+def test_a_published_report_is_deleted_after_a_second_press_and_a_gone_one_is_said(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    """Issue 15: the report view listed published reports but could not delete one. A survey
+    key deletes with two presses (the first only arms the button); a report deleted meanwhile
+    by someone else is said to be gone, and a locate key sees no list to delete from."""
+    from client import OneLampClient
+    from client.evaluate.publish import publish_report
+
+    _eval_files(tmp_path)
+    with _admin(live) as admin:
+        r = admin.post("/v1/buildings", json={"building_id": "del-room", "name": "Delete room"})
+        assert r.status_code == 201, r.text
+        r = admin.post("/v1/keys", json={"name": "reports", "scopes": ["survey"]})
+        assert r.status_code == 201, r.text
+        secret = r.json()["secret"]
+    with OneLampClient(live.url, ADMIN_KEY) as client:
+        kept = publish_report(client, "del-room", tmp_path, name="kept run")
+        first = publish_report(client, "del-room", tmp_path, name="first run")
+        gone = publish_report(client, "del-room", tmp_path, name="gone run")
+    base = "/v1/buildings/del-room/reports"
+    tab = tabs()
+    tab.sign_in(secret)
+    p = tab.page
+    tab.open("#/report")
+    p.wait_for_selector("#rp-building option[value=del-room]", state="attached")
+    p.select_option("#rp-building", "del-room")
+    item = p.locator(f"#rp-published li[data-report='{first['report_id']}']")
+    delete = item.get_by_role("button", name="Delete the report first run")
+    delete.click()
+    item.get_by_role("button", name="Press again to delete the report first run").wait_for()
+    with _admin(live) as admin:  # one press deletes nothing
+        assert admin.get(f"{base}/{first['report_id']}").status_code == 200
+    with p.expect_response(f"**{base}/{first['report_id']}") as answer:
+        item.get_by_role("button", name="Press again to delete the report first run").click()
+    assert answer.value.status == 204
+    p.locator("#report-message").get_by_text("Published report “first run” deleted.").wait_for()
+    item.wait_for(state="detached")
+    with _admin(live) as admin:
+        assert admin.get(f"{base}/{first['report_id']}").status_code == 404
+        # Someone else deletes a report this page still lists.
+        assert admin.delete(f"{base}/{gone['report_id']}").status_code == 204
+    item = p.locator(f"#rp-published li[data-report='{gone['report_id']}']")
+    item.get_by_role("button", name="Delete the report gone run").click()
+    item.get_by_role("button", name="Press again to delete the report gone run").click()
+    p.locator("#report-message").get_by_text(
+        "The report “gone run” is no longer there (someone deleted it already)"
+    ).wait_for()
+    assert "error" in (p.get_attribute("#report-message", "class") or "")
+    item.wait_for(state="detached")
+    assert p.locator("#rp-published li").count() == 1
+    assert p.locator(f"#rp-published li[data-report='{kept['report_id']}']").count() == 1
+    assert not _serious_violations(tab)
+    tab.shot("report-delete-desktop")
+    # /v1/ping's 403 (a survey key) and the gone report's 404, both on purpose.
+    tab.assert_clean(allowed_statuses=(403, 404))
+
+    reader = tabs()
+    reader.open()
+    reader.page.fill("#signin-key", live.locate_key)
+    reader.page.click("#signin-form button[type=submit]")
+    reader.page.wait_for_selector("#view-frame:not([hidden])")
+    reader.open("#/report")
+    reader.page.wait_for_selector("#view-report:not([hidden])")
+    assert not reader.page.is_visible("#rp-building-row")
+    assert not reader.page.is_visible("#rp-published-panel")
+    assert reader.page.locator("#rp-published button.danger").count() == 0
+    assert not [u for u in reader.urls if "/reports" in u]
+    reader.assert_clean()
 
 
 def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path: Path) -> None:

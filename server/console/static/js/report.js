@@ -6,7 +6,7 @@
 // as client/evaluate/stats.py defines it) per algorithm and the error by true position on the
 // plan, beside the report's own statistics table.
 
-import { api, listAll, enc } from "./api.js";
+import { api, ApiError, listAll, enc } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
 import { Plan } from "./plan.js";
 import { wireZoom } from "./level.js";
@@ -238,14 +238,40 @@ async function openPublished(bid, item) {
   }
 }
 
+async function deletePublished(bid, item, button) {
+  const msg = $("#report-message");
+  // Two presses, as a lamp's Delete, so a stray tap deletes nothing (and no modal is needed).
+  if (button.dataset.armed !== "true") {
+    button.dataset.armed = "true";
+    button.textContent = "Press again to delete";
+    button.setAttribute("aria-label", `Press again to delete the report ${item.name}`);
+    return;
+  }
+  try {
+    await api("DELETE", `/v1/buildings/${enc(bid)}/reports/${enc(item.report_id)}`);
+    setMessage(msg, `Published report “${item.name}” deleted.`, "ok");
+  } catch (err) {
+    setMessage(msg, err instanceof ApiError && err.status === 404
+      ? `The report “${item.name}” is no longer there (someone deleted it already); the list is refreshed.`
+      : `Cannot delete the report “${item.name}”: ${err.message}`, "error");
+  }
+  await listPublished(bid).catch(() => {});
+}
+
 async function listPublished(bid) {
   const panel = $("#rp-published-panel");
   panel.hidden = !bid;
   if (!bid) return;
   const items = await listAll(`/v1/buildings/${enc(bid)}/reports`);
+  // Deleting needs the survey scope, as listing does (DELETE /v1/buildings/{id}/reports/{rid}).
+  const remove = (r) => (state.canSurvey
+    ? [" ", h("button", { type: "button", class: "danger", "aria-label": `Delete the report ${r.name}`,
+      onclick: (ev) => deletePublished(bid, r, ev.currentTarget) }, "Delete")]
+    : []);
   $("#rp-published").replaceChildren(...(items.length
     ? items.map((r) => h("li", { "data-report": r.report_id },
       h("button", { type: "button", "aria-label": `Open the report ${r.name}`, onclick: () => openPublished(bid, r) }, "Open"),
+      ...remove(r),
       ` ${r.name} · ${new Date(r.created_at).toLocaleString()} · ${r.algorithms.join(", ") || "no algorithms"}` +
       ` · ${r.modes.join(", ") || "—"} mode · ${r.result_count} results`))
     : [h("li", {}, `No reports published to ${bid} yet: onelamp eval DATASET --publish ${bid}`)]));
