@@ -203,33 +203,24 @@ def _edge_points(
     half = background + 0.5 * (plateau - background)
     mid = (left + right) // 2
     xs_out, ys_out = [], []
-    flat = np.ascontiguousarray(a).ravel()  # one gather per scan, on the uint8 pixels
-    short = search + 16
     for anchor, step in ((left, 1), (right, -1)):
         # A short window first (sharp edges sit within a few px of the mask boundary); only
-        # rows without a crossing there (soft real-lamp edges) get the scan to the middle,
-        # from the window's last pixel on (no crossing lies before it).
-        x, r = _first_crossings(flat, w, rows, anchor, step, mid, half, search, short)
-        found = np.zeros(rows.size, bool)
-        found[r] = True
-        missing = np.flatnonzero(~found)
+        # rows without a crossing there (soft real-lamp edges) get the scan to the middle.
+        x, r = _first_crossings(a, rows, anchor, step, mid, half, search, search + 16)
+        missing = np.setdiff1d(np.arange(rows.size), r, assume_unique=True)
         if missing.size:
             span = int(np.abs(mid[missing] - anchor[missing]).max()) + search + 1
-            if span > short:
-                skip = search - (short - 1)
-                x2, r2 = _first_crossings(
-                    flat, w, rows[missing], anchor[missing], step, mid[missing], half[missing],
-                    skip, span - (short - 1),
-                )  # fmt: skip
-                x, r = np.concatenate([x, x2]), np.concatenate([r, missing[r2]])
+            x2, r2 = _first_crossings(
+                a, rows[missing], anchor[missing], step, mid[missing], half[missing], search, span
+            )
+            x, r = np.concatenate([x, x2]), np.concatenate([r, missing[r2]])
         xs_out.append(x)
         ys_out.append(rows[r].astype(np.float64))
     return np.concatenate(xs_out), np.concatenate(ys_out), on_level
 
 
 def _first_crossings(
-    flat: np.ndarray,
-    w: int,
+    a: np.ndarray,
     rows: np.ndarray,
     anchor: np.ndarray,
     step: int,
@@ -238,19 +229,19 @@ def _first_crossings(
     search: int,
     span: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """First upward crossing of ``half`` scanning ``span`` px from ``anchor - step*search``
-    inward, in the ``w``-wide image whose pixels are ``flat`` (C order).
+    """First upward crossing of ``half`` scanning from ``anchor - step*search`` inward.
 
     Returns the interpolated x and the indices (into ``rows``) of the rows that have one.
     """
+    w = a.shape[1]
     idx = (anchor - step * search)[:, None] + step * np.arange(span)[None, :]
     valid = (idx >= 0) & (idx < w) & ((idx - mid[:, None]) * step <= 0)
-    vals = flat[(rows * w)[:, None] + np.clip(idx, 0, w - 1)]
+    vals = a[rows[:, None], np.clip(idx, 0, w - 1)].astype(np.float64)
     above = vals >= half[:, None]
     trans = above[:, 1:] & ~above[:, :-1] & valid[:, 1:] & valid[:, :-1]
     r = np.flatnonzero(trans.any(axis=1))
     b = trans[r].argmax(axis=1)
-    v0, v1 = vals[r, b].astype(np.float64), vals[r, b + 1].astype(np.float64)
+    v0, v1 = vals[r, b], vals[r, b + 1]
     frac = (half[r] - v0) / np.maximum(v1 - v0, 1e-9)
     i0 = idx[r, b]
     x = i0 + step * frac
