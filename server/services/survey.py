@@ -186,7 +186,9 @@ def _pwm_issue(
         "lamp_ids": [ia, ib],
         "level": level,
         "detail": f"{ia} ({fa:g} Hz) and {ib} ({fb:g} Hz) {where} differ by less than the "
-        f"frequency tolerance (±{100 * t:g} %): only the measured duty tells them apart",
+        f"frequency tolerance (±{100 * t:g} %): only the measured duty tells them apart, which "
+        "a frame does not (LED drivers bias the duty by 0.1-0.2), so a frame needs another "
+        "lamp in view to name either",
         "data": data,
     }
 

@@ -70,7 +70,11 @@ MODULATION_R2_MIN = 0.5
 _ZOOMS = 7  # compass-search steps around the grid's best point (each halves the spans)
 _DUTY_SPREAD = 0.3  # registered duty +- this is searched
 _DUTY_SIGMA = 0.15  # prior on the duty's bias (real drivers: 0.1-0.2)
-_BLUR_EXTRA_ROWS = (0.0, 3.0)
+_BLUR_EXTRA_ROWS = (0.0, 3.0)  # the grid's smears beyond the exposure, rows
+#: The most the edges may be smeared beyond the exposure (rows): a narrow pulse blurred far
+#: beyond its width is a local optimum that mimics a wider one (the building scenario's
+#: 0.3-duty lamps fitted at duty 0.14 with a 21-row smear).
+_SMEAR_MAX_ROWS = 6.0
 #: Ridge on each pulse's slope, in units of its amplitude's information (``saa / 12`` is
 #: what a slope across a flat pulse would carry): a slope must earn its place. Free slopes
 #: trade against the period on blurred edges -- a ramp inside a pulse moves a soft edge --
@@ -146,7 +150,9 @@ class _Problem:
     dome's ``m x m`` systems are one batched solve.
     """
 
-    def __init__(self, profile: np.ndarray, exposure_rows: float | None) -> None:
+    def __init__(
+        self, profile: np.ndarray, exposure_rows: float | None, rows_per_sample: int = 1
+    ) -> None:
         p = np.asarray(profile, dtype=float)
         n = p.size
         self.n = n
@@ -162,7 +168,9 @@ class _Problem:
         # The columns every model's cell sums are taken of, after its g and g tau: p, Q.
         self._fixed = np.vstack((self.p, self.Q.T))
         e = exposure_rows if exposure_rows and math.isfinite(exposure_rows) else 1.0
-        self.widths = tuple(max(0.5, e + b) for b in _BLUR_EXTRA_ROWS)
+        # smears are in rows; the profile's samples may be bins of several rows
+        self.widths = tuple(max(0.5, e + x / rows_per_sample) for x in _BLUR_EXTRA_ROWS)
+        self.max_width = max(0.5, e + _SMEAR_MAX_ROWS / rows_per_sample)
 
     def model(self, P: np.ndarray, phi: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:
         """``g`` for broadcast parameter arrays (trailing axis: rows)."""
@@ -347,7 +355,9 @@ def _data_term(problem: _Problem, rss: np.ndarray, pulses: np.ndarray, n: float)
     return n * np.log(np.maximum(rss, floor)) + pulses * math.log(max(n, 2.0))
 
 
-def _search(problem: _Problem, searches: _Searches) -> tuple[np.ndarray, np.ndarray]:
+def _search(
+    problem: _Problem, searches: _Searches, groups: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Best ``(P, phi, d, w)`` per search (``(B, 4)``) and its objective (``(B,)``).
 
     A grid over period, duty and smear width, the pulse placed by the phase of the profile's
@@ -386,25 +396,87 @@ def _search(problem: _Problem, searches: _Searches) -> tuple[np.ndarray, np.ndar
         ],
         axis=1,
     )
-    offs = np.vstack([np.zeros(4), np.eye(4), -np.eye(4)])  # the point and its 8 neighbours
     lo = np.stack(
         [searches.p_bounds[:, 0], np.full(B, -np.inf), searches.d_bounds[:, 0], np.full(B, 0.5)],
         axis=1,
     )
     hi = np.stack(
-        [searches.p_bounds[:, 1], np.full(B, np.inf), searches.d_bounds[:, 1], np.full(B, np.inf)],
+        [
+            searches.p_bounds[:, 1],
+            np.full(B, np.inf),
+            searches.d_bounds[:, 1],
+            np.full(B, problem.max_width),
+        ],
         axis=1,
     )
+    # The compass steps the pulse's middle, not its start: a duty step about a fixed start
+    # would slide the pulse by half the step's on-time, and a search along one parameter at a
+    # time stalls in that valley.
+    best[:, 1] += 0.5 * best[:, 2] * best[:, 0]
+    best, value = _compass(problem, searches, best, value, span, (lo, hi))
+    if groups is not None:
+        # Searches of one period range (a frequency registered with several duties) fit the
+        # same data: each starts again from the others' optima within its own bounds, so
+        # that their scores differ by their priors, not by where each search stalled (the
+        # building scenario's 0.3-duty lamps lost to the 0.5 hypothesis by 23 nats when its
+        # search stalled at duty 0.14 with a 21-row smear).
+        best, value = _shared(problem, searches, best, value, groups, (lo, hi))
+        best, value = _compass(problem, searches, best, value, span / 16.0, (lo, hi))
+    best[:, 1] = (best[:, 1] - 0.5 * best[:, 2] * best[:, 0]) % best[:, 0]
+    return best, value
+
+
+def _centred_objective(problem: _Problem, searches: _Searches, cand: np.ndarray) -> np.ndarray:
+    """The objective of each search's ``(P, middle, d, w)`` points ``(B, K, 4)``."""
+    start = cand[..., 1] - 0.5 * cand[..., 2] * cand[..., 0]
+    return _objective(problem, cand[..., 0], start, cand[..., 2], cand[..., 3], searches)
+
+
+def _compass(
+    problem: _Problem,
+    searches: _Searches,
+    best: np.ndarray,
+    value: np.ndarray,
+    span: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each step tries every search's point and its 8 neighbours one span away along each
+    parameter (all searches in one batch) and halves the spans."""
+    lo, hi = bounds
+    rows = np.arange(best.shape[0])
+    offs = np.vstack([np.zeros(4), np.eye(4), -np.eye(4)])
     for _ in range(_ZOOMS):
         cand = np.clip(best[:, None, :] + span[:, None, :] * offs, lo[:, None], hi[:, None])
-        o = _objective(problem, cand[..., 0], cand[..., 1], cand[..., 2], cand[..., 3], searches)
+        o = _centred_objective(problem, searches, cand)
         j = np.argmin(o, axis=1)
         better = o[rows, j] <= value
         best = np.where(better[:, None], cand[rows, j], best)
         value = np.where(better, o[rows, j], value)
         span = span * 0.5
-    best[:, 1] = best[:, 1] % best[:, 0]
     return best, value
+
+
+def _shared(
+    problem: _Problem,
+    searches: _Searches,
+    best: np.ndarray,
+    value: np.ndarray,
+    groups: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every search's objective at the optima of the searches of its group (clipped to its own
+    bounds); the better point is kept."""
+    lo, hi = bounds
+    B = best.shape[0]
+    same = groups[:, None] == groups[None, :]
+    if same.sum() == B:  # no group has two searches
+        return best, value
+    cand = np.clip(np.broadcast_to(best[None], (B, B, 4)), lo[:, None], hi[:, None])
+    o = np.where(same, _centred_objective(problem, searches, cand), np.inf)
+    j = np.argmin(o, axis=1)
+    rows = np.arange(B)
+    better = o[rows, j] < value
+    return np.where(better[:, None], cand[rows, j], best), np.where(better, o[rows, j], value)
 
 
 def _finish_all(problem: _Problem, best: np.ndarray, n_eff_of: int) -> list[PwmFit]:
@@ -453,7 +525,7 @@ def fit_pwm(
     if n < 8 or not (2.0 <= period_guess_rows < 2.0 * n) or not math.isfinite(period_guess_rows):
         return None
     reduced, b = _reduce(profile, period_guess_rows)
-    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b), b)
     if problem.pp <= 0 or reduced.size < 8:
         return None
     period_guess_rows /= b
@@ -588,7 +660,7 @@ def score_hypotheses(
     if n < 8 or not registered:
         return [], None
     reduced, b = _reduce(profile, period_hint_rows)
-    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b), b)
     if problem.pp <= 0 or reduced.size < 8:
         return [], None
     n = reduced.size
@@ -602,7 +674,8 @@ def score_hypotheses(
     if not signals:
         return [], None
     periods = [(1.0 / (freq * row_time_s), duty) for freq, duty in signals]
-    best, objective = _search(problem, _hypothesis_searches(n, periods, row_time_sigma))
+    groups = np.unique([freq for freq, _ in signals], return_inverse=True)[1]
+    best, objective = _search(problem, _hypothesis_searches(n, periods, row_time_sigma), groups)
     fits = _finish_all(problem, best, int(np.argmin(objective)))
     n_eff = fits[0].n_eff
     out = []

@@ -58,7 +58,9 @@ def pairwise_pwm_issues(lamps: Sequence[Lamp], settings: Settings) -> list[dict[
                         (a, b),
                         f"{a.lamp_id} ({fa:g} Hz) and {b.lamp_id} ({fb:g} Hz) {where} differ "
                         f"by less than the frequency tolerance (±{100 * t:g} %): only the "
-                        "measured duty tells them apart",
+                        "measured duty tells them apart, which a frame does not (LED drivers "
+                        "bias the duty by 0.1-0.2), so a frame needs another lamp in view to "
+                        "name either",
                         level,
                         **data,
                     )

@@ -85,3 +85,20 @@ def test_a_flat_blob_explains_no_signal() -> None:
     prof = 120.0 + 30.0 * (1 - np.linspace(-1, 1, 60) ** 2) + rng.normal(0, 2.0, 60)
     hyps, _ = score_hypotheses(prof, RIG, row_time_s=ROW, period_hint_rows=16.0)
     assert all(h.fit.r2 < 0.5 for h in hyps)
+
+
+@pytest.mark.parametrize("duty", [0.3, 0.5, 0.7])
+@pytest.mark.parametrize("periods", [3.0, 6.0])
+@pytest.mark.parametrize("seed", range(3))
+def test_duties_of_one_frequency_differ_by_their_priors_never_by_a_stalled_search(
+    duty, periods, seed
+) -> None:
+    # One frequency registered with three duties 0.2 apart (the building scenario's office):
+    # within a driver's duty bias of 0.1-0.2 the stripes cannot tell them apart, so no
+    # other duty may win by the identifying margin; each search fits the same data.
+    spec = Profile(2250.0, duty=duty, periods=periods, edge_rows=0.5, unevenness=0.3)
+    prof = render(spec, np.random.default_rng(seed))
+    hyps, _ = _identify(prof, [(2250.0, d) for d in (0.3, 0.5, 0.7)], spec)
+    by_duty = {h.registered_duty: h.log_likelihood for h in hyps}
+    rivals = [ll for d, ll in by_duty.items() if d != duty]
+    assert max(rivals) - by_duty[duty] < MARGIN_MIN, by_duty
