@@ -23,6 +23,7 @@ import numpy as np
 
 from ._util import quantiles
 from .ellipse import EllipseFit
+from .itf_model import ItfHypothesis, score_codes
 from .pwm_model import MARGIN_MIN, MODULATION_R2_MIN, UNREGISTERED_MIN, fit_pwm, score_hypotheses
 from .roi import Roi, find_rois
 from .shape import LampShape, segment_roi
@@ -553,11 +554,52 @@ def _pwm_identity_of(
     return _pwm_identity(hypotheses, gain, prof.size, sig, row_time_sigma)
 
 
-def _itf_identity(sig: ItfSignal) -> Identity:
-    """ITF codes are decided by the decoder's own structure checks (start, digits, stop,
-    quiet zone; or the best-matching registered packet): one hypothesis."""
-    hyp = SignalHypothesis({"scheme": "itf", "code": sig.code}, 0.0, {})
-    return Identity((hyp,), math.inf, None, 1.0, None)
+def _itf_identity(
+    sig: ItfSignal,
+    prof: np.ndarray,
+    exp: _Expected,
+    row_time_s: float,
+    exposure_rows: float | None,
+    row_time_sigma: float,
+) -> Identity:
+    """The decision over the building's ITF codes (:mod:`.itf_model`): named when the best
+    code's margin over the runner-up is clear and the decoder read the same code; with one
+    registered code (or none) the decoder's structure checks (start, digits, stop, quiet
+    zone) decide alone."""
+    if len({code for code, _ in exp.itf_codes}) < 2:
+        hyp = SignalHypothesis({"scheme": "itf", "code": sig.code}, 0.0, {})
+        return Identity((hyp,), math.inf, None, 1.0, None)
+    scored = score_codes(
+        prof,
+        exp.itf_codes,
+        row_time_s=row_time_s,
+        unit_hint_rows=float(sig.unit_rows),
+        row_time_sigma=row_time_sigma,
+        exposure_rows=exposure_rows,
+    )
+    if not scored:
+        return Identity(reason="no-registered-signal-fits")
+    return _itf_decision(scored, sig.code, row_time_s)
+
+
+def _itf_decision(scored: Sequence[ItfHypothesis], decoded: str, row_time_s: float) -> Identity:
+    """The rule of :func:`_pwm_identity` on scored ITF codes: the stripes explained, a clear
+    margin, and the decoder's own reading the same code."""
+    out = tuple(
+        SignalHypothesis(
+            {"scheme": "itf", "code": h.code},
+            h.log_likelihood,
+            {"unit_hz": 1.0 / (h.unit_rows * row_time_s)},
+        )
+        for h in scored
+    )
+    margin = out[0].log_likelihood - out[1].log_likelihood if len(out) > 1 else math.inf
+    reason = None
+    if scored[0].r2 < MODULATION_R2_MIN:
+        reason = "stripes-unclear"
+    elif margin < MARGIN_MIN or scored[0].code != decoded:
+        reason = "ambiguous"
+    return Identity(out, margin, None, scored[0].r2, reason)
 
 
 def _decode_signal(
@@ -600,7 +642,7 @@ def _decode_signal(
         s_norm = (prof - lo) / max(hi - lo, 1e-6)
     signal = best[1]
     if isinstance(signal, ItfSignal):
-        identity = _itf_identity(signal)
+        identity = _itf_identity(signal, prof, exp, row_time_s, exposure_rows, row_time_sigma)
     elif isinstance(signal, PwmSignal) and exp.pwm_signals:
         # The signal stays the free measurement (the row-time calibration divides it by the
         # registered frequency); the identity holds the fit under each hypothesis.
