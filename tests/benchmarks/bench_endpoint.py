@@ -70,6 +70,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from tests.benchmarks.readiness import READY_TIMEOUT_S, wait_ready  # noqa: E402
 from tests.realdata import data_set  # noqa: E402
 
 ADMIN = "bench-endpoint-admin-key-0123456789abcdef"
@@ -111,7 +112,12 @@ def _free_port() -> int:
 
 @contextmanager
 def server(
-    workdir: Path, extra_env: dict[str, str], *, workers: int = 1, uvicorn: bool = False
+    workdir: Path,
+    extra_env: dict[str, str],
+    *,
+    workers: int = 1,
+    uvicorn: bool = False,
+    ready_timeout_s: float = READY_TIMEOUT_S,
 ) -> Iterator[tuple[int, str]]:
     """``python -m server serve`` (or, with ``uvicorn``, ``python -m uvicorn server.main:app``
     after ``python -m server migrate``) on loopback; yields (pid, base URL)."""
@@ -143,18 +149,7 @@ def server(
         )
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 90
-        while True:
-            if proc.poll() is not None:
-                raise SystemExit(f"server exited:\n{log.read_text()}")
-            if time.monotonic() > deadline:
-                raise SystemExit("server did not become ready")
-            try:
-                if httpx.get(f"{base}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            time.sleep(0.3)
+        wait_ready(proc, base, timeout_s=ready_timeout_s, log=log)
         yield proc.pid, base
     finally:
         proc.terminate()
@@ -449,6 +444,12 @@ def main() -> int:
         metavar="NAME=VALUE",
         help="extra environment of the server (repeatable), e.g. OPENBLAS_NUM_THREADS=1",
     )
+    ap.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=READY_TIMEOUT_S,
+        help="seconds to wait for the server's /readyz (a loaded machine starts it slowly)",
+    )
     args = ap.parse_args()
     sets = [s for s in args.sets.split(",") if s]
     unknown = set(sets) - set(SETS)
@@ -463,7 +464,7 @@ def main() -> int:
         frames_dir = args.data or Path(tmp) / "frames"
         frames_dir.mkdir(parents=True, exist_ok=True)
         with (
-            server(Path(tmp), extra_env) as (pid, base),
+            server(Path(tmp), extra_env, ready_timeout_s=args.ready_timeout) as (pid, base),
             httpx.Client(base_url=base, headers={"X-API-Key": ADMIN}, timeout=120) as client,
         ):
             uploads: list[Upload] = []

@@ -70,6 +70,10 @@ from typing import Any
 import httpx
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from tests.benchmarks.readiness import READY_TIMEOUT_S, wait_ready  # noqa: E402
+
 ADMIN = "load-test-admin-key-0123456789abcdef"
 
 # The README's demo request (the demo building's ITF lamp seen by a level phone).
@@ -141,18 +145,8 @@ def start_server(args: argparse.Namespace, workdir: Path) -> tuple[subprocess.Po
         stderr=subprocess.STDOUT,
     )
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"server exited:\n{(workdir / 'server.log').read_text()}")
-        try:
-            if httpx.get(f"{base}/readyz", timeout=1).status_code == 200:
-                return proc, base
-        except httpx.TransportError:
-            pass
-        time.sleep(0.3)
-    proc.kill()
-    raise SystemExit("server did not become ready")
+    wait_ready(proc, base, timeout_s=args.ready_timeout, log=workdir / "server.log")
+    return proc, base
 
 
 def prepare_frames(base: str, workdir: Path, scenario: str, seed: int, n: int) -> Path:
@@ -585,6 +579,12 @@ def main(argv: list[str] | None = None) -> int:
         help="frame uploads in flight (default: workers x the frame pool of 2)",
     )
     parser.add_argument("--seed", type=int, default=7, help="simulator seed of the frames")
+    parser.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=READY_TIMEOUT_S,
+        help="seconds to wait for the server's /readyz (a loaded machine starts it slowly)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="onelamp-load-") as tmp:
