@@ -26,6 +26,12 @@ read (a slow upload must not hold a slot)::
     with request.app.state.cpu_pools.slot("frame"):
         ...
 
+or, from the event loop once the upload is in (no thread waits for the slot), as
+``/v1/locate/frame`` does in its upload dependency::
+
+    async with pool_slot(request, "frame"):
+        ...
+
 The survey uploads that decode frames (references, intrinsics and row-time calibrations) hold
 a slot of ``"calibration"`` the same way.
 
@@ -46,8 +52,8 @@ import asyncio
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import AsyncIterator, Callable, Iterator
+from contextlib import asynccontextmanager, contextmanager
 from typing import Any, TypeVar
 
 from server.errors import OneLampError
@@ -196,12 +202,14 @@ class CpuPools:
         return pool
 
     @contextmanager
-    def slot(self, name: str) -> Iterator[None]:
-        """Hold a slot of ``name`` for the block (waiting in turn up to ``wait_s``), else 503."""
+    def slot(self, name: str, wait_s: float | None = None) -> Iterator[None]:
+        """Hold a slot of ``name`` for the block (waiting in turn up to ``wait_s``, default
+        the pools'), else 503."""
         pool = self.pool(name)
         event = threading.Event()
         waiter = pool.enqueue(event.set)
-        if waiter is not None and not event.wait(self.wait_s) and pool.give_up(waiter):
+        wait = self.wait_s if wait_s is None else wait_s
+        if waiter is not None and not event.wait(wait) and pool.give_up(waiter):
             raise self.overloaded(name)
         try:
             yield
@@ -304,6 +312,28 @@ async def admit(state: Any) -> None:
     admission = state.get(ADMISSION) if isinstance(state, dict) else getattr(state, ADMISSION, None)
     if admission is not None:
         await admission.enter()
+
+
+def slot_wait_s(pools: CpuPools, state: Any) -> float:
+    """How long a request may queue for its CPU pool's slot: the pools' own wait, or what is
+    left of the request's queueing budget if that is longer (``request_queue_wait_s`` from the
+    moment its body was in, shared with the worker's request slot). A route that takes its
+    slot itself (:meth:`CpuPools.slot`) waits as long as a ``cpu_bound`` one does: a frame
+    takes far longer than ``cpu_queue_wait_s``, so with only that wait a frame that found the
+    pool busy was refused although a slot came free a frame later."""
+    return max(pools.wait_s, queue_time_left(state))
+
+
+@asynccontextmanager
+async def pool_slot(request: Any, name: str) -> AsyncIterator[None]:
+    """Hold a slot of pool ``name`` for the block, taken from the event loop: queued in turn
+    for :func:`slot_wait_s` (so no threadpool thread waits for it), else 503."""
+    pools: CpuPools = request.app.state.cpu_pools
+    pool = await pools.acquire_async(name, slot_wait_s(pools, request.state))
+    try:
+        yield
+    finally:
+        pool.release()
 
 
 def queue_time_left(state: Any) -> float:

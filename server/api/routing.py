@@ -33,7 +33,7 @@ from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
 from server.api.bodies import has_body, media_type
-from server.api.concurrency import CpuPools, admit, cpu_pool_of, queue_time_left
+from server.api.concurrency import CpuPools, admit, cpu_pool_of, slot_wait_s
 from server.api.deps import (
     API_KEY_HEADER,
     authenticate_first,
@@ -126,8 +126,7 @@ class KeyFirstRoute(APIRoute):
                 return await handler(request)
             pools: CpuPools = request.app.state.cpu_pools
             # Queued at most the pool's own wait, or what is left of the request's budget.
-            wait_s = max(pools.wait_s, queue_time_left(request.state))
-            pool = await pools.acquire_async(pool_name, wait_s)
+            pool = await pools.acquire_async(pool_name, slot_wait_s(pools, request.state))
             try:
                 if read:
                     await _drop_if_left(request, name, arrived)

@@ -12,6 +12,7 @@ from fastapi import APIRouter, Depends, Request, Response
 
 from server.api import schemas
 from server.api.bodies import media_type, parse_part
+from server.api.concurrency import pool_slot
 from server.api.deps import (
     LampCacheDep,
     LocateKey,
@@ -48,6 +49,10 @@ FRAME_PARTS = (
 )
 #: Media types of a frame sent as the whole body; its bytes decide the format, as a part's do.
 FRAME_MEDIA_TYPES = ("image/jpeg", "image/png", "image/webp")
+# The worker's bounded pool of frames being located; its slot is taken by read_frame once the
+# upload is in (a slow upload must not hold it), from the event loop, queued in turn within the
+# request's queueing budget (server.api.concurrency.slot_wait_s), then 503 + Retry-After.
+FRAME_POOL = "frame"
 #: The header that carries the meta of a frame sent as the whole body.
 META_HEADER = "X-Frame-Meta"
 #: Longest meta header, in characters: well within the 16 KB the HTTP servers allow for all
@@ -127,7 +132,10 @@ async def read_frame(
     media = media_type(request)
     if media in FRAME_MEDIA_TYPES:
         meta = _header_meta(request)
-        async with read_whole(request, settings, settings.max_image_bytes) as image:
+        async with (
+            read_whole(request, settings, settings.max_image_bytes) as image,
+            pool_slot(request, FRAME_POOL),
+        ):
             yield FrameInput(image, meta, ("header", META_HEADER))
         return
     if media == "multipart/form-data" and META_HEADER.lower() in request.headers:
@@ -148,13 +156,18 @@ async def read_frame(
             f"body ({', '.join(FRAME_MEDIA_TYPES)}, meta in {META_HEADER}) or as "
             "multipart/form-data (image + meta)."
         )
-    async with parse_upload(request, settings, FRAME_PARTS) as upload:
+    async with (
+        parse_upload(request, settings, FRAME_PARTS) as upload,
+        pool_slot(request, FRAME_POOL),
+    ):
         yield FrameInput(
             upload.data("image", settings.max_image_bytes), upload.text("meta"), ("body", "meta")
         )
 
 
-FrameDep = Annotated[FrameInput, Depends(read_frame)]
+# Torn down when the route returns (before its answer is sent): the frame's slot and memory
+# are free by the time the client reads the answer and sends its next frame.
+FrameDep = Annotated[FrameInput, Depends(read_frame, scope="function")]
 
 
 @router.post(
@@ -191,15 +204,11 @@ def locate_frame(
     reach_building(principal, body.building_id)
     if len(frame.image) > settings.max_image_bytes:
         raise PayloadTooLarge(f"The image exceeds {settings.max_image_bytes} bytes.")
-    # A bounded pool per worker, taken once the upload is in (a slow upload must not hold
-    # it): past it the frame is refused with 503 + Retry-After rather than queued. Then the
-    # outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
+    # The frame holds its slot of the worker's frame pool (FRAME_POOL, taken by read_frame).
+    # The outcome metrics, the stale-lamp-db flag and the opt-in fix log, as for /v1/locate; the
     # fix log keeps the echoed features, and the frame only for a building that set
     # store_raw_frames (server/services/fixlog.py).
-    with (
-        request.app.state.cpu_pools.slot("frame"),
-        FixObserver(request, body, principal, device_id, path="frame", frame=frame.image) as fix,
-    ):
+    with FixObserver(request, body, principal, device_id, path="frame", frame=frame.image) as fix:
         started = getattr(request.state, "started", time.perf_counter())
         result = frames.locate_frame(
             session,
