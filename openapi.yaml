@@ -71,7 +71,8 @@ paths:
       summary: Create Building
       operationId: createBuilding
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       requestBody:
         required: true
         content:
@@ -165,7 +166,8 @@ paths:
       summary: List Buildings
       operationId: listBuildings
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: limit
         in: query
@@ -234,7 +236,8 @@ paths:
       summary: Get Building
       operationId: getBuilding
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -311,7 +314,8 @@ paths:
       summary: Patch Building
       operationId: patchBuilding
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -417,7 +421,8 @@ paths:
       summary: Delete Building
       operationId: deleteBuilding
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -496,7 +501,8 @@ paths:
       summary: Create Level
       operationId: createLevel
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -598,7 +604,8 @@ paths:
       summary: List Levels
       operationId: listLevels
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -679,7 +686,8 @@ paths:
       summary: Get Level
       operationId: getLevel
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -758,7 +766,8 @@ paths:
       summary: Patch Level
       operationId: patchLevel
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -870,7 +879,8 @@ paths:
       summary: Delete Level
       operationId: deleteLevel
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -961,7 +971,8 @@ paths:
       summary: Create Lamp
       operationId: createLamp
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1063,7 +1074,8 @@ paths:
       summary: List Lamps
       operationId: listLamps
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1144,7 +1156,8 @@ paths:
       summary: Import lamps from a JSON list or CSV, all or nothing
       operationId: importLamps
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1271,7 +1284,8 @@ paths:
       summary: Get Lamp
       operationId: getLamp
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1350,7 +1364,8 @@ paths:
       summary: Replace Lamp
       operationId: replaceLamp
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1462,7 +1477,8 @@ paths:
       summary: Patch Lamp
       operationId: patchLamp
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1574,7 +1590,8 @@ paths:
       summary: Delete Lamp
       operationId: deleteLamp
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -1659,7 +1676,8 @@ paths:
       summary: Create Camera
       operationId: createCamera
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       requestBody:
         required: true
         content:
@@ -1749,7 +1767,8 @@ paths:
       summary: List Cameras
       operationId: listCameras
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: limit
         in: query
@@ -1818,7 +1837,8 @@ paths:
       summary: Get Camera
       operationId: getCamera
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: camera_id
         in: path
@@ -1891,7 +1911,8 @@ paths:
       summary: Replace Camera
       operationId: replaceCamera
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: camera_id
         in: path
@@ -1997,7 +2018,8 @@ paths:
       summary: Delete Camera
       operationId: deleteCamera
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: camera_id
         in: path
@@ -2080,7 +2102,8 @@ paths:
         lamp''s centre and beacon (server/services/reference_frames.py).'
       operationId: addReference
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -2245,7 +2268,8 @@ paths:
       summary: List References
       operationId: listReferences
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -2332,7 +2356,8 @@ paths:
       summary: Chen et al.'s optical-centre and scale calibration from three references
       operationId: createCalibration
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       requestBody:
         required: true
         content:
@@ -2428,7 +2453,8 @@ paths:
       summary: List Calibrations
       operationId: listCalibrations
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: query
@@ -2524,7 +2550,8 @@ paths:
       summary: Create Key
       operationId: createKey
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - admin
       requestBody:
         required: true
         content:
@@ -2614,7 +2641,8 @@ paths:
       summary: List Keys
       operationId: listKeys
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - admin
       parameters:
       - name: limit
         in: query
@@ -2683,7 +2711,8 @@ paths:
       summary: Revoke Key
       operationId: revokeKey
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - admin
       parameters:
       - name: key_id
         in: path
@@ -2744,7 +2773,8 @@ paths:
         `until` exclusive.
       operationId: listAudit
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - admin
       parameters:
       - name: key_id
         in: query
@@ -2872,7 +2902,8 @@ paths:
       summary: Position from the features a phone extracted
       operationId: locate
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: X-Device-ID
         in: header
@@ -3033,7 +3064,8 @@ paths:
       summary: Position from an uploaded frame (JPEG, PNG or WebP)
       operationId: locateFrame
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: X-Device-ID
         in: header
@@ -3178,7 +3210,8 @@ paths:
       summary: Check a building's lamp survey for what would hurt positioning
       operationId: checkSurvey
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -3266,7 +3299,8 @@ paths:
       summary: Export the building's lamps as JSON, CSV or GeoJSON (importable as they are)
       operationId: exportLamps
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -3367,7 +3401,8 @@ paths:
       summary: 'Set the building''s georeference: origin and rotation, or fitted control points'
       operationId: putGeoreference
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -3474,7 +3509,8 @@ paths:
       summary: Convert points local -> WGS84 and back with the building's (or a candidate) georeference
       operationId: testGeoreference
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -3577,7 +3613,8 @@ paths:
       summary: Fit the lamp's RSS model to a photodiode survey (log-space least squares)
       operationId: fitRssModel
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -3706,7 +3743,8 @@ paths:
       summary: Calibrate the camera's intrinsics and distortion from checkerboard views
       operationId: calibrateIntrinsics
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: camera_id
         in: path
@@ -3845,7 +3883,8 @@ paths:
       summary: Calibrate the rolling-shutter row time from frames of PWM lamps
       operationId: calibrateRowTime
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: camera_id
         in: path
@@ -4062,7 +4101,8 @@ paths:
               schema:
                 $ref: '#/components/schemas/Problem'
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: Idempotency-Key
         in: header
@@ -4084,7 +4124,8 @@ paths:
         last stamp and what became of each measurement.'
       operationId: postEpoch
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: track_id
         in: path
@@ -4192,7 +4233,8 @@ paths:
         one is reported as a `frame` measurement with the problem''s slug as its reason.'
       operationId: postFrameEpoch
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: track_id
         in: path
@@ -4311,7 +4353,8 @@ paths:
       summary: The track's state and its trajectory, filtered and smoothed
       operationId: getTrack
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: track_id
         in: path
@@ -4374,7 +4417,8 @@ paths:
       summary: Delete the track and everything stored of it
       operationId: deleteTrack
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: track_id
         in: path
@@ -4434,7 +4478,8 @@ paths:
       summary: The building's floor plans, one per level that has one (lowest ordinal first)
       operationId: listFloorPlans
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4497,7 +4542,8 @@ paths:
       summary: 'The level''s floor plan: image size and type, control points and their fit'
       operationId: getFloorPlan
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4565,7 +4611,8 @@ paths:
       summary: Remove the level's floor plan (image and placement)
       operationId: deleteFloorPlan
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4652,7 +4699,8 @@ paths:
         image drops the control points, which named the old one's pixels.
       operationId: putFloorPlanImage
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4779,7 +4827,8 @@ paths:
       summary: The level's floor-plan image, as uploaded
       operationId: getFloorPlanImage
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4860,7 +4909,8 @@ paths:
         matrix and each point''s residual. If-Match required.'
       operationId: putFloorPlanPlacement
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -4976,7 +5026,8 @@ paths:
         and a building keeps at most `max_reports_per_building` reports (409 past it).
       operationId: publishReport
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5078,7 +5129,8 @@ paths:
       summary: The building's published evaluation reports, newest first
       operationId: listReports
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5141,7 +5193,8 @@ paths:
       summary: 'One published report: its summary, report.json and the results'
       operationId: getReport
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5209,7 +5262,8 @@ paths:
       summary: Delete a published report
       operationId: deleteReport
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5310,7 +5364,8 @@ paths:
           headers:
             Retry-After: *id001
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
   /v1/buildings/{building_id}/privacy:
     get:
       tags:
@@ -5318,7 +5373,8 @@ paths:
       summary: 'The building''s privacy settings: fix log, its retention, raw frames'
       operationId: getPrivacy
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5393,7 +5449,8 @@ paths:
         match. Every worker applies the change on its next request.'
       operationId: putPrivacy
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5494,7 +5551,8 @@ paths:
       summary: The building's fix log, newest first, within its retention
       operationId: listFixes
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5584,7 +5642,8 @@ paths:
       summary: The frame kept with a logged frame fix (store_raw_frames)
       operationId: getFixFrame
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - survey
       parameters:
       - name: building_id
         in: path
@@ -5657,7 +5716,8 @@ paths:
         were deleted (0 when there were none).
       operationId: eraseDevice
       security:
-      - APIKeyHeader: []
+      - APIKeyHeader:
+        - locate
       parameters:
       - name: device_id
         in: path

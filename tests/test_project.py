@@ -259,3 +259,42 @@ def test_every_router_declares_the_key_first_route_class() -> None:
     assert len(api) > 50
     plain = [r.path for r in api if not isinstance(r, KeyFirstRoute)]
     assert not plain, plain
+
+
+def test_every_route_declares_its_scope_in_its_policy() -> None:
+    """Each API route's key scope is declared once, in its route policy
+    (``@route_policy(scope=...)``, server/api/policy.py): ``public`` exactly on the allow-listed
+    public paths, which take no key; a key scope on every other route, which checks the
+    caller's key (``Caller``) against that scope, is screened before its body is read, and
+    says so in the OpenAPI document (its security requirement)."""
+    from fastapi.routing import APIRoute, iter_route_contexts
+
+    from server.api.operations import PUBLIC_PATHS
+    from server.api.policy import policy_of
+    from server.api.routing import KeyFirstRoute, needs_key
+    from server.app import create_app
+    from server.settings import Settings
+
+    settings = Settings(database_url="postgresql+psycopg://nobody@127.0.0.1:1/none",
+                        admin_key="k" * 32, metrics_enabled=True)  # fmt: skip
+    app = create_app(settings)
+    doc = app.openapi()
+    scopes: dict[str, int] = {}
+    for context in iter_route_contexts(list(app.router.routes)):
+        route = context.original_route
+        if not isinstance(route, APIRoute) or route.path.startswith("/console"):
+            continue  # the console's static files: a plain router (PLAIN_ROUTERS)
+        where = f"{sorted(route.methods)} {context.path_format}"
+        policy = policy_of(route.endpoint)
+        assert policy.scope is not None, f"{where}: no @route_policy(scope=...)"
+        assert (policy.scope == "public") == (context.path_format in PUBLIC_PATHS), where
+        assert needs_key(route.dependant) == (policy.key_scope is not None), where
+        assert isinstance(route, KeyFirstRoute) and route.policy == policy, where
+        assert route.screens_key_first == (policy.key_scope is not None), where
+        scopes[policy.scope] = scopes.get(policy.scope, 0) + 1
+        for method in route.methods if route.include_in_schema else ():
+            op = doc["paths"][context.path_format][method.lower()]
+            wanted = [{"APIKeyHeader": [policy.key_scope]}] if policy.key_scope else None
+            assert op.get("security") == wanted, where
+    assert set(scopes) == {"public", "locate", "survey", "admin"}, scopes
+    assert sum(scopes.values()) > 50

@@ -2,10 +2,10 @@
 
 It wraps the app inside the request-id middleware and watches every ``POST``, ``PUT``,
 ``PATCH`` and ``DELETE``: once the answer has gone out, a request whose key passed
-authentication on a ``survey`` or ``admin`` route (``server.api.deps.require_scope`` leaves
-both on the request's state) gets one audit row, in its own short transaction. The answer is
-never held up or changed by the audit: a row that cannot be written (the database went away)
-is logged as lost.
+authentication (``server.keys.domain.authenticated_principal``) on a route whose policy's
+scope is ``survey`` or ``admin`` (server/api/policy.py) gets one audit row, in its own short
+transaction. The answer is never held up or changed by the audit: a row that cannot be
+written (the database went away) is logged as lost.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from typing import Any
 from starlette.concurrency import run_in_threadpool
 from starlette.types import Message, Receive, Send
 
-from server.api.deps import ROUTE_SCOPE
-from server.keys.domain import Principal
+from server.api.policy import policy_of
+from server.keys.domain import authenticated_principal
 from server.observability.middleware import Scope, route_template
 from server.services import audit
 
@@ -94,8 +94,8 @@ def building_of(scope: Scope, seen: _Seen) -> str | None:
 def entry_for(scope: Scope, seen: _Seen) -> audit.AuditEntry | None:
     """The audit entry of a finished request, or None when it is not an audited write."""
     state: dict[str, Any] = scope.get("state", {})
-    principal = state.get("principal")
-    if not isinstance(principal, Principal) or state.get(ROUTE_SCOPE) not in AUDITED_SCOPES:
+    principal = authenticated_principal(scope)
+    if principal is None or policy_of(scope.get("endpoint")).scope not in AUDITED_SCOPES:
         return None
     building = building_of(scope, seen)
     resource = resource_id(scope, seen)

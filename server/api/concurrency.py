@@ -9,21 +9,21 @@ queues, first come first served, for at most ``cpu_queue_wait_s`` and is then an
 ``limit`` requests ahead of them plus those that queued before them within
 ``cpu_queue_wait_s``.
 
-Mark the endpoint; its route (``server.api.routing.KeyFirstRoute``) reads the body, takes the
-slot and holds it until the endpoint has returned::
-
-    from server.api.concurrency import cpu_bound
+Declare the pool in the endpoint's route policy (server/api/policy.py); its route
+(``server.api.routing.KeyFirstRoute``) reads the body, takes the slot and holds it until the
+endpoint has returned::
 
     @router.post("/locate", ...)
-    @cpu_bound("locate")
+    @route_policy(scope="locate", cpu_pool="locate", pure=True)
     def locate(...): ...
 
 (The route does it rather than a generator dependency: FastAPI's per-request cost of one of
-those is a fifth of the whole locate service.) Or hold a slot around a block of code, from any
-thread, as the upload route ``/v1/locate/frame`` does once its key is checked and its frame
-read (a slow upload must not hold a slot)::
+those is a fifth of the whole locate service.) An upload route declares
+``cpu_held_by="endpoint"`` instead and holds its pool's slot around a block of code, from any
+thread, as ``/v1/locate/frame`` does once its key is checked and its frame read (a slow upload
+must not hold a slot)::
 
-    with request.app.state.cpu_pools.slot("frame"):
+    with cpu_slot(request):
         ...
 
 The survey uploads that decode frames (references, intrinsics and row-time calibrations) hold
@@ -47,9 +47,12 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from typing import Any, TypeVar
+from contextlib import AbstractContextManager, contextmanager
+from typing import Any
 
+from starlette.requests import Request
+
+from server.api.policy import policy_of_request
 from server.errors import OneLampError
 from server.settings import Settings
 
@@ -209,25 +212,14 @@ class CpuPools:
             pool.release()
 
 
-CPU_POOL_ATTRIBUTE = "cpu_pool"
-
-Endpoint = TypeVar("Endpoint", bound=Callable[..., Any])
-
-
-def cpu_bound(name: str) -> Callable[[Endpoint], Endpoint]:
-    """Mark an endpoint as holding a slot of pool ``name`` while it runs (see the module
-    notes); the endpoint itself is returned unchanged."""
-
-    def mark(endpoint: Endpoint) -> Endpoint:
-        setattr(endpoint, CPU_POOL_ATTRIBUTE, name)
-        return endpoint
-
-    return mark
-
-
-def cpu_pool_of(endpoint: Callable[..., Any]) -> str | None:
-    """The pool an endpoint was marked with by :func:`cpu_bound`, or None."""
-    return getattr(endpoint, CPU_POOL_ATTRIBUTE, None)
+def cpu_slot(request: Request) -> AbstractContextManager[None]:
+    """A slot of the pool the request's route declares (``RoutePolicy.cpu_pool``), for an
+    endpoint that holds it itself (``cpu_held_by="endpoint"``) once its upload is read."""
+    name = policy_of_request(request).cpu_pool
+    if name is None:
+        raise TypeError(f"{request.url.path}: its route policy declares no CPU pool")
+    pools: CpuPools = request.app.state.cpu_pools
+    return pools.slot(name)
 
 
 ADMISSION = "onelamp_admission"

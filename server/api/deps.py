@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Annotated, NoReturn
 
 from fastapi import Depends, Header, Query, Request, Security
@@ -10,6 +10,7 @@ from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
+from server.api.policy import policy_of_request
 from server.api.ratelimit import (
     RateLimiter,
     charge_failed_authentication,
@@ -20,7 +21,7 @@ from server.api.ratelimit import (
 )
 from server.api.ratelimit import enforce as enforce_rate_limit
 from server.errors import Forbidden, NotFound, ServiceUnavailable, Unauthorized
-from server.keys.domain import KeyRefused, Principal
+from server.keys.domain import KeyRefused, Principal, key_check
 from server.keys.service import check_key, is_admin_key, known_to_this_worker, well_formed
 from server.services.cache import LampCache
 from server.services.idempotency import mark_committed
@@ -71,15 +72,6 @@ api_key_header = APIKeyHeader(
     description="An API key: the bootstrap admin key or a secret from POST /v1/keys.",
 )
 
-# Set on the request's state by the Idempotency-Key middleware to the KeyRefused reason when it
-# looked the key up and found none, so the route charges that one failure without looking the
-# key up again.
-KEY_REFUSED = "api_key_refused"
-# Set by screen_key to the secret it let through.
-KEY_SCREENED = "api_key_screened"
-# Set by authenticate_first to (secret, principal).
-KEY_AUTHENTICATED = "api_key_authenticated"
-
 
 def _limiter(request: Request) -> RateLimiter | None:
     return getattr(request.app.state, "rate_limiter", None)
@@ -124,20 +116,19 @@ def screen_key(request: Request, secret: str | None) -> str:
     middleware already found unknown (401). Returns the secret to look up.
 
     Every route that needs a key runs it before FastAPI reads the body
-    (``server.api.routing.KeyFirstRoute``); the secret it passed is kept on the request, so
+    (``server.api.routing.KeyFirstRoute``), then :func:`authenticate_first`, so
     :func:`get_principal` screens only a request that was not screened yet. A failure it
     charges ends the request, so each failure is charged once."""
     refuse_locked_out(lockout_for(request, secret))
     if not secret:
         _refuse(request, "Send an API key in the X-API-Key header.")
-    refused: KeyRefused | None = getattr(request.state, KEY_REFUSED, None)
+    refused = key_check(request.scope).refused
     if refused is None and not (
         well_formed(secret) or is_admin_key(secret, request.app.state.admin_key_hash)
     ):
         refused = KeyRefused.unknown
     if refused is not None:
         _refuse(request, REFUSALS[refused])
-    setattr(request.state, KEY_SCREENED, secret)
     return secret
 
 
@@ -158,7 +149,7 @@ async def authenticate_first(request: Request, secret: str) -> None:
     key is refused (401, charged to the address) without its body being read or parsed;
     :func:`get_principal` then uses the answer instead of a second lookup."""
     principal = await run_in_threadpool(_lookup_alone, request, secret)
-    setattr(request.state, KEY_AUTHENTICATED, (secret, principal))
+    key_check(request.scope).looked_up = (secret, principal)
 
 
 async def get_principal(
@@ -168,16 +159,14 @@ async def get_principal(
 ) -> Principal:
     """The caller's key; a missing or refused one spends its client address's failures
     (429 once they are used up; server/api/ratelimit.py)."""
-    first: tuple[str, Principal] | None = getattr(request.state, KEY_AUTHENTICATED, None)
+    check = key_check(request.scope)
     # Looked up before the body was read (KeyFirstRoute): not again.
-    if first is not None and first[0] == x_api_key:
-        principal = first[1]
+    if check.looked_up is not None and check.looked_up[0] == x_api_key:
+        principal = check.looked_up[1]
     else:
-        screened: str | None = getattr(request.state, KEY_SCREENED, None)
-        secret = screened if screened is not None and screened == x_api_key else None
-        secret = secret or screen_key(request, x_api_key)
+        secret = screen_key(request, x_api_key)
         principal = await run_in_threadpool(_lookup, request, session, secret)
-    request.state.principal = principal
+    check.principal = principal
     return principal
 
 
@@ -187,9 +176,6 @@ ApiKeyDep = Annotated[Principal, Depends(get_principal)]
 # Routes whose building is named in the body (or the frame's meta), not the path: each calls
 # :func:`reach_building` with it once the body is parsed.
 BODY_BUILDING_ROUTES = frozenset({"/v1/locate", "/v1/locate/frame", "/v1/calibrations"})
-# Set on the request's state by every scope check: what the audit log keys on
-# (server/api/audit.py).
-ROUTE_SCOPE = "route_scope"
 _READS = frozenset({"GET", "HEAD", "OPTIONS"})
 
 
@@ -222,31 +208,28 @@ def enforce_reach(request: Request, scope: str, principal: Principal) -> None:
         )
 
 
-def require_scope(scope: str) -> Callable[..., Principal]:
-    """The route's scope check, its building reach, then the key's rate limit for that scope
-    (429)."""
-
-    def _check(request: Request, principal: ApiKeyDep) -> Principal:
-        setattr(request.state, ROUTE_SCOPE, scope)
-        if not principal.may(scope):
-            raise Forbidden(f"This route needs the '{scope}' scope.")
-        enforce_reach(request, scope, principal)
-        if principal.degraded and scope != "locate":
-            raise ServiceUnavailable(
-                "The database is unavailable; nothing was written. Retry later.",
-                headers={"Retry-After": "2"},
-            )
-        enforce_rate_limit(_limiter(request), scope, principal.key_id, _address(request))
-        return principal
-
-    _check.__name__ = f"require_{scope}"
-    _check.required_scope = scope  # type: ignore[attr-defined]  # read by the route-table test
-    return _check
+def authorize(request: Request, principal: ApiKeyDep) -> Principal:
+    """The route's scope check (the scope its :class:`~server.api.policy.RoutePolicy`
+    declares), its building reach, then the key's rate limit for that scope (429)."""
+    scope = policy_of_request(request).key_scope
+    if scope is None:
+        # KeyFirstRoute refuses such a route when it is built; a plain route fails closed.
+        raise Forbidden("This route declares no key scope.")
+    if not principal.may(scope):
+        raise Forbidden(f"This route needs the '{scope}' scope.")
+    enforce_reach(request, scope, principal)
+    if principal.degraded and scope != "locate":
+        raise ServiceUnavailable(
+            "The database is unavailable; nothing was written. Retry later.",
+            headers={"Retry-After": "2"},
+        )
+    enforce_rate_limit(_limiter(request), scope, principal.key_id, _address(request))
+    return principal
 
 
-LocateKey = Annotated[Principal, Depends(require_scope("locate"))]
-SurveyKey = Annotated[Principal, Depends(require_scope("survey"))]
-AdminKey = Annotated[Principal, Depends(require_scope("admin"))]
+# The caller's key, checked against the scope the route's policy declares
+# (``@route_policy(scope=...)``): what routes and their dependencies take the principal as.
+Caller = Annotated[Principal, Depends(authorize)]
 
 
 class Paging:

@@ -14,6 +14,8 @@ from fastapi.responses import HTMLResponse
 from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
 
+from server.api.policy import route_policy
+
 DOCS_PATH = "/docs"
 ASSETS_PATH = "/docs/assets"
 
@@ -69,6 +71,7 @@ def install_docs(app: FastAPI) -> None:
 
     app.mount(ASSETS_PATH, StaticFiles(directory=str(swagger_ui_path)), name="docs-assets")
 
+    @route_policy(scope="public")
     async def docs() -> HTMLResponse:
         return get_swagger_ui_html(
             openapi_url=app.openapi_url or "/openapi.json",

@@ -22,9 +22,9 @@ import anyio
 from sqlalchemy.exc import SQLAlchemyError
 from starlette.requests import Request
 
-from server.api.deps import KEY_REFUSED, lockout_for
+from server.api.deps import lockout_for
 from server.api.policy import RoutePolicies
-from server.keys.domain import KeyRefused
+from server.keys.domain import KeyRefused, key_check
 from server.keys.service import check_key
 from server.services import idempotency as svc
 
@@ -103,7 +103,7 @@ class IdempotencyMiddleware:
         if isinstance(principal, KeyRefused):
             # Refused key: the route charges this one failure and answers 401 before reading
             # the body, without a second lookup.
-            setattr(request.state, KEY_REFUSED, principal)
+            key_check(scope).refused = principal
             await self.app(scope, receive, send)
             return
 

@@ -145,7 +145,8 @@ def _document_etag(op: dict[str, Any]) -> None:
 
 def document(doc: dict[str, Any], policies: RoutePolicies) -> dict[str, Any]:
     """Add the responses and headers the middlewares and dependencies give every operation,
-    as the routes' policies say (server/api/policy.py)."""
+    and the key scope each needs (its security requirement), as the routes' policies say
+    (server/api/policy.py)."""
     for path, ops in doc.get("paths", {}).items():
         for method, op in ops.items():
             if method not in ("get", "post", "put", "patch", "delete"):
@@ -170,7 +171,11 @@ def document(doc: dict[str, Any], policies: RoutePolicies) -> dict[str, Any]:
                 resp.setdefault("400", _problem("The body could not be parsed"))
                 resp.setdefault("413", _problem("Request body too large"))
                 resp.setdefault("415", _problem("Unsupported media type"))
-            if method == "post" and policies.for_operation(path, method).pure:
+            policy = policies.for_operation(path, method)
+            if policy.key_scope is not None and "security" in op:
+                # The scope the key must hold: an OpenAPI 3.1 security requirement's roles.
+                op["security"] = [{name: [policy.key_scope] for name in r} for r in op["security"]]
+            if method == "post" and policy.pure:
                 op[RETRY_SAFE] = True
             elif method == "post" and path.startswith("/v1/"):
                 params = op.setdefault("parameters", [])

@@ -1,12 +1,15 @@
 """Per-route policy, declared once where the route is declared.
 
 A route's endpoint carries its :class:`RoutePolicy` (:func:`route_policy`, next to
-``@router.post``; the CPU pool stays :func:`server.api.concurrency.cpu_bound`'s). The body
-limit and media types (``server/api/limits.py``), ``Idempotency-Key``
-(``server/api/idempotency.py``) and the OpenAPI document (``server/api/operations.py``) all
-read it from there through :class:`RoutePolicies`, instead of matching path strings; the
-client's retry rule is checked against what the document says (``x-onelamp-retry-safe``,
-docs/api.md#idempotency).
+``@router.post``): the key scope it needs, its body limit and media types, whether it is pure
+(no ``Idempotency-Key``) and the CPU pool its work runs in. The body limit and media types
+(``server/api/limits.py``), ``Idempotency-Key`` (``server/api/idempotency.py``) and the
+OpenAPI document (``server/api/operations.py``: the security requirement's scope,
+``x-onelamp-retry-safe``) read it through :class:`RoutePolicies`, instead of matching path
+strings; the route (``server/api/routing.KeyFirstRoute``: key first, CPU slot) and the key
+check (``server/api/deps.Caller``: the scope) read it from the matched route's endpoint
+(:func:`policy_of_request`). The client's retry rule is checked against what the document
+says (``x-onelamp-retry-safe``, docs/api.md#idempotency).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
+from fastapi import Request
 from fastapi.routing import APIRoute, RouteContext, iter_route_contexts
 from starlette.routing import BaseRoute, Match
 
@@ -25,6 +29,15 @@ Endpoint = TypeVar("Endpoint", bound=Callable[..., Any])
 
 # Which of the settings' body limits a route's body is held to.
 BodyKind = Literal["json", "upload", "calibration", "import", "floor-plan", "report"]
+
+# The key scope a route needs; "public" for the routes that need no key (health, metrics, the
+# problem types' pages).
+KeyScope = Literal["locate", "survey", "admin"]
+RouteScope = Literal["locate", "survey", "admin", "public"]
+# Who takes the route's CPU slot: the route once the body is in, before anything is validated;
+# or the endpoint itself (server.api.concurrency.cpu_slot) once its upload has been read, so a
+# slow upload holds none.
+CpuHolder = Literal["route", "endpoint"]
 
 JSON = ("application/json",)
 JSON_OR_MULTIPART = ("application/json", "multipart/form-data")
@@ -49,11 +62,33 @@ class RoutePolicy:
     media : the ``Content-Type``s a body may have (415 otherwise).
     pure : a POST that stores nothing (locate): safe to send twice, so it takes no
         ``Idempotency-Key`` and the client retries it on its own.
+    scope : the key scope the route needs (``public``: none); ``None`` only on a route that
+        declared no policy, which ``tests/test_project.py`` refuses.
+    cpu_pool : the pool of ``settings.cpu_concurrency`` the route's work holds a slot of
+        (server/api/concurrency.py), or ``None``.
+    cpu_held_by : ``route``: the route takes the slot once the body is in, before FastAPI
+        validates anything; ``endpoint``: the endpoint takes it
+        (:func:`server.api.concurrency.cpu_slot`) once its upload is read.
     """
 
     body: BodyKind = "json"
     media: tuple[str, ...] = JSON
     pure: bool = False
+    scope: RouteScope | None = None
+    cpu_pool: str | None = None
+    cpu_held_by: CpuHolder = "route"
+
+    @property
+    def key_scope(self) -> KeyScope | None:
+        """The scope a caller's key must hold, or ``None`` for a route that needs no key."""
+        if self.scope is None or self.scope == "public":
+            return None
+        return self.scope
+
+    @property
+    def route_cpu_pool(self) -> str | None:
+        """The pool the route itself takes a slot of before the endpoint runs, if any."""
+        return self.cpu_pool if self.cpu_held_by == "route" else None
 
     def body_limit(self, settings: Settings) -> int:
         if self.body == "upload":
@@ -75,10 +110,18 @@ DEFAULT = RoutePolicy()
 
 
 def route_policy(
-    body: BodyKind = "json", media: tuple[str, ...] = JSON, pure: bool = False
+    *,
+    scope: RouteScope,
+    body: BodyKind = "json",
+    media: tuple[str, ...] = JSON,
+    pure: bool = False,
+    cpu_pool: str | None = None,
+    cpu_held_by: CpuHolder = "route",
 ) -> Callable[[Endpoint], Endpoint]:
     """Declare the endpoint's :class:`RoutePolicy` (the endpoint itself is unchanged)."""
-    policy = RoutePolicy(body=body, media=media, pure=pure)
+    policy = RoutePolicy(
+        body=body, media=media, pure=pure, scope=scope, cpu_pool=cpu_pool, cpu_held_by=cpu_held_by
+    )
 
     def mark(endpoint: Endpoint) -> Endpoint:
         setattr(endpoint, _ATTRIBUTE, policy)
@@ -87,8 +130,14 @@ def route_policy(
     return mark
 
 
-def policy_of(endpoint: Callable[..., Any]) -> RoutePolicy:
+def policy_of(endpoint: Callable[..., Any] | None) -> RoutePolicy:
     return getattr(endpoint, _ATTRIBUTE, DEFAULT)
+
+
+def policy_of_request(request: Request) -> RoutePolicy:
+    """The policy of the route the request was routed to (its endpoint, which the router puts
+    in the request's scope), for the dependencies and endpoints that read it while it runs."""
+    return policy_of(request.scope.get("endpoint"))
 
 
 def _policy_of_route(route: RouteContext) -> RoutePolicy:

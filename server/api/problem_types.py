@@ -16,6 +16,7 @@ from html import escape as _escape
 from fastapi import FastAPI
 from fastapi.responses import HTMLResponse
 
+from server.api.policy import route_policy
 from server.errors import NotFound
 
 PROBLEMS_PATH = "/problems"
@@ -297,6 +298,7 @@ def _describe(slug: str, problem: ProblemType) -> str:
 def install_problem_pages(app: FastAPI) -> None:
     """Serve the problem type pages on ``app`` (public, outside the versioned API)."""
 
+    @route_policy(scope="public")
     async def problem_index() -> HTMLResponse:
         rows = "\n".join(
             f'<tr><td>{p.status or "any"}</td><td><a href="{PROBLEMS_PATH}/{slug}">'
@@ -309,6 +311,7 @@ def install_problem_pages(app: FastAPI) -> None:
             f"{rows}\n</table>",
         )
 
+    @route_policy(scope="public")
     async def problem_page(slug: str) -> HTMLResponse:
         problem = CATALOGUE.get(slug)
         if problem is None:

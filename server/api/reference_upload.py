@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from server.api import schemas
 from server.api.bodies import media_type, parse_json, parse_part, read_limited
-from server.api.deps import SettingsDep, SurveyKey
+from server.api.deps import Caller, SettingsDep
 from server.api.frame_calibration_schemas import ReferenceFrameMeta
 from server.api.uploads import Part, form_schema, parse_upload
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
@@ -84,9 +84,7 @@ def _json_body(raw: bytes) -> schemas.ReferenceCreate:
         raise ValidationFailed(detail, errors=errors) from None
 
 
-async def reference_upload(
-    request: Request, settings: SettingsDep, _: SurveyKey
-) -> ReferenceUpload:
+async def reference_upload(request: Request, settings: SettingsDep, _: Caller) -> ReferenceUpload:
     """The reference body, from JSON or multipart. Depends on the key, so an unauthorised
     caller is refused before the body is read."""
     media = media_type(request)

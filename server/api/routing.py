@@ -12,10 +12,17 @@ that lookup; a route that needs no key (health, readiness, metrics) spends its c
 address's bucket for such routes instead (:func:`server.api.deps.limit_public`). The body is
 then read whole (uploads excepted: they are parsed as they stream), and only then does the
 request take its slot of the worker's bound on requests in flight
-(:func:`server.api.concurrency.admit`). An endpoint marked
-:func:`server.api.concurrency.cpu_bound` then takes a slot of its pool (503 past the pool's
-bound) before FastAPI validates anything. A request that queued for those slots is dropped
-(499) if its client left meanwhile.
+(:func:`server.api.concurrency.admit`). A route whose policy names a CPU pool held by the
+route (``@route_policy(cpu_pool=...)``, server/api/policy.py) then takes a slot of it (503
+past the pool's bound) before FastAPI validates anything. A request that queued for those
+slots is dropped (499) if its client left meanwhile.
+
+What the route does is read from the endpoint's :class:`~server.api.policy.RoutePolicy`: its
+``scope`` (which every such route declares) says whether the key is screened first (any
+scope but ``public``) and which scope :data:`server.api.deps.Caller` checks; the route
+refuses, when it is built, a policy that disagrees with the endpoint's signature (a key
+scope without ``Caller`` among its dependencies, or ``Caller`` on a public route), so the
+key cannot be declared and not checked, or checked against no scope.
 
 Every router is declared with ``route_class=KeyFirstRoute`` (FastAPI includes a route as the
 object it is, class and all), and so is the app's own router; ``tests/test_project.py`` checks
@@ -33,7 +40,7 @@ from fastapi.dependencies.models import Dependant
 from fastapi.routing import APIRoute
 
 from server.api.bodies import has_body, media_type
-from server.api.concurrency import CpuPools, admit, cpu_pool_of, queue_time_left
+from server.api.concurrency import CpuPools, admit, queue_time_left
 from server.api.deps import (
     API_KEY_HEADER,
     authenticate_first,
@@ -41,6 +48,7 @@ from server.api.deps import (
     limit_public,
     screen_key,
 )
+from server.api.policy import RoutePolicy, policy_of
 from server.errors import ClientGone
 from server.observability.metrics import ABANDONED
 
@@ -84,13 +92,27 @@ class KeyFirstRoute(APIRoute):
     """An ``APIRoute`` whose handler, when the route needs a key, screens the caller before
     FastAPI reads the body, and otherwise applies the per-address limit of keyless routes."""
 
+    def __init__(self, path: str, endpoint: Callable[..., Any], **kwargs: Any) -> None:
+        # Before APIRoute's own __init__, which builds the handler (get_route_handler).
+        self.policy: RoutePolicy = policy_of(endpoint)
+        super().__init__(path, endpoint, **kwargs)
+        if self.policy.scope is None:
+            raise TypeError(f"{path}: no route policy (@route_policy(scope=...) on its endpoint)")
+        takes_key = needs_key(self.dependant)
+        if takes_key != (self.policy.key_scope is not None):
+            raise TypeError(
+                f"{path}: its route policy's scope is {self.policy.scope!r}, but the endpoint "
+                + ("takes" if takes_key else "does not take")
+                + " the caller's key (server.api.deps.Caller)"
+            )
+
     @property
     def screens_key_first(self) -> bool:
-        return needs_key(self.dependant)
+        return self.policy.key_scope is not None
 
     @property
     def cpu_pool(self) -> str | None:
-        return cpu_pool_of(self.endpoint)
+        return self.policy.route_cpu_pool
 
     def get_route_handler(self) -> Handler:
         handler = super().get_route_handler()

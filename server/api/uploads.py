@@ -6,11 +6,8 @@ limit, before answering 401. Upload routes therefore declare their parts as :cla
 instead: :func:`openapi_body` documents them, and :func:`upload_after` gives a dependency that
 resolves the key first and only then parses the body, closing its files after the route::
 
-    FrameUpload = Annotated[Upload, Depends(upload_after(LocateKey, *FRAME_PARTS))]
+    FrameUpload = Annotated[Upload, Depends(upload_after(*FRAME_PARTS))]
 """
-
-# No ``from __future__ import annotations``: the dependency built by upload_after() is
-# annotated with the key alias it is given, which FastAPI must see as an object.
 
 import io
 import time
@@ -26,7 +23,7 @@ from starlette.formparsers import MultiPartException, MultiPartParser
 
 from server.api.bodies import media_type
 from server.api.concurrency import Overloaded, admit
-from server.api.deps import SettingsDep
+from server.api.deps import Caller, SettingsDep
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.settings import Settings
 
@@ -297,12 +294,13 @@ def _hold(size: int, settings: Settings) -> int:
     return held
 
 
-def upload_after(key: Any, *parts: Part) -> Callable[..., AsyncIterator[Upload]]:
-    """A dependency yielding the route's parts, parsed only once ``key`` (a scope alias such as
-    ``LocateKey``, the one the route uses, so the key is checked once) has accepted the caller.
-    """
+def upload_after(*parts: Part) -> Callable[..., AsyncIterator[Upload]]:
+    """A dependency yielding the route's parts, parsed only once the caller's key has passed
+    the route's scope (``Caller``, which the route takes too, so the key is checked once)."""
 
-    async def read_upload(request: Request, settings: SettingsDep, _: key) -> AsyncIterator[Upload]:
+    async def read_upload(
+        request: Request, settings: SettingsDep, _: Caller
+    ) -> AsyncIterator[Upload]:
         async with parse_upload(request, settings, parts) as upload:
             yield upload
 

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from server.api.bodies import decode_text, parse_json, read_limited, require_media
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, PagingDep, SessionDep, SettingsDep
 from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
@@ -67,8 +67,9 @@ def _answer(response: Response, version: int, location: str | None = None) -> No
     response_model=schemas.BuildingOut,
     responses=responses(*AUTH, AlreadyExists),
 )
+@route_policy(scope="survey")
 def create_building(
-    body: schemas.BuildingCreate, session: SessionDep, _: SurveyKey, response: Response
+    body: schemas.BuildingCreate, session: SessionDep, _: Caller, response: Response
 ) -> schemas.BuildingOut:
     geo = body.georeference.model_dump() if body.georeference else None
     b = service.create_building(session, body.building_id, body.name, geo)
@@ -77,7 +78,8 @@ def create_building(
 
 
 @router.get("", response_model=Page[schemas.BuildingOut], responses=responses(*AUTH))
-def list_buildings(session: SessionDep, principal: SurveyKey, paging: PagingDep) -> dict:
+@route_policy(scope="survey")
+def list_buildings(session: SessionDep, principal: Caller, paging: PagingDep) -> dict:
     # A building-scoped key sees its own buildings only.
     rows, total = BuildingRepository(session).list(
         limit=paging.limit, offset=paging.offset, only=principal.buildings
@@ -90,8 +92,9 @@ def list_buildings(session: SessionDep, principal: SurveyKey, paging: PagingDep)
     response_model=schemas.BuildingOut,
     responses=responses(*AUTH, NotFound),
 )
+@route_policy(scope="survey")
 def get_building(
-    building_id: str, session: SessionDep, _: SurveyKey, response: Response
+    building_id: str, session: SessionDep, _: Caller, response: Response
 ) -> schemas.BuildingOut:
     b = service.get_building(session, building_id)
     _answer(response, b.version)
@@ -99,11 +102,12 @@ def get_building(
 
 
 @router.patch("/{building_id}", response_model=schemas.BuildingOut, responses=responses(*WRITE))
+@route_policy(scope="survey")
 def patch_building(
     building_id: str,
     body: schemas.BuildingPatch,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> schemas.BuildingOut:
@@ -124,8 +128,9 @@ def patch_building(
 @router.delete(
     "/{building_id}", status_code=status.HTTP_204_NO_CONTENT, responses=responses(*WRITE)
 )
+@route_policy(scope="survey")
 def delete_building(
-    building_id: str, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
+    building_id: str, session: SessionDep, _: Caller, if_match: IfMatch = None
 ) -> Response:
     b = service.get_building(session, building_id)
     check_if_match(if_match, b.version, f"building '{building_id}'")
@@ -142,11 +147,12 @@ def delete_building(
     response_model=schemas.LevelOut,
     responses=responses(*AUTH, NotFound, AlreadyExists),
 )
+@route_policy(scope="survey")
 def create_level(
     building_id: str,
     body: schemas.LevelCreate,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
 ) -> schemas.LevelOut:
     b = service.get_building(session, building_id)
@@ -160,7 +166,8 @@ def create_level(
     response_model=Page[schemas.LevelOut],
     responses=responses(*AUTH, NotFound),
 )
-def list_levels(building_id: str, session: SessionDep, _: SurveyKey, paging: PagingDep) -> dict:
+@route_policy(scope="survey")
+def list_levels(building_id: str, session: SessionDep, _: Caller, paging: PagingDep) -> dict:
     b = service.get_building(session, building_id)
     rows, total = LevelRepository(session).list(b, limit=paging.limit, offset=paging.offset)
     return {"items": [schemas.LevelOut.model_validate(lv) for lv in rows], "total": total}
@@ -171,8 +178,9 @@ def list_levels(building_id: str, session: SessionDep, _: SurveyKey, paging: Pag
     response_model=schemas.LevelOut,
     responses=responses(*AUTH, NotFound),
 )
+@route_policy(scope="survey")
 def get_level(
-    building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, response: Response
+    building_id: str, ordinal: int, session: SessionDep, _: Caller, response: Response
 ) -> schemas.LevelOut:
     b = service.get_building(session, building_id)
     lv = service.get_level(session, b, ordinal)
@@ -185,12 +193,13 @@ def get_level(
     response_model=schemas.LevelOut,
     responses=responses(*WRITE),
 )
+@route_policy(scope="survey")
 def patch_level(
     building_id: str,
     ordinal: int,
     body: schemas.LevelPatch,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> schemas.LevelOut:
@@ -212,8 +221,9 @@ def patch_level(
     status_code=status.HTTP_204_NO_CONTENT,
     responses=responses(*WRITE, Conflict),
 )
+@route_policy(scope="survey")
 def delete_level(
-    building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
+    building_id: str, ordinal: int, session: SessionDep, _: Caller, if_match: IfMatch = None
 ) -> Response:
     b = service.get_building(session, building_id)
     lv = service.get_level(session, b, ordinal)
@@ -245,7 +255,7 @@ _IMPORT_BODY = {
 }
 
 
-async def import_rows(request: Request, settings: SettingsDep, _: SurveyKey) -> list:
+async def import_rows(request: Request, settings: SettingsDep, _: Caller) -> list:
     """The import's rows from a JSON list, a GeoJSON FeatureCollection or a CSV body, each a
     lamp body or a parse error.
 
@@ -302,11 +312,12 @@ def import_items(building: Building, rows: Sequence[RawRow]) -> list[ImportItem]
     response_model=schemas.LampOut,
     responses=responses(*LAMP_AUTH, AlreadyExists),
 )
+@route_policy(scope="survey")
 def create_lamp(
     building_id: str,
     body: schemas.LampCreate,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
 ) -> schemas.LampOut:
     b = service.get_building(session, building_id)
@@ -316,7 +327,8 @@ def create_lamp(
 
 
 @lamps_router.get("", response_model=Page[schemas.LampOut], responses=responses(*LAMP_AUTH))
-def list_lamps(building_id: str, session: SessionDep, _: SurveyKey, paging: PagingDep) -> dict:
+@route_policy(scope="survey")
+def list_lamps(building_id: str, session: SessionDep, _: Caller, paging: PagingDep) -> dict:
     b = service.get_building(session, building_id)
     rows, total = LampRepository(session).list(b, limit=paging.limit, offset=paging.offset)
     return {"items": [schemas.LampOut.model_validate(lamp) for lamp in rows], "total": total}
@@ -329,12 +341,12 @@ def list_lamps(building_id: str, session: SessionDep, _: SurveyKey, paging: Pagi
     openapi_extra=_IMPORT_BODY,
     summary="Import lamps from a JSON list or CSV, all or nothing",
 )
-@route_policy(body="import", media=IMPORT_MEDIA)
+@route_policy(scope="survey", body="import", media=IMPORT_MEDIA)
 def import_lamps(
     building_id: str,
     rows: Annotated[list, Depends(import_rows)],
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     mode: Annotated[Literal["create", "upsert"], Query()] = "create",
 ) -> schemas.ImportReport:
     b = service.get_building(session, building_id)
@@ -345,8 +357,9 @@ def import_lamps(
 
 
 @lamps_router.get("/{lamp_id}", response_model=schemas.LampOut, responses=responses(*LAMP_AUTH))
+@route_policy(scope="survey")
 def get_lamp(
-    building_id: str, lamp_id: str, session: SessionDep, _: SurveyKey, response: Response
+    building_id: str, lamp_id: str, session: SessionDep, _: Caller, response: Response
 ) -> schemas.LampOut:
     b = service.get_building(session, building_id)
     lamp = service.get_lamp(session, b, lamp_id)
@@ -355,12 +368,13 @@ def get_lamp(
 
 
 @lamps_router.put("/{lamp_id}", response_model=schemas.LampOut, responses=responses(*WRITE))
+@route_policy(scope="survey")
 def replace_lamp(
     building_id: str,
     lamp_id: str,
     body: schemas.LampPut,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> schemas.LampOut:
@@ -376,12 +390,13 @@ def replace_lamp(
 
 
 @lamps_router.patch("/{lamp_id}", response_model=schemas.LampOut, responses=responses(*WRITE))
+@route_policy(scope="survey")
 def patch_lamp(
     building_id: str,
     lamp_id: str,
     body: schemas.LampPatch,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> schemas.LampOut:
@@ -398,8 +413,9 @@ def patch_lamp(
 @lamps_router.delete(
     "/{lamp_id}", status_code=status.HTTP_204_NO_CONTENT, responses=responses(*WRITE)
 )
+@route_policy(scope="survey")
 def delete_lamp(
-    building_id: str, lamp_id: str, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
+    building_id: str, lamp_id: str, session: SessionDep, _: Caller, if_match: IfMatch = None
 ) -> Response:
     b = service.get_building(session, building_id)
     lamp = service.get_lamp(session, b, lamp_id)

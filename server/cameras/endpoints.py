@@ -10,7 +10,8 @@ from __future__ import annotations
 from fastapi import APIRouter, Response, status
 
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, PagingDep, SessionDep, SurveyKey
+from server.api.deps import Caller, IfMatch, PagingDep, SessionDep
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
 from server.cameras import schemas, service
@@ -37,8 +38,9 @@ WRITE = (*AUTH, NotFound, PreconditionFailed, PreconditionRequired)
     response_model=schemas.CameraOut,
     responses=responses(*AUTH, AlreadyExists),
 )
+@route_policy(scope="survey")
 def create_camera(
-    body: schemas.CameraCreate, session: SessionDep, _: SurveyKey, response: Response
+    body: schemas.CameraCreate, session: SessionDep, _: Caller, response: Response
 ) -> schemas.CameraOut:
     cam = service.create_camera(session, body.camera_id, body.spec())
     response.headers["ETag"] = etag(cam.version)
@@ -47,14 +49,16 @@ def create_camera(
 
 
 @router.get("", response_model=Page[schemas.CameraOut], responses=responses(*AUTH))
-def list_cameras(session: SessionDep, _: SurveyKey, paging: PagingDep) -> dict:
+@route_policy(scope="survey")
+def list_cameras(session: SessionDep, _: Caller, paging: PagingDep) -> dict:
     rows, total = service.list_cameras(session, limit=paging.limit, offset=paging.offset)
     return {"items": [schemas.CameraOut.model_validate(c) for c in rows], "total": total}
 
 
 @router.get("/{camera_id}", response_model=schemas.CameraOut, responses=responses(*AUTH, NotFound))
+@route_policy(scope="survey")
 def get_camera(
-    camera_id: str, session: SessionDep, _: SurveyKey, response: Response
+    camera_id: str, session: SessionDep, _: Caller, response: Response
 ) -> schemas.CameraOut:
     cam = service.get_camera(session, camera_id)
     response.headers["ETag"] = etag(cam.version)
@@ -62,11 +66,12 @@ def get_camera(
 
 
 @router.put("/{camera_id}", response_model=schemas.CameraOut, responses=responses(*WRITE))
+@route_policy(scope="survey")
 def replace_camera(
     camera_id: str,
     body: schemas.CameraPut,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> schemas.CameraOut:
@@ -81,8 +86,9 @@ def replace_camera(
 
 
 @router.delete("/{camera_id}", status_code=status.HTTP_204_NO_CONTENT, responses=responses(*WRITE))
+@route_policy(scope="survey")
 def delete_camera(
-    camera_id: str, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
+    camera_id: str, session: SessionDep, _: Caller, if_match: IfMatch = None
 ) -> Response:
     cam = service.get_camera(session, camera_id)
     check_if_match(if_match, cam.version, f"camera '{camera_id}'")

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Depends, Request, Response, status
 
 from server.api.bodies import read_limited, require_media
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, SessionDep, SettingsDep
 from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
@@ -44,7 +44,7 @@ _IMAGE_BODY = {
 }
 
 
-async def image_body(request: Request, settings: SettingsDep, _: SurveyKey) -> bytes:
+async def image_body(request: Request, settings: SettingsDep, _: Caller) -> bytes:
     """The upload's bytes, within ``max_floor_plan_bytes`` (refused as soon as it passes
     them). Depends on the key, so an unauthorised caller is refused before the body is read."""
     require_media(request, *IMAGE_MEDIA_TYPES)
@@ -57,7 +57,8 @@ async def image_body(request: Request, settings: SettingsDep, _: SurveyKey) -> b
     responses=responses(*AUTH),
     summary="The building's floor plans, one per level that has one (lowest ordinal first)",
 )
-def list_floor_plans(building_id: str, session: SessionDep, _: SurveyKey) -> dict:
+@route_policy(scope="survey")
+def list_floor_plans(building_id: str, session: SessionDep, _: Caller) -> dict:
     b = buildings.get_building(session, building_id)
     items = [
         service.view(row, building_id, ordinal) for row, ordinal in service.list_all(session, b)
@@ -71,8 +72,9 @@ def list_floor_plans(building_id: str, session: SessionDep, _: SurveyKey) -> dic
     responses=responses(*AUTH),
     summary="The level's floor plan: image size and type, control points and their fit",
 )
+@route_policy(scope="survey")
 def get_floor_plan(
-    building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, response: Response
+    building_id: str, ordinal: int, session: SessionDep, _: Caller, response: Response
 ) -> dict:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.get(session, lv)
@@ -92,7 +94,7 @@ def get_floor_plan(
     "a new image drops the control points, which named the old one's pixels.",
     openapi_extra=_IMAGE_BODY,
 )
-@route_policy(body="floor-plan", media=IMAGE_MEDIA_TYPES)
+@route_policy(scope="survey", body="floor-plan", media=IMAGE_MEDIA_TYPES)
 def put_floor_plan_image(
     building_id: str,
     ordinal: int,
@@ -125,8 +127,9 @@ def put_floor_plan_image(
     },
     summary="The level's floor-plan image, as uploaded",
 )
+@route_policy(scope="survey")
 def get_floor_plan_image(
-    building_id: str, ordinal: int, session: SessionDep, _: SurveyKey
+    building_id: str, ordinal: int, session: SessionDep, _: Caller
 ) -> Response:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.get(session, lv)
@@ -146,12 +149,13 @@ def get_floor_plan_image(
     "(three points or more, not on one line), fitted by least squares; the answer's `fit` "
     "gives the pixel-to-metres matrix and each point's residual. If-Match required.",
 )
+@route_policy(scope="survey")
 def put_floor_plan_placement(
     building_id: str,
     ordinal: int,
     body: schemas.PlacementIn,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
@@ -169,8 +173,9 @@ def put_floor_plan_placement(
     responses=responses(*WRITE),
     summary="Remove the level's floor plan (image and placement)",
 )
+@route_policy(scope="survey")
 def delete_floor_plan(
-    building_id: str, ordinal: int, session: SessionDep, _: SurveyKey, if_match: IfMatch = None
+    building_id: str, ordinal: int, session: SessionDep, _: Caller, if_match: IfMatch = None
 ) -> Response:
     lv = buildings.get_level(session, buildings.get_building(session, building_id), ordinal)
     row = service.get(session, lv)

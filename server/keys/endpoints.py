@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
-from server.api.deps import AdminKey, PagingDep, SessionDep
+from server.api.deps import Caller, PagingDep, SessionDep
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.api.schemas import Page
 from server.errors import Forbidden, NotFound, Unauthorized, ValidationFailed, responses
@@ -25,13 +26,15 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed)
     response_model=schemas.KeyCreated,
     responses=responses(*AUTH),
 )
-def create_key(body: schemas.KeyCreate, session: SessionDep, _: AdminKey) -> schemas.KeyCreated:
+@route_policy(scope="admin")
+def create_key(body: schemas.KeyCreate, session: SessionDep, _: Caller) -> schemas.KeyCreated:
     issued = service.issue_key(session, body.name, list(body.scopes), body.buildings)
     return schemas.KeyCreated.of(issued)
 
 
 @router.get("", response_model=Page[schemas.KeyOut], responses=responses(*AUTH))
-def list_keys(session: SessionDep, _: AdminKey, paging: PagingDep) -> dict:
+@route_policy(scope="admin")
+def list_keys(session: SessionDep, _: Caller, paging: PagingDep) -> dict:
     rows, total = service.list_keys(session, limit=paging.limit, offset=paging.offset)
     return {"items": [schemas.KeyOut.model_validate(k) for k in rows], "total": total}
 
@@ -39,6 +42,7 @@ def list_keys(session: SessionDep, _: AdminKey, paging: PagingDep) -> dict:
 @router.delete(
     "/{key_id}", status_code=status.HTTP_204_NO_CONTENT, responses=responses(*AUTH, NotFound)
 )
-def revoke_key(key_id: str, session: SessionDep, _: AdminKey) -> Response:
+@route_policy(scope="admin")
+def revoke_key(key_id: str, session: SessionDep, _: Caller) -> Response:
     service.revoke_key(session, key_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

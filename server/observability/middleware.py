@@ -15,6 +15,7 @@ import time
 import uuid
 from typing import Any
 
+from server.keys.domain import authenticated_principal
 from server.observability import metrics
 from server.observability.logs import REQUEST_ID
 from server.services import resilience
@@ -84,7 +85,7 @@ class ObservabilityMiddleware:
                 method=method, route=route, status_class=f"{status // 100}xx"
             ).observe(elapsed)
             if self.access_log_enabled:
-                principal = state.get("principal")
+                principal = authenticated_principal(scope)
                 access_log.info(
                     "%s %s %d",
                     method,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
-from server.api.deps import SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, SessionDep, SettingsDep
 from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
@@ -38,13 +38,13 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
     "The body is held to `max_report_bytes`, and a building keeps at most "
     "`max_reports_per_building` reports (409 past it).",
 )
-@route_policy(body="report")
+@route_policy(scope="survey", body="report")
 def publish_report(
     building_id: str,
     body: schemas.EvalReportIn,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
 ) -> dict:
     b = buildings.get_building(session, building_id)
@@ -66,7 +66,8 @@ def publish_report(
     responses=responses(*AUTH),
     summary="The building's published evaluation reports, newest first",
 )
-def list_reports(building_id: str, session: SessionDep, _: SurveyKey) -> dict:
+@route_policy(scope="survey")
+def list_reports(building_id: str, session: SessionDep, _: Caller) -> dict:
     b = buildings.get_building(session, building_id)
     items = [service.summary(row, building_id) for row in service.list_all(session, b)]
     return {"items": items, "total": len(items)}
@@ -81,7 +82,8 @@ def list_reports(building_id: str, session: SessionDep, _: SurveyKey) -> dict:
     },
     summary="One published report: its summary, report.json and the results",
 )
-def get_report(building_id: str, report_id: str, session: SessionDep, _: SurveyKey) -> Response:
+@route_policy(scope="survey")
+def get_report(building_id: str, report_id: str, session: SessionDep, _: Caller) -> Response:
     row = service.get(session, buildings.get_building(session, building_id), report_id)
     return Response(row.document, media_type="application/json")
 
@@ -92,6 +94,7 @@ def get_report(building_id: str, report_id: str, session: SessionDep, _: SurveyK
     responses=responses(*AUTH),
     summary="Delete a published report",
 )
-def delete_report(building_id: str, report_id: str, session: SessionDep, _: SurveyKey) -> Response:
+@route_policy(scope="survey")
+def delete_report(building_id: str, report_id: str, session: SessionDep, _: Caller) -> Response:
     service.delete(session, buildings.get_building(session, building_id), report_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

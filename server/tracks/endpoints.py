@@ -7,8 +7,8 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Path, Request, Response
 
 from server.api.bodies import parse_part
-from server.api.concurrency import cpu_bound
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.concurrency import cpu_slot
+from server.api.deps import Caller, LampCacheDep, SessionDep, SettingsDep, reach_building
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.routing import KeyFirstRoute
@@ -37,12 +37,13 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed)
     responses=responses(*AUTH, NotFound),
     summary="Open a track for a device in a building with a camera profile",
 )
+@route_policy(scope="locate")
 def open_track(
     body: schemas.TrackCreate,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    principal: LocateKey,
+    principal: Caller,
 ) -> schemas.TrackOut:
     # The building is named in the body: the tenant check of docs/api.md#building-scoped-keys.
     reach_building(principal, body.building_id)
@@ -60,14 +61,14 @@ def open_track(
     "otherwise, also when another replica applied that number first). The answer is the "
     "filtered state at the batch's last stamp and what became of each measurement.",
 )
-@cpu_bound("locate")
+@route_policy(scope="locate", cpu_pool="locate")
 def post_epoch(
     track_id: TrackId,
     body: schemas.EpochIn,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    _: LocateKey,
+    _: Caller,
 ) -> schemas.EpochOut:
     return service.post_epoch(session, cache, settings, track_id, body)
 
@@ -76,7 +77,7 @@ EPOCH_PARTS = (
     Part("epoch", "FramedEpochIn as JSON: the epoch, with one `frames` entry per frame part"),
     Part("frame", "The epoch's frames in the order of `frames`: JPEG, PNG or WebP", True, True),
 )
-EpochUpload = Annotated[Upload, Depends(upload_after(LocateKey, *EPOCH_PARTS))]
+EpochUpload = Annotated[Upload, Depends(upload_after(*EPOCH_PARTS))]
 
 
 @router.post(
@@ -98,7 +99,9 @@ EpochUpload = Annotated[Upload, Depends(upload_after(LocateKey, *EPOCH_PARTS))]
     "measurement with the problem's slug as its reason.",
     openapi_extra=openapi_body(*EPOCH_PARTS),
 )
-@route_policy(body="calibration", media=MULTIPART)
+@route_policy(
+    scope="locate", body="calibration", media=MULTIPART, cpu_pool="frame", cpu_held_by="endpoint"
+)
 def post_frame_epoch(
     request: Request,
     track_id: TrackId,
@@ -121,7 +124,7 @@ def post_frame_epoch(
         images.append(data)
     # The frame pool, as /v1/locate/frame: taken once the upload is in; a client that left
     # while it queued, or between frames, gets no further decode (499, as that route).
-    with request.app.state.cpu_pools.slot("frame"):
+    with cpu_slot(request):
         return service.post_epoch(
             session, cache, settings, track_id, body, images, client_present(request)
         )
@@ -133,12 +136,13 @@ def post_frame_epoch(
     responses=responses(*AUTH, NotFound),
     summary="The track's state and its trajectory, filtered and smoothed",
 )
+@route_policy(scope="locate")
 def get_track(
     track_id: TrackId,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    _: LocateKey,
+    _: Caller,
 ) -> schemas.TrackDetail:
     return service.get_track(session, cache, settings, track_id)
 
@@ -149,6 +153,7 @@ def get_track(
     responses=responses(*AUTH, NotFound),
     summary="Delete the track and everything stored of it",
 )
-def delete_track(track_id: TrackId, session: SessionDep, _: LocateKey) -> Response:
+@route_policy(scope="locate")
+def delete_track(track_id: TrackId, session: SessionDep, _: Caller) -> Response:
     service.delete_track(session, track_id)
     return Response(status_code=204)

@@ -20,7 +20,7 @@ def _toy_app() -> FastAPI:
 
     # Named like nothing the old path rules knew: only the declaration gives it its rules.
     @app.post("/v1/things/{thing_id}/bulk")
-    @route_policy(body="import", media=("text/csv",))
+    @route_policy(scope="public", body="import", media=("text/csv",))
     async def bulk(thing_id: str, request: Request) -> dict:
         return {"bytes": len(await request.body())}
 

@@ -16,6 +16,8 @@ from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 
 from server.api.operations import PUBLIC_PATHS
+from server.api.policy import policy_of, route_policy
+from server.api.routing import needs_key
 from server.app import create_app
 from server.observability.logs import JsonFormatter
 from tests.api.bodies import LEVEL, REFERENCES, make_lab
@@ -27,15 +29,10 @@ WRONG_KEY_FOR = {"locate": "survey", "survey": "locate", "admin": "survey"}
 
 
 def _scopes_of(route: Any) -> set[str]:
-    found: set[str] = set()
-    stack = list(route.dependant.dependencies)
-    while stack:
-        dep = stack.pop()
-        scope = getattr(dep.call, "required_scope", None)
-        if scope is not None:
-            found.add(scope)
-        stack.extend(dep.dependencies)
-    return found
+    """The key scope the route's policy declares, when the route checks the key for it."""
+    original = getattr(route, "original_route", route)
+    scope = policy_of(original.endpoint).key_scope
+    return {scope} if scope is not None and needs_key(original.dependant) else set()
 
 
 def _routes(app: Any) -> list[Any]:
@@ -144,6 +141,7 @@ def test_revoked_key_stops_at_once_on_every_worker(db: str, request: pytest.Fixt
 def test_admin_key_and_secrets_never_reach_the_logs(url: str) -> None:
     app = create_app(settings_for(url, access_log=True))
 
+    @route_policy(scope="public")
     def boom() -> None:
         raise RuntimeError(f"exploded while holding {ADMIN_KEY}")
 

@@ -8,7 +8,8 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query
 
 from server.api import ops_schemas
-from server.api.deps import AdminKey, PagingDep, SessionDep, SettingsDep
+from server.api.deps import Caller, PagingDep, SessionDep, SettingsDep
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.db.ops_repositories import AuditFilter
 from server.errors import Forbidden, Unauthorized, ValidationFailed, responses
@@ -34,10 +35,11 @@ def _utc(moment: datetime | None) -> datetime | None:
     description="Records older than `ONELAMP_AUDIT_RETENTION_DAYS` are never listed. "
     "`since` is inclusive, `until` exclusive.",
 )
+@route_policy(scope="admin")
 def list_audit(
     session: SessionDep,
     settings: SettingsDep,
-    _: AdminKey,
+    _: Caller,
     paging: PagingDep,
     key_id: Annotated[str | None, Query(max_length=64)] = None,
     building_id: Annotated[str | None, Query(max_length=64)] = None,

@@ -7,7 +7,8 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, status
 
 from server.api import schemas
-from server.api.deps import PagingDep, SessionDep, SettingsDep, SurveyKey, reach_building
+from server.api.concurrency import cpu_slot
+from server.api.deps import Caller, PagingDep, SessionDep, SettingsDep, reach_building
 from server.api.observe import client_present
 from server.api.policy import JSON_OR_MULTIPART, route_policy
 from server.api.reference_upload import REFERENCE_BODY, ReferenceUpload, reference_upload
@@ -43,7 +44,13 @@ AUTH = (Unauthorized, Forbidden, ValidationFailed, NotFound)
     openapi_extra=REFERENCE_BODY,
     summary="Store a reference observation (features, or a frame) for Chen's calibration",
 )
-@route_policy(body="upload", media=JSON_OR_MULTIPART)
+@route_policy(
+    scope="survey",
+    body="upload",
+    media=JSON_OR_MULTIPART,
+    cpu_pool="calibration",
+    cpu_held_by="endpoint",
+)
 def add_reference(
     request: Request,
     building_id: str,
@@ -51,7 +58,7 @@ def add_reference(
     upload: Annotated[ReferenceUpload, Depends(reference_upload)],
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
 ) -> dict:
     """JSON features, or multipart ``image`` + ``meta``: the frame pipeline then measures the
     lamp's centre and beacon (server/services/reference_frames.py)."""
@@ -63,7 +70,7 @@ def add_reference(
         assert upload.meta is not None and upload.image is not None
         # The frame's decode holds a "calibration" slot, as the camera calibrations do; a
         # client that left while it queued, or between stages, gets no more work (499).
-        with request.app.state.cpu_pools.slot("calibration"):
+        with cpu_slot(request):
             ref = reference_frames.add_reference_from_frame(
                 session,
                 settings,
@@ -81,8 +88,9 @@ def add_reference(
     response_model=schemas.Page[schemas.ReferenceOut],
     responses=responses(*AUTH),
 )
+@route_policy(scope="survey")
 def list_references(
-    building_id: str, lamp_id: str, session: SessionDep, _: SurveyKey, paging: PagingDep
+    building_id: str, lamp_id: str, session: SessionDep, _: Caller, paging: PagingDep
 ) -> dict:
     b = buildings.get_building(session, building_id)
     lamp = buildings.get_lamp(session, b, lamp_id)
@@ -99,8 +107,9 @@ def list_references(
     responses=responses(*AUTH),
     summary="Chen et al.'s optical-centre and scale calibration from three references",
 )
+@route_policy(scope="survey")
 def create_calibration(
-    body: schemas.CalibrationCreate, session: SessionDep, principal: SurveyKey
+    body: schemas.CalibrationCreate, session: SessionDep, principal: Caller
 ) -> dict:
     reach_building(principal, body.building_id)
     cal, building = calibration.calibrate(session, body)
@@ -112,9 +121,10 @@ def create_calibration(
     response_model=schemas.Page[schemas.CalibrationOut],
     responses=responses(Unauthorized, Forbidden, ValidationFailed),
 )
+@route_policy(scope="survey")
 def list_calibrations(
     session: SessionDep,
-    principal: SurveyKey,
+    principal: Caller,
     paging: PagingDep,
     building_id: Annotated[str | None, Query(max_length=64)] = None,
     lamp_id: Annotated[str | None, Query(max_length=64)] = None,

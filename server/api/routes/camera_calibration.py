@@ -18,8 +18,9 @@ from starlette.datastructures import UploadFile
 
 from server.api import survey_schemas as ss
 from server.api.bodies import parse_part
+from server.api.concurrency import cpu_slot
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, SessionDep, SettingsDep
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
 from server.api.routing import KeyFirstRoute
@@ -89,7 +90,7 @@ def camera_to_calibrate(
 INTRINSICS_PARTS = calibration_parts(
     "Views of the board, JPEG, PNG or WebP.", "JSON: the board (IntrinsicsMeta)."
 )
-IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS_PARTS))]
+IntrinsicsUpload = Annotated[Upload, Depends(upload_after(*INTRINSICS_PARTS))]
 
 
 @router.post(
@@ -99,14 +100,20 @@ IntrinsicsUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *INTRINSICS
     summary="Calibrate the camera's intrinsics and distortion from checkerboard views",
     openapi_extra=openapi_body(*INTRINSICS_PARTS),
 )
-@route_policy(body="calibration", media=MULTIPART)
+@route_policy(
+    scope="survey",
+    body="calibration",
+    media=MULTIPART,
+    cpu_pool="calibration",
+    cpu_held_by="endpoint",
+)
 def calibrate_intrinsics(
     request: Request,
     camera_id: str,
     upload: IntrinsicsUpload,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
@@ -117,7 +124,7 @@ def calibrate_intrinsics(
     )
     # Decoding every view is the route's cost: it holds a slot of the "calibration" pool
     # (server/api/concurrency.py), taken once the upload is in, as the frame route does.
-    with request.app.state.cpu_pools.slot("calibration"):
+    with cpu_slot(request):
         out = calibrate_camera(
             session,
             settings,

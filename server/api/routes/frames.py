@@ -12,9 +12,10 @@ from fastapi import APIRouter, Depends, Request, Response
 
 from server.api import schemas
 from server.api.bodies import media_type, parse_part
+from server.api.concurrency import cpu_slot
 from server.api.deps import (
+    Caller,
     LampCacheDep,
-    LocateKey,
     SessionDep,
     SettingsDep,
     reach_building,
@@ -118,7 +119,7 @@ def _header_meta(request: Request) -> str:
 
 
 async def read_frame(
-    request: Request, settings: SettingsDep, _: LocateKey
+    request: Request, settings: SettingsDep, _: Caller
 ) -> AsyncIterator[FrameInput]:
     """The frame, once the key has accepted the caller (server/api/uploads.py says why).
 
@@ -176,13 +177,20 @@ FrameDep = Annotated[FrameInput, Depends(read_frame)]
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
     openapi_extra=_openapi_body(),
 )
-@route_policy(body="upload", media=("multipart/form-data", *FRAME_MEDIA_TYPES), pure=True)
+@route_policy(
+    scope="locate",
+    body="upload",
+    media=("multipart/form-data", *FRAME_MEDIA_TYPES),
+    pure=True,
+    cpu_pool="frame",
+    cpu_held_by="endpoint",
+)
 def locate_frame(
     request: Request,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    principal: LocateKey,
+    principal: Caller,
     frame: FrameDep,
     device_id: DeviceIdHeader = None,
 ) -> Response:
@@ -197,7 +205,7 @@ def locate_frame(
     # fix log keeps the echoed features, and the frame only for a building that set
     # store_raw_frames (server/services/fixlog.py).
     with (
-        request.app.state.cpu_pools.slot("frame"),
+        cpu_slot(request),
         FixObserver(request, body, principal, device_id, path="frame", frame=frame.image) as fix,
     ):
         started = getattr(request.state, "started", time.perf_counter())

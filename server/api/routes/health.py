@@ -9,6 +9,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.db.session import ping
 from server.errors import RateLimited, problem_response, responses
@@ -29,6 +30,7 @@ router = APIRouter(tags=["health"], route_class=KeyFirstRoute)
         },
     },
 )
+@route_policy(scope="public")
 async def healthz(request: Request) -> JSONResponse:
     slots = getattr(request.app.state, "request_slots", None)
     if slots is not None and slots.stalled():
@@ -58,6 +60,7 @@ async def healthz(request: Request) -> JSONResponse:
         },
     },
 )
+@route_policy(scope="public")
 async def readyz(request: Request) -> JSONResponse:
     limiter = getattr(request.app.state, "rate_limiter", None)
     redis = "off"

@@ -8,8 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Request, Response
 
 from server.api import schemas
-from server.api.concurrency import cpu_bound
-from server.api.deps import LampCacheDep, LocateKey, SessionDep, SettingsDep, reach_building
+from server.api.deps import Caller, LampCacheDep, SessionDep, SettingsDep, reach_building
 from server.api.examples import LOCATE_EXAMPLES
 from server.api.observe import DeviceIdHeader, FixObserver
 from server.api.policy import route_policy
@@ -48,15 +47,14 @@ router = APIRouter(prefix="/v1", tags=["locate"], route_class=KeyFirstRoute)
     summary="Position from the features a phone extracted",
 )
 # Bounded CPU work per worker: past the pool's size, 503 + Retry-After (not a queue).
-@cpu_bound("locate")
-@route_policy(pure=True)
+@route_policy(scope="locate", cpu_pool="locate", pure=True)
 def locate(
     body: Annotated[schemas.LocateRequest, Body(openapi_examples=LOCATE_EXAMPLES)],
     request: Request,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    principal: LocateKey,
+    principal: Caller,
     device_id: DeviceIdHeader = None,
 ) -> Response:
     reach_building(principal, body.building_id)

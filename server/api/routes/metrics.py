@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.errors import RateLimited, responses
 from server.observability.metrics import render
@@ -20,6 +21,7 @@ router = APIRouter(tags=["health"], route_class=KeyFirstRoute)
         **responses(RateLimited),
     },
 )
+@route_policy(scope="public")
 def metrics() -> Response:
     body, content_type = render()
     return Response(body, media_type=content_type)

@@ -13,7 +13,8 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from server.api import ops_schemas
-from server.api.deps import LocateKey, SettingsDep
+from server.api.deps import Caller, SettingsDep
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.errors import Forbidden, Unauthorized, responses
 
@@ -26,7 +27,8 @@ router = APIRouter(prefix="/v1", tags=["locate"], route_class=KeyFirstRoute)
     responses=responses(Unauthorized, Forbidden),
     summary="Check a locate key: authentication and rate limit, no work",
 )
-def ping(principal: LocateKey, settings: SettingsDep) -> dict:
+@route_policy(scope="locate")
+def ping(principal: Caller, settings: SettingsDep) -> dict:
     return {
         "status": "ok",
         "key_id": principal.key_id,

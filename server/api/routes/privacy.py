@@ -9,7 +9,8 @@ from fastapi import APIRouter, Path, Query, Response
 
 from server.api import ops_schemas
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, LocateKey, PagingDep, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, PagingDep, SessionDep, SettingsDep
+from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
 from server.db.base import utcnow
@@ -47,11 +48,12 @@ def _view(building_id: str, row: object) -> dict:
     responses=responses(*AUTH, NotFound),
     summary="The building's privacy settings: fix log, its retention, raw frames",
 )
+@route_policy(scope="survey")
 def get_privacy(
     building_id: str,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
 ) -> dict:
     b = buildings.get_building(session, building_id)
@@ -73,12 +75,13 @@ def get_privacy(
     description="`If-Match` is optional here (the settings are replaced whole); when given "
     "it must match. Every worker applies the change on its next request.",
 )
+@route_policy(scope="survey")
 def put_privacy(
     building_id: str,
     body: ops_schemas.PrivacyIn,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
@@ -106,11 +109,12 @@ def put_privacy(
     responses=responses(*AUTH, NotFound),
     summary="The building's fix log, newest first, within its retention",
 )
+@route_policy(scope="survey")
 def list_fixes(
     building_id: str,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     paging: PagingDep,
     device_id: Annotated[str | None, Query(pattern=fixlog.DEVICE_ID_PATTERN)] = None,
 ) -> dict:
@@ -156,12 +160,13 @@ def list_fixes(
     },
     summary="The frame kept with a logged frame fix (store_raw_frames)",
 )
+@route_policy(scope="survey")
 def get_fix_frame(
     building_id: str,
     request_id: Annotated[str, Path(max_length=64)],
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
 ) -> Response:
     b = buildings.get_building(session, building_id)
     frame = fixlog.stored_frame(session, b, request_id, settings.fix_log_default_retention_days)
@@ -177,7 +182,8 @@ def get_fix_frame(
     "the `device_id` it opened tracks with. Answers how many fix log rows (`deleted`) and "
     "tracks (`tracks_deleted`) were deleted (0 when there were none).",
 )
-def erase_device(device_id: DeviceId, session: SessionDep, principal: LocateKey) -> dict:
+@route_policy(scope="locate")
+def erase_device(device_id: DeviceId, session: SessionDep, principal: Caller) -> dict:
     # A building-scoped key erases the device's rows in its own buildings only.
     deleted = FixLogRepository(session).delete_device(
         fixlog.device_hashes(device_id), building_ids=principal.buildings

@@ -17,8 +17,9 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Request, Response
 
 from server.api.bodies import parse_part
+from server.api.concurrency import cpu_slot
 from server.api.conditional import etag
-from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, SessionDep, SettingsDep
 from server.api.frame_calibration_schemas import RowTimeMeta, RowTimeOut
 from server.api.observe import client_present
 from server.api.policy import MULTIPART, route_policy
@@ -37,7 +38,7 @@ router = APIRouter(prefix="/v1/cameras", tags=["cameras"], route_class=KeyFirstR
 ROW_TIME_PARTS = calibration_parts(
     "Frames of PWM lamps, JPEG, PNG or WebP.", "JSON: the known frequencies (RowTimeMeta)."
 )
-RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PARTS))]
+RowTimeUpload = Annotated[Upload, Depends(upload_after(*ROW_TIME_PARTS))]
 
 
 @router.post(
@@ -47,14 +48,20 @@ RowTimeUpload = Annotated[Upload, Depends(upload_after(SurveyKey, *ROW_TIME_PART
     summary="Calibrate the rolling-shutter row time from frames of PWM lamps",
     openapi_extra=openapi_body(*ROW_TIME_PARTS),
 )
-@route_policy(body="calibration", media=MULTIPART)
+@route_policy(
+    scope="survey",
+    body="calibration",
+    media=MULTIPART,
+    cpu_pool="calibration",
+    cpu_held_by="endpoint",
+)
 def calibrate_row_time(
     request: Request,
     camera_id: str,
     upload: RowTimeUpload,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
@@ -63,7 +70,7 @@ def calibrate_row_time(
     cam = camera_to_calibrate(
         session, settings, camera_id, images, apply=body.apply, if_match=if_match
     )
-    with request.app.state.cpu_pools.slot("calibration"):  # as the intrinsics route
+    with cpu_slot(request):  # as the intrinsics route
         out = row_time_service.calibrate_row_time(
             session,
             settings,

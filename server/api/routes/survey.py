@@ -15,7 +15,7 @@ from fastapi import APIRouter, Query, Response
 
 from server.api import survey_schemas as ss
 from server.api.conditional import check_if_match, etag
-from server.api.deps import IfMatch, SessionDep, SettingsDep, SurveyKey
+from server.api.deps import Caller, IfMatch, SessionDep, SettingsDep
 from server.api.policy import route_policy
 from server.api.routing import KeyFirstRoute
 from server.buildings import service as buildings
@@ -52,11 +52,12 @@ _EXPORT_MEDIA = {
     responses=responses(*AUTH),
     summary="Check a building's lamp survey for what would hurt positioning",
 )
+@route_policy(scope="survey")
 def check_survey(
     building_id: str,
     session: SessionDep,
     settings: SettingsDep,
-    _: SurveyKey,
+    _: Caller,
     receiver_height_m: Annotated[
         float,
         Query(ge=0, le=10, description="Camera height above each level's floor, metres."),
@@ -113,10 +114,11 @@ def check_survey(
     },
     summary="Export the building's lamps as JSON, CSV or GeoJSON (importable as they are)",
 )
+@route_policy(scope="survey")
 def export_lamps(
     building_id: str,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     format: Annotated[Literal["json", "csv", "geojson"], Query()] = "json",
     crs: Annotated[
         Literal["local", "wgs84"],
@@ -163,11 +165,12 @@ def export_lamps(
     responses=responses(*WRITE),
     summary="Set the building's georeference: origin and rotation, or fitted control points",
 )
+@route_policy(scope="survey")
 def put_georeference(
     building_id: str,
     body: ss.GeoreferenceSet,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
@@ -185,8 +188,9 @@ def put_georeference(
     summary="Convert points local -> WGS84 and back with the building's (or a candidate) "
     "georeference",
 )
+@route_policy(scope="survey")
 def test_georeference(
-    building_id: str, body: ss.GeoreferenceTest, session: SessionDep, _: SurveyKey
+    building_id: str, body: ss.GeoreferenceTest, session: SessionDep, _: Caller
 ) -> dict:
     b = buildings.get_building(session, building_id)
     return georef.test_points(b, body)
@@ -198,13 +202,13 @@ def test_georeference(
     responses=responses(*WRITE, PayloadTooLarge, UnsupportedMediaType),
     summary="Fit the lamp's RSS model to a photodiode survey (log-space least squares)",
 )
-@route_policy(body="import")
+@route_policy(scope="survey", body="import")
 def fit_rss_model(
     building_id: str,
     lamp_id: str,
     body: ss.RssFitRequest,
     session: SessionDep,
-    _: SurveyKey,
+    _: Caller,
     response: Response,
     if_match: IfMatch = None,
 ) -> dict:
