@@ -117,8 +117,8 @@ def screen_key(request: Request, secret: str | None) -> str:
 
     Every route that needs a key runs it before FastAPI reads the body
     (``server.api.routing.KeyFirstRoute``), then :func:`authenticate_first`, so
-    :func:`get_principal` screens only a request that was not screened yet. A failure it
-    charges ends the request, so each failure is charged once."""
+    :func:`get_principal` screens only a request whose key the route did not look up. A
+    failure it charges ends the request, so each failure is charged once."""
     refuse_locked_out(lockout_for(request, secret))
     if not secret:
         _refuse(request, "Send an API key in the X-API-Key header.")
