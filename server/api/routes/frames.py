@@ -14,8 +14,8 @@ from server.api import schemas
 from server.api.bodies import media_type, parse_part
 from server.api.concurrency import pool_slot
 from server.api.deps import (
+    Caller,
     LampCacheDep,
-    LocateKey,
     SessionDep,
     SettingsDep,
     reach_building,
@@ -123,7 +123,7 @@ def _header_meta(request: Request) -> str:
 
 
 async def read_frame(
-    request: Request, settings: SettingsDep, _: LocateKey
+    request: Request, settings: SettingsDep, _: Caller
 ) -> AsyncIterator[FrameInput]:
     """The frame, once the key has accepted the caller (server/api/uploads.py says why).
 
@@ -189,13 +189,20 @@ FrameDep = Annotated[FrameInput, Depends(read_frame, scope="function")]
     summary="Position from an uploaded frame (JPEG, PNG or WebP)",
     openapi_extra=_openapi_body(),
 )
-@route_policy(body="upload", media=("multipart/form-data", *FRAME_MEDIA_TYPES), pure=True)
+@route_policy(
+    scope="locate",
+    body="upload",
+    media=("multipart/form-data", *FRAME_MEDIA_TYPES),
+    pure=True,
+    cpu_pool="frame",
+    cpu_held_by="endpoint",
+)
 def locate_frame(
     request: Request,
     session: SessionDep,
     settings: SettingsDep,
     cache: LampCacheDep,
-    principal: LocateKey,
+    principal: Caller,
     frame: FrameDep,
     device_id: DeviceIdHeader = None,
 ) -> Response:
