@@ -120,6 +120,7 @@ class _Event:
     t: float
     order: int  # steps before frames before barometer readings at one instant
     step: StepEvent | None = None
+    still_since: float | None = None  # a confirmed stop: the last active sample's time
     lamp: LampMeasurement | None = None
     baro: BarometerReading | None = None
 
@@ -250,7 +251,8 @@ class TrackFilter:
 
     def _move(self, frac: float) -> None:
         """Advance ``frac`` of the current step along the heading (a step's displacement is
-        spread over the step's duration, so the track moves smoothly, as the walker does)."""
+        spread over the step's duration, so the track moves smoothly, as the walker does); a
+        negative ``frac`` takes back what was walked (its noise stays: conservative)."""
         n, m = self.config.noise, self.motion
         psi, L = float(self.x[IPSI] + self.x[IDL]), float(self.x[IL])
         c, s = math.cos(psi), math.sin(psi)
@@ -270,9 +272,29 @@ class TrackFilter:
         self.x[IY] += frac * length * s
         rot = np.array([[c, -s], [s, c]])
         q = np.zeros((N_STATE, N_STATE))
-        q[:2, :2] = frac * (rot @ np.diag([along_var, (length * n.step_cross_rad) ** 2]) @ rot.T)
+        q[:2, :2] = max(frac, 0.0) * (
+            rot @ np.diag([along_var, (length * n.step_cross_rad) ** 2]) @ rot.T
+        )
         self.P = F @ self.P @ F.T + q
         self._F = F @ self._F
+
+    def _still(self, t_conf: float, last_active: float) -> None:
+        """The detector confirmed at ``t_conf`` that the phone has been still since
+        ``last_active``: the part of the current step walked in between is taken back."""
+        m = self.motion
+        if not self.initialized or m.get("t_step") is None:
+            return
+        lo = max(last_active, float(m["t_step"]))
+        hi = min(t_conf, float(m["t_step"]) + float(m["interval"]))
+        if hi > lo:
+            self._move(-(hi - lo) / float(m["interval"]))
+        n = self.config.noise
+        walked = min(int(m.get("walk_steps", 0)) + 1, n.stopping_steps)
+        if walked > 0:
+            psi = float(self.x[IPSI] + self.x[IDL])
+            u = np.array([math.cos(psi), math.sin(psi)])
+            length = n.transient_along_rel * float(self.x[IL])
+            self.P[:2, :2] += walked * length * length * np.outer(u, u)
 
     def _step(self, ev: StepEvent) -> MeasurementOutcome:
         """A step: the rest of the previous one is walked at once, and the next step's length
@@ -571,6 +593,7 @@ class TrackFilter:
         events = [_Event(s.t, 0, step=s) for s in steps]
         if pdr is not None:
             events += [_Event(float(t), 0, step=StepEvent(float(t))) for t in pdr.steps]
+            events += [_Event(tc, 0, still_since=ta) for tc, ta in pdr.stills]
         events += [_Event(m.t, 1, lamp=m) for m in lamps]
         baro = _pooled_pressure(barometer)
         events += [_Event(baro.t, 2, baro=baro)] if baro is not None else []
@@ -583,6 +606,8 @@ class TrackFilter:
             if ev.step is not None:
                 # The step's motion is part of the transition; its heading is a measurement.
                 outcomes.append(self._step(ev.step))
+            if ev.still_since is not None:
+                self._still(ev.t, ev.still_since)
             x_pred, P_pred = self.x.copy(), self.P.copy()
             if ev.step is not None and ev.step.heading is not None and self.initialized:
                 outcomes.append(self._update_heading(ev.step.heading, ev.step.heading_sigma))

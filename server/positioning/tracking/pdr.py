@@ -90,6 +90,10 @@ class PdrBatch:
     t0: float  # time the cumulative turn starts from (the previous sample)
     steps: FloatArray  # step times
     moving: FloatArray  # cumulative time the phone was not still, at each sample
+    # Stops confirmed in this batch: (time the detector confirmed it, the last active sample
+    # before it). The phone has been still since the second; the first is ``still_after_s``
+    # later, and what was walked in between was not walked.
+    stills: tuple[tuple[float, float], ...] = ()
 
 
 @lru_cache(maxsize=8)
@@ -180,14 +184,26 @@ def process_batch(batch: ImuBatch, state: DetectorState, det: StepDetector) -> P
     last_active = np.maximum(last_active, seed)
     if np.isfinite(last_active[-1]):
         state.last_active_t = float(last_active[-1])
-    moving = np.cumsum(np.where(t - last_active <= det.still_after_s, dt, 0.0))
+    held = t - last_active <= det.still_after_s
+    moving = np.cumsum(np.where(held, dt, 0.0))
     return PdrBatch(
         t=t,
         turn=turn,
         t0=float(t0),
         steps=np.asarray(steps, dtype=float),
         moving=moving,
+        stills=_stills(t, last_active, held, bool(t0 - seed <= det.still_after_s)),
     )
+
+
+def _stills(
+    t: FloatArray, last_active: FloatArray, held: FloatArray, held_before: bool
+) -> tuple[tuple[float, float], ...]:
+    """The samples where the still detector confirms a stop (the first sample past the hold
+    after activity), with the last active time before each."""
+    before = np.concatenate([[held_before], held[:-1]])
+    idx = np.flatnonzero(before & ~held & np.isfinite(last_active))
+    return tuple((float(t[i]), float(last_active[i])) for i in idx)
 
 
 def _between(pdr: PdrBatch, cumulative: FloatArray, ta: float, tb: float) -> tuple[float, float]:

@@ -63,6 +63,10 @@ class MotionNoise:
         the cadence model says (the walker sets off); each adds ``(rel * L)^2`` along the
         track. ``0`` is off; 3 and 0.5 were chosen on office walk seeds 1-6 (coverage), see
         docs/tracking.md#measured-2026-12-20.
+    stopping_steps : int
+        A walker brakes with as many short steps as he sets off with: when the detector
+        confirms a stop, the last ``stopping_steps`` steps add ``(transient_along_rel * L)^2``
+        each along the track (the starting steps' figure, not tuned again). ``0`` is off.
     position_walk : float
         Horizontal motion no step explains (sway, shuffling), m/sqrt(s).
     height_walk : float
@@ -92,6 +96,7 @@ class MotionNoise:
     step_miss_rate: float = 0.06
     transient_steps: int = 3
     transient_along_rel: float = 0.5
+    stopping_steps: int = 3
     position_walk: float = 0.01
     height_walk: float = 0.02
     baro_offset_walk: float = 0.03
