@@ -22,7 +22,7 @@ from server.positioning.tracking import (
     rts_smooth,
 )
 from server.positioning.tracking.pdr import DetectorState, StepDetector
-from server.positioning.tracking.types import IPSI, IX, IY
+from server.positioning.tracking.types import IL, IPSI, IX, IY
 from server.positioning.types import CameraIntrinsics
 from tests.tracking.walk_driver import (
     camera_of,
@@ -283,3 +283,58 @@ def test_a_walks_first_steps_add_along_track_variance() -> None:
     # walks the rest of step 2's length).
     assert all(g > 1e-4 for g in gaps[:3])
     assert all(abs(g) < 2e-3 * along_var(plain) for g in gaps[5:])
+
+
+def _steps_then_still(t0: float, n_steps: int, still_s: float) -> ImuBatch:
+    """A phone lying flat, a heel-strike pulse every 0.5 s, then still for ``still_s``."""
+    t = t0 + np.arange(1, int((0.5 * n_steps + still_s) * 200) + 1) / 200.0
+    peaks = t0 + 0.3 + 0.5 * np.arange(n_steps)
+    az = 2.5 * np.exp(-0.5 * ((t[:, None] - peaks[None, :]) / 0.05) ** 2).sum(axis=1)
+    acc = np.column_stack([np.zeros(t.size), np.zeros(t.size), 9.80665 + az])
+    return ImuBatch(t, acc, np.zeros((t.size, 3)))
+
+
+def test_a_confirmed_stop_takes_back_the_hold_and_adds_the_braking_steps_variance() -> None:
+    """The still detector confirms a stop ``still_after_s`` after the last active sample: what
+    was walked in between is taken back along the heading, and the braking steps
+    (``MotionNoise.stopping_steps``) add along-track variance at that instant."""
+    det = StepDetector()
+    imu = _steps_then_still(0.0, 6, 2.0)
+    pdr = process_batch(imu, DetectorState(), det)
+    assert len(pdr.steps) == 6
+    assert len(pdr.stills) == 1
+    t_conf, last_active = pdr.stills[0]
+    assert last_active > pdr.steps[-1]
+    assert t_conf - last_active == pytest.approx(det.still_after_s, abs=0.006)
+
+    from dataclasses import replace
+
+    n = FilterConfig().noise
+    runs = {}
+    for steps in (n.stopping_steps, 0):
+        f = _started(FilterConfig(noise=replace(n, stopping_steps=steps)))
+        psi = float(f.x[IPSI])
+        u = np.array([math.cos(psi), math.sin(psi)])
+        track = []
+        for k in range(100):
+            sel = (imu.t > 0.05 * k) & (imu.t <= 0.05 * (k + 1))
+            f.process(ImuBatch(imu.t[sel], imu.accel[sel], imu.gyro[sel]))
+            track.append((f.t, float(u @ f.x[:2]), float(u @ f.P[:2, :2] @ u)))
+        runs[steps] = track
+    track = runs[n.stopping_steps]
+    before = [a for t, a, _ in track if t < t_conf]
+    after = [a for t, a, _ in track if t > t_conf]
+    # The track moved forward while walking, then stepped back at the confirmation by what the
+    # hold walked of the last step (0.5 s steps, the cadence model's length), and stays.
+    assert before[-1] > before[0]
+    step = float(f.x[IL]) / (0.5 * n.cadence_ref_hz)
+    last = float(pdr.steps[-1])
+    held = min(t_conf, last + 0.5) - max(last_active, last)
+    assert held > 0.05
+    assert before[-1] - after[0] == pytest.approx(step * held / 0.5, rel=0.05)
+    assert after[-1] == pytest.approx(after[0], abs=1e-9)
+    # The braking steps' variance: the same before the stop, more by exactly the figure after.
+    extra = [v - w for (_, _, v), (_, _, w) in zip(track, runs[0], strict=True)]
+    added = n.stopping_steps * (n.transient_along_rel * float(f.x[IL])) ** 2
+    assert max(abs(e) for (t, _, _), e in zip(track, extra, strict=True) if t < t_conf) < 1e-12
+    assert extra[-1] == pytest.approx(added, rel=1e-6)

@@ -202,7 +202,7 @@ def _stills(
     """The samples where the still detector confirms a stop (the first sample past the hold
     after activity), with the last active time before each."""
     before = np.concatenate([[held_before], held[:-1]])
-    idx = np.flatnonzero(before & ~held & np.isfinite(last_active))
+    idx = np.flatnonzero(before & np.logical_not(held) & np.isfinite(last_active))
     return tuple((float(t[i]), float(last_active[i])) for i in idx)
 
 
