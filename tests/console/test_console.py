@@ -1343,3 +1343,173 @@ def test_a_placed_floor_plan_is_dragged_into_place(tabs: Any, live: Live, tmp_pa
     )
     p.locator("#floor-message").get_by_text("placement stored").wait_for()
     tab.assert_clean()
+
+
+def _handles(tab: Tab) -> dict[str, tuple[float, float]]:
+    """The floor-plan image's handles on the level plan (CSS pixels), as last drawn."""
+    raw = tab.page.eval_on_selector("#level-plan", "c => c.dataset.handles || null")
+    assert raw, "no image handles drawn"
+    return {k: tuple(float(v) for v in xy.split(",")) for k, xy in json.loads(raw).items()}  # type: ignore[misc]
+
+
+def _drag(tab: Tab, start: tuple[float, float], points: list[tuple[float, float]]) -> Any:
+    """Press at `start` on the level plan, move through `points`, let go; the placement PUT."""
+    p = tab.page
+    box = p.locator("#level-plan").bounding_box()
+    assert box is not None
+    p.mouse.move(box["x"] + start[0], box["y"] + start[1])
+    p.mouse.down()
+    for x, y in points:
+        p.mouse.move(box["x"] + x, box["y"] + y)
+    with p.expect_response("**/floor-plan/placement") as answer:
+        p.mouse.up()
+    assert answer.value.status == 200, answer.value.text()
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    return answer.value
+
+
+def test_a_placed_floor_plan_is_turned_and_scaled_by_its_handles(
+    tabs: Any, live: Live, tmp_path: Path
+) -> None:
+    """Rotate and scale handles: a drag of the round handle turns the image about its pivot
+    (the image's centre), one of the square handle scales it; the stored fit changed by the
+    angle and factor the pointer asked for, and the image is drawn there. The keys [ ] , .
+    do the same in steps, and quick presses are stored one after the other."""
+    import cv2
+    import numpy as np
+
+    img = np.full((300, 400, 3), 255, np.uint8)
+    cv2.rectangle(img, (50, 40), (120, 90), (0, 0, 255), -1)
+    png = cv2.imencode(".png", img)[1].tobytes()
+    # x = 0.02 u, y = 6 - 0.02 v: the image's centre (200, 150) px is at (4, 3) m.
+    points = [{"pixel": [0, 0], "position": [0, 6]}, {"pixel": [400, 300], "position": [8, 0]}]
+    base = "/v1/buildings/fpr/levels/0/floor-plan"
+    with _admin(live) as admin:
+        assert admin.post("/v1/buildings", json={"building_id": "fpr", "name": "Turn"}).is_success
+        assert admin.post("/v1/buildings/fpr/levels", json={"ordinal": 0, "short_name": "G"})
+        r = admin.put(f"{base}/image", content=png, headers={"Content-Type": "image/png"})
+        assert r.status_code == 201, r.text
+        r = admin.put(
+            f"{base}/placement",
+            json={"control_points": points},
+            headers={"If-Match": r.headers["ETag"]},
+        )
+        assert r.status_code == 200, r.text
+        fit0 = r.json()["fit"]
+
+    def stored() -> dict:
+        with _admin(live) as admin:
+            return dict(admin.get(base).json()["fit"])
+
+    tab = tabs()
+    tab.sign_in(ADMIN_KEY)
+    p = tab.page
+    tab.open("#/b/fpr/level/0")
+    p.wait_for_function(
+        "() => document.querySelector('#level-plan').dataset.floorPlan === 'placed'"
+    )
+    p.click("#floor-drag")
+    p.wait_for_function("() => !!document.querySelector('#level-plan').dataset.handles")
+    hs = _handles(tab)
+    scale = _view(tab, "#level-plan")[0]
+    centre = _on_screen(tab, "#level-plan", 4.0, 3.0)
+    assert np.allclose(hs["pivot"], centre, atol=0.2)
+
+    # Turn: the round handle carried 30° counter-clockwise (in the building) round the pivot.
+    turn = np.radians(30)
+    px, py = hs["pivot"]
+    dx, dy = hs["rotate"][0] - px, hs["rotate"][1] - py
+    path = []
+    for k in range(1, 11):
+        a = turn * k / 10  # screen y runs down: a counter-clockwise turn in the building
+        path.append((px + dx * np.cos(a) + dy * np.sin(a), py - dx * np.sin(a) + dy * np.cos(a)))
+    answer = _drag(tab, hs["rotate"], path)
+    sent = json.loads(answer.request.post_data or "{}")["control_points"]
+    assert [c["pixel"] for c in sent] == [c["pixel"] for c in points]
+    fit = stored()
+    assert fit["rotation_deg"] - fit0["rotation_deg"] == pytest.approx(30, abs=1.0)
+    assert fit["scale_m_per_px"][0] == pytest.approx(fit0["scale_m_per_px"][0], rel=0.01)
+    m = np.array(fit["matrix"])
+    # The pivot stays where it was; the red room (pixel 85, 65) turned about it is drawn red.
+    assert np.allclose(m @ [200, 150, 1], [4, 3], atol=1e-3)
+    red = m @ [85, 65, 1]
+    c, s = np.cos(turn), np.sin(turn)
+    expected = np.array([4, 3]) + np.array([[c, -s], [s, c]]) @ (np.array([1.7, 4.7]) - [4, 3])
+    assert np.allclose(red, expected, atol=0.05), (red, expected)
+    p.wait_for_timeout(100)
+    rgb = _pixel(tab, "#level-plan", *_on_screen(tab, "#level-plan", *red))
+    assert rgb[0] > 230 and rgb[1] < 110 and rgb[2] < 110, rgb
+    tab.shot("level-floor-plan-turned-desktop")
+
+    # Scale: the square handle (the image's corner) taken 1.5 times as far from the pivot
+    # (zoomed out first, so the scaled image stays on screen).
+    p.focus("#level-plan")
+    p.keyboard.press("-")
+    p.keyboard.press("-")
+    p.wait_for_timeout(100)
+    hs = _handles(tab)
+    px, py = hs["pivot"]
+    sx, sy = hs["scale"]
+    path = [(px + (sx - px) * (1 + 0.05 * k), py + (sy - py) * (1 + 0.05 * k)) for k in range(1, 11)]
+    _drag(tab, hs["scale"], path)
+    fit2 = stored()
+    assert fit2["scale_m_per_px"][0] / fit["scale_m_per_px"][0] == pytest.approx(1.5, rel=0.02)
+    assert fit2["rotation_deg"] == pytest.approx(fit["rotation_deg"], abs=0.2)
+    m2 = np.array(fit2["matrix"])
+    assert np.allclose(m2 @ [200, 150, 1], [4, 3], atol=1e-3)
+    red2 = m2 @ [85, 65, 1]
+    assert np.allclose(red2, np.array([4, 3]) + 1.5 * (red - [4, 3]), atol=0.08)
+    p.wait_for_timeout(100)
+    rgb = _pixel(tab, "#level-plan", *_on_screen(tab, "#level-plan", *red2))
+    assert rgb[0] > 230 and rgb[1] < 110 and rgb[2] < 110, rgb
+    tab.shot("level-floor-plan-scaled-desktop")
+    assert "×1.5" in p.inner_text("#floor-message"), p.inner_text("#floor-message")
+
+    # The keyboard: three quick ] presses (1° clockwise each) and one . (1 % larger), stored
+    # one PUT at a time, each with the previous answer's ETag (none refused).
+    p.focus("#level-plan")
+    for key in ["]", "]", "]", "."]:
+        p.keyboard.press(key)
+    p.wait_for_function(
+        """(want) => {
+          const s = document.querySelector('#floor-summary').textContent;
+          const m = s.match(/turned (-?[0-9.]+)°/);
+          return m && Math.abs(Number(m[1]) - want) < 0.06;
+        }""",
+        arg=fit2["rotation_deg"] - 3,
+    )
+    fit3 = stored()
+    assert fit3["rotation_deg"] == pytest.approx(fit2["rotation_deg"] - 3, abs=0.01)
+    assert fit3["scale_m_per_px"][0] / fit2["scale_m_per_px"][0] == pytest.approx(1.01, rel=1e-3)
+    # The panel's buttons do the same for a pointer or a screen reader.
+    with p.expect_response("**/floor-plan/placement"):
+        p.get_by_role("button", name="Turn the image 1 degree counter-clockwise").click()
+    p.locator("#floor-message").get_by_text("placement stored").wait_for()
+    assert stored()["rotation_deg"] == pytest.approx(fit3["rotation_deg"] + 1, abs=0.01)
+
+    # The pivot is a handle too: moved to the image's top-left corner, a turn keeps that
+    # corner in place.
+    corner = np.array(stored()["matrix"]) @ [0, 0, 1]
+    p.focus("#level-plan")
+    p.keyboard.press("0")  # fit: the whole image in view
+    p.wait_for_timeout(100)
+    hs = _handles(tab)
+    target = _on_screen(tab, "#level-plan", *corner)
+    box = p.locator("#level-plan").bounding_box()
+    assert box is not None
+    p.mouse.move(box["x"] + hs["pivot"][0], box["y"] + hs["pivot"][1])
+    p.mouse.down()
+    for k in range(1, 6):
+        t = k / 5
+        p.mouse.move(
+            box["x"] + hs["pivot"][0] + t * (target[0] - hs["pivot"][0]),
+            box["y"] + hs["pivot"][1] + t * (target[1] - hs["pivot"][1]),
+        )
+    p.mouse.up()
+    p.focus("#level-plan")
+    with p.expect_response("**/floor-plan/placement"):
+        p.keyboard.press("[")
+    p.locator("#floor-message").get_by_text("turned 1.0° counter-clockwise").wait_for()
+    m5 = np.array(stored()["matrix"])
+    assert np.allclose(m5 @ [0, 0, 1], corner, atol=2 / scale)
+    tab.assert_clean()

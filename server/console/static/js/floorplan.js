@@ -2,12 +2,17 @@
 // same plan), place it by two or more control points (a pixel of the image and where it is in
 // the building), see each point's residual, remove it. The image is drawn under the plan's
 // grid and lamps by the fit's matrix (docs/api.md#floor-plans). Once placed, the image can be
-// dragged on the level plan: the drop shifts every control point's position alike.
+// dragged on the level plan (the drop shifts every control point's position alike), and turned
+// and scaled about a pivot by its handles, keys or buttons (every control point's position is
+// turned and scaled alike). Successive changes are stored one PUT at a time, each with the
+// ETag the previous one returned, so quick key presses never conflict with each other.
 
 import { api, ApiError, enc } from "./api.js";
 import { $, fmt, h, setMessage } from "./dom.js";
+import { turnPoint } from "./plan.js";
 
-const state = { base: null, plan: null, info: null, etag: null, image: null, points: [], active: null, seq: 0 };
+const state = { base: null, plan: null, info: null, etag: null, image: null, points: [], active: null, seq: 0,
+  latest: null, want: null, writing: false };
 
 const msg = () => $("#floor-message");
 
@@ -104,6 +109,7 @@ function render() {
   $("#floor-editor").hidden = !state.info;
   const drag = $("#floor-drag");
   drag.hidden = !state.info?.fit;
+  $("#floor-turn").hidden = drag.hidden;
   if (drag.hidden) setImageMode(false);
   renderPoints();
 }
@@ -111,33 +117,86 @@ function render() {
 /** Drag mode: a drag on the level plan moves the placed image (Shift+arrows nudge it). */
 function setImageMode(on) {
   $("#floor-drag").setAttribute("aria-pressed", String(on));
-  if (state.plan) state.plan.imageMode = on;
+  if (state.plan) {
+    state.plan.imageMode = on;
+    state.plan.draw(); // the handles come and go with the mode
+  }
+}
+
+/** The control points as last asked for (a write may still be on its way), else as stored. */
+function currentPoints() {
+  return state.latest || state.info.control_points;
+}
+
+/**
+ * Store `points` as the placement. One PUT is in flight at a time: a change made meanwhile
+ * waits and goes with the ETag the previous answer brought (If-Match: a change someone else
+ * made is still refused), and only the last of several waiting changes is sent.
+ */
+function store(points, message) {
+  state.latest = points;
+  state.want = { points, message };
+  if (!state.writing) flush();
+}
+
+async function flush() {
+  state.writing = true;
+  const seq = state.seq;
+  while (state.want && seq === state.seq) {
+    const { points, message } = state.want;
+    state.want = null;
+    try {
+      const { data, etag } = await api("PUT", `${state.base}/placement`,
+        { body: { model: state.info.fit.model, control_points: points }, ifMatch: state.etag });
+      if (seq !== state.seq) break;
+      adopt(data, etag);
+      if (!state.want) {
+        render();
+        placed();
+      }
+      setMessage(msg(), `${message}; placement stored.`, "ok");
+    } catch (err) {
+      if (seq !== state.seq) break;
+      state.want = null;
+      state.latest = null;
+      placed(); // back where the stored placement has it
+      setMessage(msg(), failure(err), "error");
+    }
+  }
+  state.writing = false;
+  if (state.want && seq !== state.seq) state.want = null;
 }
 
 /** The image let go (dx, dy) metres from where it was: every control point's building
  * position moves by the same shift, so the fit (similarity or affine) moves by exactly it,
  * and the placement is stored again (If-Match: a change made meanwhile is refused). */
-async function dropImage(dx, dy) {
+function dropImage(dx, dy) {
   if (!state.info?.fit) return;
-  const points = state.info.control_points.map((c) => ({
+  const points = currentPoints().map((c) => ({
     pixel: c.pixel, position: [+(c.position[0] + dx).toFixed(4), +(c.position[1] + dy).toFixed(4)] }));
-  try {
-    const { data, etag } = await api("PUT", `${state.base}/placement`,
-      { body: { model: state.info.fit.model, control_points: points }, ifMatch: state.etag });
-    adopt(data, etag);
-    render();
-    placed();
-    const along = (d, plus, minus) => `${fmt(Math.abs(d), 2)} m ${d < 0 ? minus : plus}`;
-    setMessage(msg(), `Image moved ${along(dx, "east", "west")} and ${along(dy, "north", "south")}; placement stored.`, "ok");
-  } catch (err) {
-    placed(); // back where the stored placement has it
-    setMessage(msg(), failure(err), "error");
-  }
+  const along = (d, plus, minus) => `${fmt(Math.abs(d), 2)} m ${d < 0 ? minus : plus}`;
+  store(points, `Image moved ${along(dx, "east", "west")} and ${along(dy, "north", "south")}`);
+}
+
+/** The image turned `angle` radians counter-clockwise and scaled by `factor` about `pivot`
+ * (metres): every control point's building position is turned and scaled alike, so a
+ * similarity or affine fit is turned and scaled by exactly that (a least-squares fit follows
+ * a similarity of its targets), and the placement is stored again. */
+function transformImage(angle, factor, pivot) {
+  if (!state.info?.fit) return;
+  const points = currentPoints().map((c) => ({
+    pixel: c.pixel, position: turnPoint(c.position, angle, factor, pivot).map((v) => +v.toFixed(4)) }));
+  const deg = (angle * 180) / Math.PI;
+  const parts = [];
+  if (Math.abs(deg) >= 0.005) parts.push(`turned ${fmt(Math.abs(deg), 1)}° ${deg > 0 ? "counter-clockwise" : "clockwise"}`);
+  if (Math.abs(factor - 1) >= 1e-5) parts.push(`scaled ×${fmt(factor, 3)}`);
+  store(points, `Image ${parts.join(" and ") || "unchanged"} about x ${fmt(pivot[0], 2)}, y ${fmt(pivot[1], 2)} m`);
 }
 
 function adopt(info, etag) {
   state.info = info;
   state.etag = etag;
+  if (!state.want) state.latest = null;
   state.points = info.control_points.map((c) => ({ u: c.pixel[0], v: c.pixel[1], x: c.position[0], y: c.position[1], fitted: true }));
   state.active = null;
 }
@@ -148,6 +207,9 @@ export function leaveFloorPlan(plan) {
   state.base = null;
   state.plan = plan;
   plan.onImageDrop = dropImage;
+  plan.onImageTransform = transformImage;
+  state.want = null;
+  state.latest = null;
   state.info = null;
   state.image = null;
   state.points = [];
@@ -258,8 +320,14 @@ export function wireFloorPlan() {
   $("#floor-drag").addEventListener("click", (ev) => {
     const on = ev.currentTarget.getAttribute("aria-pressed") !== "true";
     setImageMode(on);
-    setMessage(msg(), on ? "Drag the image on the level plan to move it (or Shift+arrow keys on the plan)." : "");
+    setMessage(msg(), on ? "Drag the image on the level plan to move it (or Shift+arrow keys on the plan); " +
+      "drag its round handle to turn it and its square one to scale it, about the cross (which can be dragged too), " +
+      "or press [ ] to turn and , . to scale." : "");
   });
+  for (const b of document.querySelectorAll("#floor-turn [data-turn]")) {
+    const [deg, factor] = b.dataset.turn.split(" ").map(Number);
+    b.addEventListener("click", () => state.plan.turnImage((deg * Math.PI) / 180, factor));
+  }
   $("#floor-add-point").addEventListener("click", () => {
     state.points.push({ u: NaN, v: NaN, x: NaN, y: NaN });
     state.active = state.points.length - 1;

@@ -32,6 +32,28 @@ export function ellipse95(cov) {
   };
 }
 
+/**
+ * A placement matrix ([x, y] = m @ [u, v, 1]) followed by a turn of `angle` radians
+ * counter-clockwise and a scale by `factor`, both about `pivot` (metres).
+ */
+export function turnMatrix(m, angle, factor, pivot) {
+  const [c, s] = [factor * Math.cos(angle), factor * Math.sin(angle)];
+  const [px, py] = pivot;
+  const [[a, b, tx], [d, e, ty]] = m;
+  return [
+    [c * a - s * d, c * b - s * e, px + c * (tx - px) - s * (ty - py)],
+    [s * a + c * d, s * b + c * e, py + s * (tx - px) + c * (ty - py)],
+  ];
+}
+
+/** A building position turned `angle` radians counter-clockwise and scaled by `factor`
+ * about `pivot` (metres). */
+export function turnPoint([x, y], angle, factor, pivot) {
+  const [c, s] = [factor * Math.cos(angle), factor * Math.sin(angle)];
+  const [dx, dy] = [x - pivot[0], y - pivot[1]];
+  return [pivot[0] + c * dx - s * dy, pivot[1] + s * dx + c * dy];
+}
+
 export class Plan {
   constructor(canvas, { onSelect = () => {}, onHover = () => {}, onMove = null } = {}) {
     this.canvas = canvas;
@@ -50,6 +72,11 @@ export class Plan {
     // onImageDrop(dx, dy) gets the shift in metres when it is let go.
     this.imageMode = false;
     this.onImageDrop = null;
+    // In image mode, handles turn and scale the image about a pivot (the image's centre
+    // until the pivot handle is dragged elsewhere): onImageTransform(angleRad, factor,
+    // pivot) gets the counter-clockwise turn and the scale factor when a handle is let go.
+    this.onImageTransform = null;
+    this.pivot = null; // [x, y] metres, or null: the image's centre
     this.onSelect = onSelect;
     this.onHover = onHover;
     this.onMove = onMove;
@@ -83,6 +110,7 @@ export class Plan {
    * [u, v, 1] to building [x, y] metres (GET …/floor-plan's fit); null removes it.
    */
   setFloorPlan(floorPlan) {
+    if (!floorPlan || !this.floorPlan || floorPlan.image !== this.floorPlan.image) this.pivot = null;
     this.floorPlan = floorPlan;
     if (!this.fitted && floorPlan) this.fit();
     this.draw();
@@ -156,6 +184,91 @@ export class Plan {
     this.ctx.restore();
   }
 
+  /** Building metres of the image's pixel (u, v) under the current placement. */
+  #imagePoint(u, v) {
+    const [[a, b, c], [d, e, f]] = this.floorPlan.matrix;
+    return [a * u + b * v + c, d * u + e * v + f];
+  }
+
+  /** The pivot the handles turn and scale about, in metres: the image's centre unless moved. */
+  imagePivot() {
+    if (!this.floorPlan) return null;
+    return this.pivot || this.#imagePoint(this.floorPlan.width / 2, this.floorPlan.height / 2);
+  }
+
+  /**
+   * Screen positions of the image handles while image mode is on (else null): `pivot`;
+   * `rotate`, 36 px beyond the middle of the image's top edge, away from its centre; and
+   * `scale`, on the image's bottom-right corner.
+   */
+  imageHandles() {
+    const fp = this.floorPlan;
+    if (!this.imageMode || !fp || !this.onImageTransform) return null;
+    const pivot = this.toScreen(...this.imagePivot());
+    const centre = this.toScreen(...this.#imagePoint(fp.width / 2, fp.height / 2));
+    const top = this.toScreen(...this.#imagePoint(fp.width / 2, 0));
+    const len = Math.hypot(top[0] - centre[0], top[1] - centre[1]) || 1;
+    const rotate = [top[0] + (36 * (top[0] - centre[0])) / len, top[1] + (36 * (top[1] - centre[1])) / len];
+    const scale = this.toScreen(...this.#imagePoint(fp.width, fp.height));
+    return { pivot, rotate, scale, top };
+  }
+
+  /** The handle under a screen point (within 14 px), or null. */
+  #handleAt(sx, sy) {
+    const hs = this.imageHandles();
+    if (!hs) return null;
+    for (const name of ["rotate", "scale", "pivot"]) {
+      if (Math.hypot(hs[name][0] - sx, hs[name][1] - sy) <= 14) return name;
+    }
+    return null;
+  }
+
+  #handlesLayer() {
+    const hs = this.imageHandles();
+    if (!hs) {
+      delete this.canvas.dataset.handles;
+      return;
+    }
+    const { ctx } = this;
+    ctx.save();
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = COLORS.selected;
+    ctx.setLineDash([4, 3]);
+    ctx.beginPath();
+    // The image's outline (a white plan on the white canvas shows no edge of its own).
+    const fp = this.floorPlan;
+    const corners = [[0, 0], [fp.width, 0], [fp.width, fp.height], [0, fp.height]]
+      .map(([u, v]) => this.toScreen(...this.#imagePoint(u, v)));
+    ctx.moveTo(...corners[3]);
+    for (const c of corners) ctx.lineTo(...c);
+    ctx.moveTo(...hs.top); ctx.lineTo(...hs.rotate);
+    ctx.moveTo(...hs.pivot); ctx.lineTo(...hs.scale);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = "#fff";
+    // Rotate: a ring; scale: a square; pivot: a cross in a ring.
+    ctx.beginPath();
+    ctx.arc(...hs.rotate, 9, 0, 2 * Math.PI);
+    ctx.fill(); ctx.stroke();
+    ctx.beginPath();
+    ctx.arc(...hs.rotate, 3, 0, 2 * Math.PI);
+    ctx.fillStyle = COLORS.selected;
+    ctx.fill();
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(hs.scale[0] - 8, hs.scale[1] - 8, 16, 16);
+    ctx.strokeRect(hs.scale[0] - 8, hs.scale[1] - 8, 16, 16);
+    ctx.beginPath();
+    ctx.arc(...hs.pivot, 8, 0, 2 * Math.PI);
+    ctx.fill(); ctx.stroke();
+    ctx.beginPath();
+    ctx.moveTo(hs.pivot[0] - 12, hs.pivot[1]); ctx.lineTo(hs.pivot[0] + 12, hs.pivot[1]);
+    ctx.moveTo(hs.pivot[0], hs.pivot[1] - 12); ctx.lineTo(hs.pivot[0], hs.pivot[1] + 12);
+    ctx.stroke();
+    ctx.restore();
+    const at = (p) => `${p[0].toFixed(1)},${p[1].toFixed(1)}`;
+    this.canvas.dataset.handles = JSON.stringify({ pivot: at(hs.pivot), rotate: at(hs.rotate), scale: at(hs.scale) });
+  }
+
   zoom(factor, sx = this.canvas.clientWidth / 2, sy = this.canvas.clientHeight / 2) {
     const [wx, wy] = this.toWorld(sx, sy);
     this.scale = Math.max(Math.min(this.scale * factor, 5000), 0.2);
@@ -222,6 +335,7 @@ export class Plan {
     }
     this.#lampsLayer(w, hgt);
     for (const f of this.fixes) this.#fix(f);
+    this.#handlesLayer();
     this.#scaleBar(hgt);
     this.#north(w);
     // The view, for tests and for anyone checking where something was drawn.
@@ -425,7 +539,11 @@ export class Plan {
       const moving = this.moveMode && lamp && lamp.lamp_id === this.selected && this.onMove;
       drag = { x: ev.offsetX, y: ev.offsetY, lamp: moving ? lamp : null, moved: false,
         start: moving ? { ...lamp.position } : null, hitLamp: lamp };
-      if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
+      const handle = this.pointers.size === 1 ? this.#handleAt(ev.offsetX, ev.offsetY) : null;
+      if (handle) {
+        drag.handle = { name: handle, from: this.toWorld(ev.offsetX, ev.offsetY), pivot: this.imagePivot(),
+          matrix: this.floorPlan.matrix.map((row) => [...row]) };
+      } else if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
         drag.image = { from: this.toWorld(ev.offsetX, ev.offsetY),
           matrix: this.floorPlan.matrix.map((row) => [...row]) };
       }
@@ -440,7 +558,9 @@ export class Plan {
         const dx = ev.offsetX - prev[0];
         const dy = ev.offsetY - prev[1];
         if (Math.hypot(ev.offsetX - drag.x, ev.offsetY - drag.y) > 4) drag.moved = true;
-        if (drag.image) {
+        if (drag.handle) {
+          this.#followHandle(drag.handle, ev);
+        } else if (drag.image) {
           this.#shiftImage(drag.image, ...this.#imageShift(drag.image, ev));
         } else if (drag.lamp) {
           const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
@@ -457,7 +577,11 @@ export class Plan {
     const end = (ev) => {
       this.pointers.delete(ev.pointerId);
       if (!drag) return;
-      if (drag.image) {
+      if (drag.handle) {
+        const { name, pivot, matrix } = drag.handle;
+        if (drag.moved && name !== "pivot") this.onImageTransform(...this.#handleTurn(drag.handle, ev), pivot);
+        else if (name !== "pivot") { this.floorPlan = { ...this.floorPlan, matrix }; this.draw(); }
+      } else if (drag.image) {
         if (drag.moved) this.onImageDrop(...this.#imageShift(drag.image, ev));
       } else if (drag.lamp && drag.moved) {
         this.onMove(drag.lamp, drag.start);
@@ -488,6 +612,15 @@ export class Plan {
         this.nudgeImage(...nudge[ev.key]);
         return;
       }
+      // Image mode: [ and ] turn the image 1° (Shift: 0.1°) about the pivot, counter-clockwise
+      // and clockwise; , and . scale it by 1 % down and up (Shift: < and >, 0.1 %).
+      const turn = { "[": [1, 1], "]": [-1, 1], "{": [0.1, 1], "}": [-0.1, 1],
+        ",": [0, 1 / 1.01], ".": [0, 1.01], "<": [0, 1 / 1.001], ">": [0, 1.001] }[ev.key];
+      if (this.imageMode && turn && this.floorPlan && this.onImageTransform) {
+        ev.preventDefault();
+        this.turnImage((turn[0] * Math.PI) / 180, turn[1]);
+        return;
+      }
       const act = acts[ev.key];
       if (act) { ev.preventDefault(); act(); }
     });
@@ -503,6 +636,40 @@ export class Plan {
     const [r0, r1] = image.matrix;
     this.floorPlan = { ...this.floorPlan, matrix: [[r0[0], r0[1], r0[2] + dx], [r1[0], r1[1], r1[2] + dy]] };
     this.draw();
+  }
+
+  /** The turn (radians, counter-clockwise) and scale factor a handle dragged to `ev` asks
+   * for: the rotate handle turns only, the scale handle scales only, both about the pivot. */
+  #handleTurn(handle, ev) {
+    const [px, py] = handle.pivot;
+    const [x0, y0] = [handle.from[0] - px, handle.from[1] - py];
+    const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
+    const [x1, y1] = [wx - px, wy - py];
+    if (handle.name === "rotate") return [Math.atan2(y1, x1) - Math.atan2(y0, x0), 1];
+    const r0 = Math.hypot(x0, y0);
+    // Never through the pivot or beyond it: the image would flip or vanish.
+    return [0, r0 > 0 ? Math.max(Math.hypot(x1, y1) / r0, 0.05) : 1];
+  }
+
+  #followHandle(handle, ev) {
+    if (handle.name === "pivot") {
+      this.pivot = this.toWorld(ev.offsetX, ev.offsetY);
+      this.draw();
+      return;
+    }
+    const [angle, factor] = this.#handleTurn(handle, ev);
+    this.floorPlan = { ...this.floorPlan, matrix: turnMatrix(handle.matrix, angle, factor, handle.pivot) };
+    this.draw();
+  }
+
+  /** Turn the image `angle` radians counter-clockwise and scale it by `factor` about the
+   * pivot (from the keyboard or the floor-plan panel's buttons) and hand it on to be stored. */
+  turnImage(angle, factor) {
+    if (!this.floorPlan || !this.onImageTransform) return;
+    const pivot = this.imagePivot();
+    this.floorPlan = { ...this.floorPlan, matrix: turnMatrix(this.floorPlan.matrix, angle, factor, pivot) };
+    this.draw();
+    this.onImageTransform(angle, factor, pivot);
   }
 
   /** Move the floor-plan image by (dx, dy) metres from the keyboard (image mode, Shift+arrow). */
