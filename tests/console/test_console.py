@@ -1450,7 +1450,9 @@ def test_a_placed_floor_plan_is_turned_and_scaled_by_its_handles(
     hs = _handles(tab)
     px, py = hs["pivot"]
     sx, sy = hs["scale"]
-    path = [(px + (sx - px) * (1 + 0.05 * k), py + (sy - py) * (1 + 0.05 * k)) for k in range(1, 11)]
+    path = [
+        (px + (sx - px) * (1 + 0.05 * k), py + (sy - py) * (1 + 0.05 * k)) for k in range(1, 11)
+    ]
     _drag(tab, hs["scale"], path)
     fit2 = stored()
     assert fit2["scale_m_per_px"][0] / fit["scale_m_per_px"][0] == pytest.approx(1.5, rel=0.02)

@@ -46,9 +46,10 @@ class Live:
 
 
 @contextmanager
-def live_server(data_dir: Path, **env: Any) -> Iterator[Live]:
+def live_server(data_dir: Path, *, root: Path = ROOT, **env: Any) -> Iterator[Live]:
     """Serve a fresh SQLite database with the lab building and a locate key; ``env`` are
-    ONELAMP_ settings by their lower-case names (``body_timeout_s=2``)."""
+    ONELAMP_ settings by their lower-case names (``body_timeout_s=2``). ``root`` is the source
+    tree whose ``server`` package is run (another checkout, to compare two versions)."""
     port = free_port()
     environ = {k: v for k, v in os.environ.items() if not k.startswith("ONELAMP_")}
     environ.update(
@@ -60,7 +61,7 @@ def live_server(data_dir: Path, **env: Any) -> Iterator[Live]:
     environ.update({f"ONELAMP_{k.upper()}": str(v) for k, v in env.items()})
     cmd = [sys.executable, "-m", "server", "serve", "--port", str(port), "--no-demo"]
     proc = subprocess.Popen(
-        cmd, cwd=ROOT, env=environ, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        cmd, cwd=root, env=environ, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     url = f"http://127.0.0.1:{port}"
     try:

@@ -63,6 +63,37 @@ export async function api(method, path, { body, type, ifMatch, accept, headers: 
   return { data, etag, response };
 }
 
+// GETs started before their view asked (early.js), by path: each is taken once.
+const early = new Map();
+let viewsStarted = false; // a view asked first: what early.js would send is sent already
+
+/** Start what a level's first paint needs now: the building, its levels and lamps. */
+export function prefetch(base) {
+  if (viewsStarted) return;
+  const start = (key, fn) => {
+    const p = fn();
+    p.catch(() => {}); // an early failure is the taker's to report, never an unhandled one
+    early.set(key, p);
+  };
+  start(base, () => api("GET", base));
+  start(`${base}/levels`, () => listAll(`${base}/levels`));
+  start(`${base}/lamps`, () => listAll(`${base}/lamps`));
+}
+
+/** The answer of a GET started early under `key`, or `fn()` if none was (or it was taken). */
+export function taken(key, fn) {
+  viewsStarted = true;
+  const p = early.get(key);
+  if (!p) return fn();
+  early.delete(key);
+  return p;
+}
+
+/** Forget what was fetched early and not taken: only the first view may use it. */
+export function dropPrefetched() {
+  early.clear();
+}
+
 /** Every item of a paged list (limit 1000, the API's maximum page). */
 export async function listAll(path) {
   const items = [];

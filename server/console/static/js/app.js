@@ -1,12 +1,14 @@
 // The console's shell: sign-in, the hash router (#/buildings, #/b/<id>/level/<ordinal>,
 // #/frame, #/b/<id>/fixes, #/report) and the buildings list. Nothing secret is ever put in the URL.
 
-import { api, clearKey, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
+import { api, clearKey, dropPrefetched, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
 import { $, h, setMessage } from "./dom.js";
 import { showLevel } from "./level.js";
-import { showFrame } from "./frame.js";
-import { showFixes } from "./fixes.js";
-import { showReport } from "./report.js";
+
+// The other views load when first opened: a level's first paint does not wait for them.
+const showFrame = async (...args) => (await import("./frame.js")).showFrame(...args);
+const showFixes = async (...args) => (await import("./fixes.js")).showFixes(...args);
+const showReport = async (...args) => (await import("./report.js")).showReport(...args);
 
 const session = { scopes: [] };
 
@@ -154,6 +156,7 @@ async function route() {
   } else {
     await showBuildings();
   }
+  dropPrefetched(); // early.js's answers are the first view's only
   // Only the latest navigation moves the focus (an earlier one may finish after it).
   if (seq === routeSeq) focusMain();
 }

@@ -2,7 +2,7 @@
 // with If-Match (a 412 says someone else changed the lamp), import with the per-row report,
 // export.
 
-import { api, ApiError, enc, listAll } from "./api.js";
+import { api, ApiError, enc, listAll, taken } from "./api.js";
 import { $, download, fmt, h, setMessage, signalText, toast } from "./dom.js";
 import { Plan } from "./plan.js";
 import { leaveFloorPlan, showFloorPlan, takePosition, wireFloorPlan } from "./floorplan.js";
@@ -45,13 +45,11 @@ function describe(lamp) {
   return lines.join("\n");
 }
 
-function refreshPlan({ tableLater = false } = {}) {
+function refreshPlan({ table = true } = {}) {
   const lamps = levelLamps();
   for (const l of lamps) l.severity = worst(findingsOf(l.lamp_id)) || "ok";
   state.plan.setLamps(lamps);
-  // A long table's layout would hold the plan's first paint back: build it right after.
-  if (tableLater) state.plan.canvas.addEventListener("plan-drawn", () => setTimeout(() => renderTable(lamps)), { once: true });
-  else renderTable(lamps);
+  if (table) renderTable(lamps);
 }
 
 function renderTable(lamps) {
@@ -442,8 +440,10 @@ export async function showLevel(buildingId, ordinal) {
   setMessage(msg, "Loading…");
   try {
     const base = `/v1/buildings/${enc(buildingId)}`;
-    const [b, levels, lamps] = await Promise.all([
-      api("GET", base), listAll(`${base}/levels`), listAll(`${base}/lamps`)]);
+    // Started by early.js on a page opened at this level, else now, all three at once.
+    const [b, levels, lamps] = await Promise.all([taken(base, () => api("GET", base)),
+      taken(`${base}/levels`, () => listAll(`${base}/levels`)),
+      taken(`${base}/lamps`, () => listAll(`${base}/lamps`))]);
     state.building = b.data;
     state.levels = levels;
     state.lamps = lamps;
@@ -457,12 +457,15 @@ export async function showLevel(buildingId, ordinal) {
     // The survey check comes after the first paint: on a large level it costs the service
     // far more than the lamp list (every pair of close PWM frequencies is a finding), and
     // on a shared machine it would hold the paint back (tests/benchmarks/bench_console_paint.py).
+    // So does the lamp table: 500 rows built before the plan's frame is on screen would hold
+    // it back by their scripting and layout.
     canvasPainted(state.plan.canvas, () => {
       performance.mark("plan-painted");
+      renderTable(levelLamps());
       runCheck();
     });
     showFloorPlan(buildingId, ordinal, state.plan);
-    refreshPlan({ tableLater: true });
+    refreshPlan({ table: false });
     setMessage(msg, `${levelLamps().length} lamps on this level.`);
   } catch (err) {
     setMessage(msg, err.message, "error");

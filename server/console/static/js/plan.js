@@ -81,6 +81,7 @@ export class Plan {
     this.onHover = onHover;
     this.onMove = onMove;
     this.pointers = new Map();
+    this.markers = new Map(); // "severity|radius|dpr" -> {bitmap, half, size}
     this.pending = 0;
     this.fitted = false;
     this.#listen();
@@ -303,6 +304,32 @@ export class Plan {
     });
   }
 
+  /** A lamp marker (filled by its severity's colour, ringed), drawn once per colour and
+   * radius (to half a pixel) at the device's pixel ratio, then stamped. */
+  #marker(sev, radius) {
+    const dpr = window.devicePixelRatio || 1;
+    const r = Math.round(radius * 2) / 2;
+    const key = `${sev}|${r}|${dpr}`;
+    let m = this.markers.get(key);
+    if (m) return m;
+    if (this.markers.size >= 64) this.markers.clear(); // zooming through many sizes
+    const size = 2 * r + 4; // CSS pixels: room for the 1.5 px ring
+    const px = Math.ceil(size * dpr);
+    const bitmap = new OffscreenCanvas(px, px);
+    const g = bitmap.getContext("2d");
+    g.scale(px / size, px / size);
+    g.beginPath();
+    g.arc(size / 2, size / 2, r, 0, 2 * Math.PI);
+    g.fillStyle = COLORS[sev] || COLORS.ok;
+    g.fill();
+    g.lineWidth = 1.5;
+    g.strokeStyle = "#111";
+    g.stroke();
+    m = { bitmap, half: size / 2, size };
+    this.markers.set(key, m);
+    return m;
+  }
+
   #radius(l) {
     return Math.min(Math.max(((l.diameter_m || 0.15) * this.scale) / 2, 5), 40);
   }
@@ -393,19 +420,15 @@ export class Plan {
       if (!bySeverity.has(key)) bySeverity.set(key, []);
       bySeverity.get(key).push(l);
     }
-    ctx.lineWidth = 1.5;
-    ctx.strokeStyle = "#111";
+    // Each marker is a stamp of one small bitmap per colour and size: the canvas records
+    // its ops and rasterises them when the frame is made, and thousands of antialiased
+    // filled and stroked circles cost that step far more than as many bitmap copies.
     for (const [sev, lamps] of bySeverity) {
-      ctx.fillStyle = COLORS[sev] || COLORS.ok;
-      ctx.beginPath();
       for (const l of lamps) {
         const [x, y] = this.toScreen(l.position.x, l.position.y);
-        const r = this.#radius(l);
-        ctx.moveTo(x + r, y);
-        ctx.arc(x, y, r, 0, 2 * Math.PI);
+        const m = this.#marker(sev, this.#radius(l));
+        ctx.drawImage(m.bitmap, x - m.half, y - m.half, m.size, m.size);
       }
-      ctx.fill();
-      ctx.stroke();
     }
     if (labels) {
       ctx.fillStyle = COLORS.text;
