@@ -1032,6 +1032,7 @@ def test_the_report_view_draws_the_error_cdf_and_the_error_map(tabs: Any, tmp_pa
     phone = tabs(PHONE, 2.0)
     phone.sign_in(ADMIN_KEY)
     phone.open("#/report")
+    phone.page.wait_for_selector("#view-report:not([hidden])")
     phone.page.set_input_files("#rp-files", [str(report_json), str(jsonl)])
     phone.page.locator("#report-message").get_by_text("40 results").wait_for()
     assert not _serious_violations(phone)
@@ -1169,6 +1170,8 @@ def test_the_report_view_refuses_a_file_that_is_not_a_report(tabs: Any, tmp_path
     tab = tabs()
     tab.sign_in(ADMIN_KEY)
     tab.open("#/report")
+    # The view shows once its module is loaded and has wired its inputs.
+    tab.page.wait_for_selector("#view-report:not([hidden])")
     tab.page.set_input_files("#rp-files", str(bad))
     tab.page.locator("#report-message").get_by_text("not an evaluation report.json").wait_for()
     tab.assert_clean()

@@ -5,10 +5,6 @@ import { api, clearKey, dropPrefetched, enc, getKey, listAll, setKey, whoAmI } f
 import { $, h, setMessage } from "./dom.js";
 import { showLevel } from "./level.js";
 
-// The other views load when first opened: a level's first paint does not wait for them.
-const showFrame = async (...args) => (await import("./frame.js")).showFrame(...args);
-const showFixes = async (...args) => (await import("./fixes.js")).showFixes(...args);
-const showReport = async (...args) => (await import("./report.js")).showReport(...args);
 
 const session = { scopes: [] };
 
@@ -124,6 +120,7 @@ async function createBuilding(ev) {
 }
 
 let routeSeq = 0;
+let warmed = false;
 
 async function route() {
   const seq = ++routeSeq;
@@ -145,18 +142,32 @@ async function route() {
     showView("view-level");
     await showLevel(decodeURIComponent(m[1]), Number(m[2]));
   } else if ((m = hash.match(/^#\/b\/([^/]+)\/fixes$/))) {
+    // The frame, fixes and report views' modules load when first opened (a level's first
+    // paint does not wait for them), and a view is shown only once its module has wired
+    // its forms: a form submitted before would be no one's.
+    const { showFixes } = await import("./fixes.js");
+    if (seq !== routeSeq) return;
     showView("view-fixes");
     await showFixes(decodeURIComponent(m[1]));
   } else if ((m = hash.match(/^#\/frame(?:\/([^/]+))?$/))) {
+    const { showFrame } = await import("./frame.js");
+    if (seq !== routeSeq) return;
     showView("view-frame");
     await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate(), canSurvey());
   } else if (hash === "#/report") {
+    const { showReport } = await import("./report.js");
+    if (seq !== routeSeq) return;
     showView("view-report");
     await showReport(canSurvey());
   } else {
     await showBuildings();
   }
   dropPrefetched(); // early.js's answers are the first view's only
+  if (!warmed) {
+    warmed = true;
+    // Once the first view is up, the other views' modules load in the background.
+    setTimeout(() => Promise.all([import("./frame.js"), import("./fixes.js"), import("./report.js")]), 1000);
+  }
   // Only the latest navigation moves the focus (an earlier one may finish after it).
   if (seq === routeSeq) focusMain();
 }

@@ -315,8 +315,8 @@ export class Plan {
     if (this.markers.size >= 64) this.markers.clear(); // zooming through many sizes
     const size = 2 * r + 4; // CSS pixels: room for the 1.5 px ring
     const px = Math.ceil(size * dpr);
-    const bitmap = new OffscreenCanvas(px, px);
-    const g = bitmap.getContext("2d");
+    const off = new OffscreenCanvas(px, px);
+    const g = off.getContext("2d");
     g.scale(px / size, px / size);
     g.beginPath();
     g.arc(size / 2, size / 2, r, 0, 2 * Math.PI);
@@ -325,7 +325,9 @@ export class Plan {
     g.lineWidth = 1.5;
     g.strokeStyle = "#111";
     g.stroke();
-    m = { bitmap, half: size / 2, size };
+    // An ImageBitmap: a ready image each stamp copies (an OffscreenCanvas would be
+    // snapshotted again and again).
+    m = { bitmap: off.transferToImageBitmap(), half: size / 2, size };
     this.markers.set(key, m);
     return m;
   }
