@@ -64,13 +64,13 @@ MORE = [
 ]
 PAINTED = "() => performance.getEntriesByName('plan-painted').length > 0"
 CHECKED = "#check-summary:has-text('lamps')"
-# The paint, the requests started before it, and the end of the lamp list's answer.
+# The paint, the requests started before it, and when the lamp list was asked and answered.
 PAGE_JS = """() => {
   const painted = performance.getEntriesByName('plan-painted')[0].startTime;
   const res = performance.getEntriesByType('resource');
   const lamps = res.find((e) => e.name.includes('/lamps?'));
   return { painted, before: res.filter((e) => e.startTime < painted).length,
-    lamps: lamps ? lamps.responseEnd : null };
+    asked: lamps ? lamps.startTime : null, lamps: lamps ? lamps.responseEnd : null };
 }"""
 PAN_ZOOM_JS = """async ([frames, keyed]) => {
   // One key a frame, dispatched in the frame's own callback: the plan's redraw is then due
@@ -187,10 +187,12 @@ def main() -> None:
                 got = runs[name, condition]
                 medians[name] = statistics.median(g["painted"] for g in got)
                 lamps = statistics.median(g["lamps"] or 0 for g in got)
+                asked = statistics.median(g["asked"] or 0 for g in got)
                 before = statistics.median(g["before"] for g in got)
                 print(
                     f"  {name:>3} {condition:>16}: {fmt([g['painted'] for g in got])}; "
-                    f"lamp list answered at {lamps:.0f} ms, {before:.0f} requests before the paint"
+                    f"lamp list asked at {asked:.0f}, answered at {lamps:.0f} ms; "
+                    f"{before:.0f} requests before the paint"
                 )
             if "old" in medians:
                 print(

@@ -67,9 +67,10 @@ export async function api(method, path, { body, type, ifMatch, accept, headers: 
 const early = new Map();
 let viewsStarted = false; // a view asked first: what early.js would send is sent already
 
-/** Start what a level's first paint needs now: the building, its levels and lamps. */
+/** Start what a level's first paint needs now: the building, its levels and lamps (false:
+ * a view has asked already, so they are on their way). */
 export function prefetch(base) {
-  if (viewsStarted) return;
+  if (viewsStarted) return false;
   const start = (key, fn) => {
     const p = fn();
     p.catch(() => {}); // an early failure is the taker's to report, never an unhandled one
@@ -78,6 +79,7 @@ export function prefetch(base) {
   start(base, () => api("GET", base));
   start(`${base}/levels`, () => listAll(`${base}/levels`));
   start(`${base}/lamps`, () => listAll(`${base}/lamps`));
+  return true;
 }
 
 /** The answer of a GET started early under `key`, or `fn()` if none was (or it was taken). */

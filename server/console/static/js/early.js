@@ -23,5 +23,8 @@ if (m && getKey() && surveyKey()) {
   } catch {
     // a malformed id: the level view reports it
   }
-  if (id !== null) prefetch(`/v1/buildings/${enc(id)}`);
+  if (id !== null) {
+    // When they went (if early.js came first), for the paint benchmark.
+    if (prefetch(`/v1/buildings/${enc(id)}`)) performance.mark("level-prefetch");
+  }
 }
