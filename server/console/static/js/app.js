@@ -1,12 +1,10 @@
 // The console's shell: sign-in, the hash router (#/buildings, #/b/<id>/level/<ordinal>,
 // #/frame, #/b/<id>/fixes, #/report) and the buildings list. Nothing secret is ever put in the URL.
 
-import { api, clearKey, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
+import { api, clearKey, dropPrefetched, enc, getKey, listAll, setKey, whoAmI } from "./api.js";
 import { $, h, setMessage } from "./dom.js";
 import { showLevel } from "./level.js";
-import { showFrame } from "./frame.js";
-import { showFixes } from "./fixes.js";
-import { showReport } from "./report.js";
+
 
 const session = { scopes: [] };
 
@@ -122,6 +120,7 @@ async function createBuilding(ev) {
 }
 
 let routeSeq = 0;
+let warmed = false;
 
 async function route() {
   const seq = ++routeSeq;
@@ -143,16 +142,31 @@ async function route() {
     showView("view-level");
     await showLevel(decodeURIComponent(m[1]), Number(m[2]));
   } else if ((m = hash.match(/^#\/b\/([^/]+)\/fixes$/))) {
+    // The frame, fixes and report views' modules load when first opened (a level's first
+    // paint does not wait for them), and a view is shown only once its module has wired
+    // its forms: a form submitted before would be no one's.
+    const { showFixes } = await import("./fixes.js");
+    if (seq !== routeSeq) return;
     showView("view-fixes");
     await showFixes(decodeURIComponent(m[1]));
   } else if ((m = hash.match(/^#\/frame(?:\/([^/]+))?$/))) {
+    const { showFrame } = await import("./frame.js");
+    if (seq !== routeSeq) return;
     showView("view-frame");
     await showFrame(m[1] ? decodeURIComponent(m[1]) : null, canLocate(), canSurvey());
   } else if (hash === "#/report") {
+    const { showReport } = await import("./report.js");
+    if (seq !== routeSeq) return;
     showView("view-report");
     await showReport(canSurvey());
   } else {
     await showBuildings();
+  }
+  dropPrefetched(); // early.js's answers are the first view's only
+  if (!warmed) {
+    warmed = true;
+    // Once the first view is up, the other views' modules load in the background.
+    setTimeout(() => Promise.all([import("./frame.js"), import("./fixes.js"), import("./report.js")]), 1000);
   }
   // Only the latest navigation moves the focus (an earlier one may finish after it).
   if (seq === routeSeq) focusMain();

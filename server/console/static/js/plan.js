@@ -32,6 +32,28 @@ export function ellipse95(cov) {
   };
 }
 
+/**
+ * A placement matrix ([x, y] = m @ [u, v, 1]) followed by a turn of `angle` radians
+ * counter-clockwise and a scale by `factor`, both about `pivot` (metres).
+ */
+export function turnMatrix(m, angle, factor, pivot) {
+  const [c, s] = [factor * Math.cos(angle), factor * Math.sin(angle)];
+  const [px, py] = pivot;
+  const [[a, b, tx], [d, e, ty]] = m;
+  return [
+    [c * a - s * d, c * b - s * e, px + c * (tx - px) - s * (ty - py)],
+    [s * a + c * d, s * b + c * e, py + s * (tx - px) + c * (ty - py)],
+  ];
+}
+
+/** A building position turned `angle` radians counter-clockwise and scaled by `factor`
+ * about `pivot` (metres). */
+export function turnPoint([x, y], angle, factor, pivot) {
+  const [c, s] = [factor * Math.cos(angle), factor * Math.sin(angle)];
+  const [dx, dy] = [x - pivot[0], y - pivot[1]];
+  return [pivot[0] + c * dx - s * dy, pivot[1] + s * dx + c * dy];
+}
+
 export class Plan {
   constructor(canvas, { onSelect = () => {}, onHover = () => {}, onMove = null } = {}) {
     this.canvas = canvas;
@@ -50,10 +72,16 @@ export class Plan {
     // onImageDrop(dx, dy) gets the shift in metres when it is let go.
     this.imageMode = false;
     this.onImageDrop = null;
+    // In image mode, handles turn and scale the image about a pivot (the image's centre
+    // until the pivot handle is dragged elsewhere): onImageTransform(angleRad, factor,
+    // pivot) gets the counter-clockwise turn and the scale factor when a handle is let go.
+    this.onImageTransform = null;
+    this.pivot = null; // [x, y] metres, or null: the image's centre
     this.onSelect = onSelect;
     this.onHover = onHover;
     this.onMove = onMove;
     this.pointers = new Map();
+    this.markers = new Map(); // "severity|radius|dpr" -> {bitmap, half, size}
     this.pending = 0;
     this.fitted = false;
     this.#listen();
@@ -83,6 +111,7 @@ export class Plan {
    * [u, v, 1] to building [x, y] metres (GET …/floor-plan's fit); null removes it.
    */
   setFloorPlan(floorPlan) {
+    if (!floorPlan || !this.floorPlan || floorPlan.image !== this.floorPlan.image) this.pivot = null;
     this.floorPlan = floorPlan;
     if (!this.fitted && floorPlan) this.fit();
     this.draw();
@@ -156,6 +185,91 @@ export class Plan {
     this.ctx.restore();
   }
 
+  /** Building metres of the image's pixel (u, v) under the current placement. */
+  #imagePoint(u, v) {
+    const [[a, b, c], [d, e, f]] = this.floorPlan.matrix;
+    return [a * u + b * v + c, d * u + e * v + f];
+  }
+
+  /** The pivot the handles turn and scale about, in metres: the image's centre unless moved. */
+  imagePivot() {
+    if (!this.floorPlan) return null;
+    return this.pivot || this.#imagePoint(this.floorPlan.width / 2, this.floorPlan.height / 2);
+  }
+
+  /**
+   * Screen positions of the image handles while image mode is on (else null): `pivot`;
+   * `rotate`, 36 px beyond the middle of the image's top edge, away from its centre; and
+   * `scale`, on the image's bottom-right corner.
+   */
+  imageHandles() {
+    const fp = this.floorPlan;
+    if (!this.imageMode || !fp || !this.onImageTransform) return null;
+    const pivot = this.toScreen(...this.imagePivot());
+    const centre = this.toScreen(...this.#imagePoint(fp.width / 2, fp.height / 2));
+    const top = this.toScreen(...this.#imagePoint(fp.width / 2, 0));
+    const len = Math.hypot(top[0] - centre[0], top[1] - centre[1]) || 1;
+    const rotate = [top[0] + (36 * (top[0] - centre[0])) / len, top[1] + (36 * (top[1] - centre[1])) / len];
+    const scale = this.toScreen(...this.#imagePoint(fp.width, fp.height));
+    return { pivot, rotate, scale, top };
+  }
+
+  /** The handle under a screen point (within 14 px), or null. */
+  #handleAt(sx, sy) {
+    const hs = this.imageHandles();
+    if (!hs) return null;
+    for (const name of ["rotate", "scale", "pivot"]) {
+      if (Math.hypot(hs[name][0] - sx, hs[name][1] - sy) <= 14) return name;
+    }
+    return null;
+  }
+
+  #handlesLayer() {
+    const hs = this.imageHandles();
+    if (!hs) {
+      delete this.canvas.dataset.handles;
+      return;
+    }
+    const { ctx } = this;
+    ctx.save();
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = COLORS.selected;
+    ctx.setLineDash([4, 3]);
+    ctx.beginPath();
+    // The image's outline (a white plan on the white canvas shows no edge of its own).
+    const fp = this.floorPlan;
+    const corners = [[0, 0], [fp.width, 0], [fp.width, fp.height], [0, fp.height]]
+      .map(([u, v]) => this.toScreen(...this.#imagePoint(u, v)));
+    ctx.moveTo(...corners[3]);
+    for (const c of corners) ctx.lineTo(...c);
+    ctx.moveTo(...hs.top); ctx.lineTo(...hs.rotate);
+    ctx.moveTo(...hs.pivot); ctx.lineTo(...hs.scale);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = "#fff";
+    // Rotate: a ring; scale: a square; pivot: a cross in a ring.
+    ctx.beginPath();
+    ctx.arc(...hs.rotate, 9, 0, 2 * Math.PI);
+    ctx.fill(); ctx.stroke();
+    ctx.beginPath();
+    ctx.arc(...hs.rotate, 3, 0, 2 * Math.PI);
+    ctx.fillStyle = COLORS.selected;
+    ctx.fill();
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(hs.scale[0] - 8, hs.scale[1] - 8, 16, 16);
+    ctx.strokeRect(hs.scale[0] - 8, hs.scale[1] - 8, 16, 16);
+    ctx.beginPath();
+    ctx.arc(...hs.pivot, 8, 0, 2 * Math.PI);
+    ctx.fill(); ctx.stroke();
+    ctx.beginPath();
+    ctx.moveTo(hs.pivot[0] - 12, hs.pivot[1]); ctx.lineTo(hs.pivot[0] + 12, hs.pivot[1]);
+    ctx.moveTo(hs.pivot[0], hs.pivot[1] - 12); ctx.lineTo(hs.pivot[0], hs.pivot[1] + 12);
+    ctx.stroke();
+    ctx.restore();
+    const at = (p) => `${p[0].toFixed(1)},${p[1].toFixed(1)}`;
+    this.canvas.dataset.handles = JSON.stringify({ pivot: at(hs.pivot), rotate: at(hs.rotate), scale: at(hs.scale) });
+  }
+
   zoom(factor, sx = this.canvas.clientWidth / 2, sy = this.canvas.clientHeight / 2) {
     const [wx, wy] = this.toWorld(sx, sy);
     this.scale = Math.max(Math.min(this.scale * factor, 5000), 0.2);
@@ -190,6 +304,34 @@ export class Plan {
     });
   }
 
+  /** A lamp marker (filled by its severity's colour, ringed), drawn once per colour and
+   * radius (to half a pixel) at the device's pixel ratio, then stamped. */
+  #marker(sev, radius) {
+    const dpr = window.devicePixelRatio || 1;
+    const r = Math.round(radius * 2) / 2;
+    const key = `${sev}|${r}|${dpr}`;
+    let m = this.markers.get(key);
+    if (m) return m;
+    if (this.markers.size >= 64) this.markers.clear(); // zooming through many sizes
+    const size = 2 * r + 4; // CSS pixels: room for the 1.5 px ring
+    const px = Math.ceil(size * dpr);
+    const off = new OffscreenCanvas(px, px);
+    const g = off.getContext("2d");
+    g.scale(px / size, px / size);
+    g.beginPath();
+    g.arc(size / 2, size / 2, r, 0, 2 * Math.PI);
+    g.fillStyle = COLORS[sev] || COLORS.ok;
+    g.fill();
+    g.lineWidth = 1.5;
+    g.strokeStyle = "#111";
+    g.stroke();
+    // An ImageBitmap: a ready image each stamp copies (an OffscreenCanvas would be
+    // snapshotted again and again).
+    m = { bitmap: off.transferToImageBitmap(), half: size / 2, size };
+    this.markers.set(key, m);
+    return m;
+  }
+
   #radius(l) {
     return Math.min(Math.max(((l.diameter_m || 0.15) * this.scale) / 2, 5), 40);
   }
@@ -222,6 +364,7 @@ export class Plan {
     }
     this.#lampsLayer(w, hgt);
     for (const f of this.fixes) this.#fix(f);
+    this.#handlesLayer();
     this.#scaleBar(hgt);
     this.#north(w);
     // The view, for tests and for anyone checking where something was drawn.
@@ -279,19 +422,15 @@ export class Plan {
       if (!bySeverity.has(key)) bySeverity.set(key, []);
       bySeverity.get(key).push(l);
     }
-    ctx.lineWidth = 1.5;
-    ctx.strokeStyle = "#111";
+    // Each marker is a stamp of one small bitmap per colour and size: the canvas records
+    // its ops and rasterises them when the frame is made, and thousands of antialiased
+    // filled and stroked circles cost that step far more than as many bitmap copies.
     for (const [sev, lamps] of bySeverity) {
-      ctx.fillStyle = COLORS[sev] || COLORS.ok;
-      ctx.beginPath();
       for (const l of lamps) {
         const [x, y] = this.toScreen(l.position.x, l.position.y);
-        const r = this.#radius(l);
-        ctx.moveTo(x + r, y);
-        ctx.arc(x, y, r, 0, 2 * Math.PI);
+        const m = this.#marker(sev, this.#radius(l));
+        ctx.drawImage(m.bitmap, x - m.half, y - m.half, m.size, m.size);
       }
-      ctx.fill();
-      ctx.stroke();
     }
     if (labels) {
       ctx.fillStyle = COLORS.text;
@@ -425,7 +564,11 @@ export class Plan {
       const moving = this.moveMode && lamp && lamp.lamp_id === this.selected && this.onMove;
       drag = { x: ev.offsetX, y: ev.offsetY, lamp: moving ? lamp : null, moved: false,
         start: moving ? { ...lamp.position } : null, hitLamp: lamp };
-      if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
+      const handle = this.pointers.size === 1 ? this.#handleAt(ev.offsetX, ev.offsetY) : null;
+      if (handle) {
+        drag.handle = { name: handle, from: this.toWorld(ev.offsetX, ev.offsetY), pivot: this.imagePivot(),
+          matrix: this.floorPlan.matrix.map((row) => [...row]) };
+      } else if (this.imageMode && this.floorPlan && this.onImageDrop && this.pointers.size === 1) {
         drag.image = { from: this.toWorld(ev.offsetX, ev.offsetY),
           matrix: this.floorPlan.matrix.map((row) => [...row]) };
       }
@@ -440,7 +583,9 @@ export class Plan {
         const dx = ev.offsetX - prev[0];
         const dy = ev.offsetY - prev[1];
         if (Math.hypot(ev.offsetX - drag.x, ev.offsetY - drag.y) > 4) drag.moved = true;
-        if (drag.image) {
+        if (drag.handle) {
+          this.#followHandle(drag.handle, ev);
+        } else if (drag.image) {
           this.#shiftImage(drag.image, ...this.#imageShift(drag.image, ev));
         } else if (drag.lamp) {
           const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
@@ -457,7 +602,11 @@ export class Plan {
     const end = (ev) => {
       this.pointers.delete(ev.pointerId);
       if (!drag) return;
-      if (drag.image) {
+      if (drag.handle) {
+        const { name, pivot, matrix } = drag.handle;
+        if (drag.moved && name !== "pivot") this.onImageTransform(...this.#handleTurn(drag.handle, ev), pivot);
+        else if (name !== "pivot") { this.floorPlan = { ...this.floorPlan, matrix }; this.draw(); }
+      } else if (drag.image) {
         if (drag.moved) this.onImageDrop(...this.#imageShift(drag.image, ev));
       } else if (drag.lamp && drag.moved) {
         this.onMove(drag.lamp, drag.start);
@@ -488,6 +637,15 @@ export class Plan {
         this.nudgeImage(...nudge[ev.key]);
         return;
       }
+      // Image mode: [ and ] turn the image 1° (Shift: 0.1°) about the pivot, counter-clockwise
+      // and clockwise; , and . scale it by 1 % down and up (Shift: < and >, 0.1 %).
+      const turn = { "[": [1, 1], "]": [-1, 1], "{": [0.1, 1], "}": [-0.1, 1],
+        ",": [0, 1 / 1.01], ".": [0, 1.01], "<": [0, 1 / 1.001], ">": [0, 1.001] }[ev.key];
+      if (this.imageMode && turn && this.floorPlan && this.onImageTransform) {
+        ev.preventDefault();
+        this.turnImage((turn[0] * Math.PI) / 180, turn[1]);
+        return;
+      }
       const act = acts[ev.key];
       if (act) { ev.preventDefault(); act(); }
     });
@@ -503,6 +661,40 @@ export class Plan {
     const [r0, r1] = image.matrix;
     this.floorPlan = { ...this.floorPlan, matrix: [[r0[0], r0[1], r0[2] + dx], [r1[0], r1[1], r1[2] + dy]] };
     this.draw();
+  }
+
+  /** The turn (radians, counter-clockwise) and scale factor a handle dragged to `ev` asks
+   * for: the rotate handle turns only, the scale handle scales only, both about the pivot. */
+  #handleTurn(handle, ev) {
+    const [px, py] = handle.pivot;
+    const [x0, y0] = [handle.from[0] - px, handle.from[1] - py];
+    const [wx, wy] = this.toWorld(ev.offsetX, ev.offsetY);
+    const [x1, y1] = [wx - px, wy - py];
+    if (handle.name === "rotate") return [Math.atan2(y1, x1) - Math.atan2(y0, x0), 1];
+    const r0 = Math.hypot(x0, y0);
+    // Never through the pivot or beyond it: the image would flip or vanish.
+    return [0, r0 > 0 ? Math.max(Math.hypot(x1, y1) / r0, 0.05) : 1];
+  }
+
+  #followHandle(handle, ev) {
+    if (handle.name === "pivot") {
+      this.pivot = this.toWorld(ev.offsetX, ev.offsetY);
+      this.draw();
+      return;
+    }
+    const [angle, factor] = this.#handleTurn(handle, ev);
+    this.floorPlan = { ...this.floorPlan, matrix: turnMatrix(handle.matrix, angle, factor, handle.pivot) };
+    this.draw();
+  }
+
+  /** Turn the image `angle` radians counter-clockwise and scale it by `factor` about the
+   * pivot (from the keyboard or the floor-plan panel's buttons) and hand it on to be stored. */
+  turnImage(angle, factor) {
+    if (!this.floorPlan || !this.onImageTransform) return;
+    const pivot = this.imagePivot();
+    this.floorPlan = { ...this.floorPlan, matrix: turnMatrix(this.floorPlan.matrix, angle, factor, pivot) };
+    this.draw();
+    this.onImageTransform(angle, factor, pivot);
   }
 
   /** Move the floor-plan image by (dx, dy) metres from the keyboard (image mode, Shift+arrow). */
