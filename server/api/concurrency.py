@@ -219,12 +219,14 @@ class CpuPools:
 
 def cpu_slot(request: Request) -> AbstractContextManager[None]:
     """A slot of the pool the request's route declares (``RoutePolicy.cpu_pool``), for an
-    endpoint that holds it itself (``cpu_held_by="endpoint"``) once its upload is read."""
+    endpoint that holds it itself (``cpu_held_by="endpoint"``) once its upload is read; queued
+    as long as :func:`slot_wait_s` allows, as :func:`pool_slot` is (a frame or a calibration
+    takes far longer than the pools' own wait)."""
     name = policy_of_request(request).cpu_pool
     if name is None:
         raise TypeError(f"{request.url.path}: its route policy declares no CPU pool")
     pools: CpuPools = request.app.state.cpu_pools
-    return pools.slot(name)
+    return pools.slot(name, slot_wait_s(pools, request.state))
 
 
 ADMISSION = "onelamp_admission"
