@@ -2077,7 +2077,7 @@ paths:
       description: 'JSON features, or multipart ``image`` + ``meta``: the frame pipeline then measures
         the
 
-        lamp''s centre and beacon (server/services/reference_frames.py).'
+        lamp''s centre and beacon (server/calibrations/reference_frames.py).'
       operationId: addReference
       security:
       - APIKeyHeader: []

@@ -20,19 +20,11 @@ from server.api.idempotency import IdempotencyMiddleware
 from server.api.limits import BodyLimitMiddleware
 from server.api.policy import RoutePolicies
 from server.api.problem_types import install_problem_pages
-from server.api.routes import (
-    audit,
-    calibrations,
-    camera_calibration,
-    frames,
-    health,
-    locate,
-    row_time,
-    survey,
-)
+from server.api.routes import audit, frames, health, locate, survey
 from server.api.routing import KeyFirstRoute
 from server.api.slow_clients import BodyDeadline
 from server.buildings import endpoints as buildings
+from server.calibrations import endpoints as calibrations
 from server.cameras import endpoints as cameras
 from server.console import router as console_router
 from server.db.session import make_engine, make_session_factory
@@ -192,9 +184,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     for router in (buildings.router, buildings.lamps_router):
         app.include_router(router)
-    for module in (cameras, calibrations, keys, audit, locate, frames):
+    for module in (cameras, calibrations, keys, audit, locate, frames, survey):
         app.include_router(module.router)
-    for module in (survey, camera_calibration, row_time, tracks, floorplans, reports):
+    # The camera calibrations (intrinsics, row time) sit under /v1/cameras after the survey's.
+    app.include_router(calibrations.cameras_router)
+    for module in (tracks, floorplans, reports):
         app.include_router(module.router)
     for router in operations.routers(settings):
         app.include_router(router)

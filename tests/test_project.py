@@ -84,7 +84,7 @@ def test_positioning_and_vision_import_no_web_or_database() -> None:
 
 
 # Domain packages laid out as endpoints / service / domain / schemas (docs/architecture.md#layers).
-DOMAIN_PACKAGES = ("buildings", "cameras", "keys", "reports")
+DOMAIN_PACKAGES = ("buildings", "cameras", "keys", "reports", "calibrations")
 
 
 @pytest.mark.parametrize("package", DOMAIN_PACKAGES)

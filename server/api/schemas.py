@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from datetime import UTC, datetime
+from datetime import UTC
 from typing import Annotated, Any, Generic, Literal, TypeVar
 
 from pydantic import (
@@ -190,60 +190,6 @@ class CameraFields(Request):
 
 class InlineCamera(CameraFields):
     camera_id: Slug | None = None
-
-
-# --------------------------------------------------------------------------- calibration
-
-
-class ReferenceFeatures(Request):
-    receiver_position: Point3
-    center_px: PixelPair
-    beacon_px: PixelPair
-
-
-class ReferenceById(Request):
-    reference_id: Annotated[str, StringConstraints(min_length=1, max_length=40)]
-
-
-class ReferenceCreate(ReferenceFeatures):
-    camera_id: Slug
-    rotated_from: Annotated[str, StringConstraints(min_length=1, max_length=40)] | None = None
-
-
-class ReferenceOut(Response):
-    reference_id: str
-    building_id: str
-    lamp_id: str
-    camera_id: str
-    receiver_position: dict[str, float]
-    center_px: list[float]
-    beacon_px: list[float]
-    rotated_from: str | None
-    created_at: datetime
-
-
-class CalibrationCreate(Request):
-    building_id: Slug
-    lamp_id: Slug
-    camera_id: Slug
-    references: Annotated[
-        list[ReferenceFeatures | ReferenceById], Field(min_length=3, max_length=3)
-    ]
-
-
-class CalibrationOut(Response):
-    calibration_id: str
-    building_id: str
-    lamp_id: str
-    camera_id: str
-    optical_center_px: list[float]
-    k: list[float]
-    b: list[float]
-    vertical_distance_m: float
-    residuals: dict[str, Any]
-    principal_point_offset_px: list[float]
-    effective_focal_px: float
-    created_at: datetime
 
 
 # --------------------------------------------------------------------------- locate

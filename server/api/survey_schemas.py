@@ -1,8 +1,9 @@
-"""Request and response bodies of the calibration and survey workflows.
+"""Request and response bodies of the survey workflows.
 
-Georeference, RSS model fitting, survey checks, lamp export and camera intrinsics from a
-checkerboard. Same rules as :mod:`server.api.schemas`: requests forbid unknown fields and
-non-finite numbers, every number has a physical range, every list a bound.
+Georeference, RSS model fitting, survey checks and lamp export (the camera calibrations' bodies
+are ``server/calibrations/schemas.py``). Same rules as :mod:`server.api.schemas`: requests
+forbid unknown fields and non-finite numbers, every number has a physical range, every list a
+bound.
 """
 
 from __future__ import annotations
@@ -265,87 +266,3 @@ class SurveyCheckOut(BaseModel):
     counts: dict[str, int]
     issues: list[SurveyIssue]
     algorithms: list[LampAlgorithms]
-
-
-# --------------------------------------------------------------------------- intrinsics
-
-ArucoDictionary = Literal[
-    "DICT_4X4_50",
-    "DICT_4X4_100",
-    "DICT_4X4_250",
-    "DICT_5X5_50",
-    "DICT_5X5_100",
-    "DICT_5X5_250",
-    "DICT_6X6_50",
-    "DICT_6X6_100",
-    "DICT_6X6_250",
-    "DICT_ARUCO_ORIGINAL",
-]
-
-
-class IntrinsicsMeta(Request):
-    """The ``meta`` part of an intrinsics calibration upload.
-
-    ``columns`` x ``rows`` are the chessboard's *inner corners*, or the ChArUco board's
-    *squares*. The requirements (``min_*``, ``max_rms_px``) may be tightened or, within
-    bounds, relaxed.
-    """
-
-    pattern: Literal["chessboard", "charuco"] = "chessboard"
-    columns: Annotated[int, Field(ge=3, le=50)]
-    rows: Annotated[int, Field(ge=3, le=50)]
-    square_size_m: Annotated[float, Field(gt=0, le=1)]
-    marker_size_m: Annotated[float, Field(gt=0, le=1)] | None = None
-    dictionary: ArucoDictionary = "DICT_5X5_100"
-    distortion_coefficients: Literal[0, 4, 5, 8] = 5
-    fix_aspect_ratio: bool = False
-    min_views: Annotated[int, Field(ge=3, le=100)] = 5
-    min_coverage: Annotated[float, Field(ge=0.05, le=1)] = 0.3
-    min_tilt_deg: Annotated[float, Field(ge=5, le=80)] = 15.0
-    min_tilt_direction_spread_deg: Annotated[float, Field(ge=0, le=90)] = 30.0
-    max_rms_px: Annotated[float, Field(gt=0, le=100)] = 2.0
-    apply: bool = True
-
-    @model_validator(mode="after")
-    def _board(self) -> IntrinsicsMeta:
-        if self.pattern == "charuco":
-            if self.marker_size_m is None:
-                raise ValueError("a ChArUco board needs marker_size_m")
-            if self.marker_size_m >= self.square_size_m:
-                raise ValueError("marker_size_m must be smaller than square_size_m")
-        elif self.marker_size_m is not None:
-            raise ValueError("marker_size_m belongs to ChArUco boards")
-        return self
-
-
-class CalibrationView(BaseModel):
-    index: int
-    filename: str | None = None
-    found: bool
-    corners: int = 0
-    rms_px: float | None = None
-    tilt_deg: float | None = None
-    tilt_direction_deg: float | None = None
-    reason: str | None = None
-
-
-class IntrinsicsOut(BaseModel):
-    camera_id: str
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    distortion: list[float]
-    reprojection_error_px: float
-    stddev_px: dict[str, float]
-    views_used: int
-    views: list[CalibrationView]
-    coverage: float
-    max_tilt_deg: float
-    tilt_direction_spread_deg: float
-    previous: dict[str, Any]
-    applied: bool
-    version: int
-    calibrated_at: datetime

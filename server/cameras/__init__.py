@@ -4,5 +4,5 @@
 returns rows), ``schemas`` (pydantic bodies), ``domain`` (the domain values and the one mapping
 from a profile to the positioning model). The SQL is in ``server/db/repositories.py`` (the
 project keeps all SQL under ``server/db``). Calibrating a profile (checkerboard intrinsics,
-row time) is ``server/api/routes/camera_calibration.py`` and ``row_time.py``.
+row time) is the ``server/calibrations`` package.
 """

@@ -9,15 +9,16 @@ from __future__ import annotations
 import numpy as np
 from sqlalchemy.orm import Session
 
-from server.api import schemas
 from server.buildings import service as buildings
 from server.buildings.domain import LampSpec
+from server.calibrations import service as calibrations
+from server.calibrations.domain import CalibrationRequest
 from server.cameras import service as cameras
 from server.cameras.domain import CameraSpec, camera_intrinsics
 from server.db.repositories import BuildingRepository, CameraRepository
 from server.positioning.projection import project_point
 from server.positioning.rotations import R_from_euler_deg
-from server.services import calibration
+from server.positioning.types import ChenReference
 
 DEMO_BUILDING = "demo"
 DEMO_CAMERA = "demo-phone"
@@ -81,22 +82,18 @@ LAMPS = {
 }
 
 
-def _reference(lamp: LampSpec, receiver: np.ndarray, yaw_deg: float) -> dict:
+def _reference(lamp: LampSpec, receiver: np.ndarray, yaw_deg: float) -> ChenReference:
     """Features of the ITF lamp and its beacon seen from a level camera at ``receiver``."""
     intr = camera_intrinsics(**CAMERA.columns())
     R = R_from_euler_deg(yaw_deg, 0.0, 0.0)
     centre = np.array([lamp.x, lamp.y, lamp.z])
     assert lamp.beacon_dx is not None and lamp.beacon_dy is not None
     beacon = centre + np.array([lamp.beacon_dx, lamp.beacon_dy, 0.0])
-    return {
-        "receiver_position": {
-            "x": float(receiver[0]),
-            "y": float(receiver[1]),
-            "z": float(receiver[2]),
-        },
-        "center_px": [float(v) for v in project_point(centre, receiver, R, intr)],
-        "beacon_px": [float(v) for v in project_point(beacon, receiver, R, intr)],
-    }
+    return ChenReference(
+        receiver_position=np.array([float(c) for c in receiver]),
+        center_px=np.array([float(v) for v in project_point(centre, receiver, R, intr)]),
+        beacon_px=np.array([float(v) for v in project_point(beacon, receiver, R, intr)]),
+    )
 
 
 def seed_demo(session: Session) -> bool:
@@ -115,15 +112,7 @@ def seed_demo(session: Session) -> bool:
         _reference(itf, np.array([0.8, 0.7, 0.0]), 0.0),
         _reference(itf, np.array([0.8, 0.7, 0.0]), 90.0),
     ]
-    calibration.calibrate(
-        session,
-        schemas.CalibrationCreate.model_validate(
-            {
-                "building_id": DEMO_BUILDING,
-                "lamp_id": ITF_LAMP,
-                "camera_id": DEMO_CAMERA,
-                "references": refs,
-            }
-        ),
+    calibrations.calibrate(
+        session, CalibrationRequest(DEMO_BUILDING, ITF_LAMP, DEMO_CAMERA, tuple(refs))
     )
     return True

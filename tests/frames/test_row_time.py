@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from client.sim.dataset import simulate
-from server.services.intrinsics import CalibrationRejected
-from server.services.row_time import (
+from server.calibrations.domain import CalibrationRejected
+from server.calibrations.row_time import (
     LampReading,
     estimate_row_time,
     measure_frame,

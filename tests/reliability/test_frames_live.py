@@ -163,13 +163,13 @@ def test_scan_bombs_over_http_cost_little_cpu_and_a_frame_beside_them_is_served(
 
 CALIBRATIONS = {
     "intrinsics": (
-        "server.api.routes.camera_calibration",
-        "server.services.intrinsics.detect_board",
+        "server.calibrations.endpoints",
+        "server.calibrations.intrinsics.detect_board",
         {"pattern": "chessboard", "columns": 9, "rows": 6, "square_size_m": 0.025, "apply": False},
     ),
     "row-time": (
-        "server.api.routes.row_time",
-        "server.services.row_time.measure_frame",
+        "server.calibrations.endpoints",
+        "server.calibrations.row_time.measure_frame",
         {"frequencies_hz": [2000.0], "apply": False},
     ),
 }
@@ -289,7 +289,7 @@ def test_a_reference_from_a_frame_whose_client_left_gets_no_further_work(
     there = 1 if gone_at == "before-vision" else 3  # before-decode [, before-vision, region]
     answers = iter([True] * there + [False] * 50)
     monkeypatch.setattr(
-        "server.api.routes.calibrations.client_present", lambda request: lambda: next(answers)
+        "server.calibrations.endpoints.client_present", lambda request: lambda: next(answers)
     )
     monkeypatch.setattr("server.services.abandon.CHECK_EVERY_S", 0.0)
     measured: list[int] = []

@@ -8,7 +8,7 @@ the one whose decoded signal is this lamp's (ITF code, or PWM frequency and duty
 identification tolerances); failing that, the single lamp in view when its signal could not
 be read. Its outline centre and its beacon become the reference's ``center_px`` and
 ``beacon_px``, stored exactly as the JSON form stores them
-(:func:`server.services.calibration.add_reference`). A frame in which the lamp, or its beacon,
+(:func:`server.calibrations.service.add_reference`). A frame in which the lamp, or its beacon,
 is not found is refused with ``422 undecodable-frame`` saying which. A client that leaves
 gets no further work, as on the frame route (:mod:`server.services.abandon`).
 """
@@ -20,8 +20,8 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from server.api import schemas
-from server.api.frame_calibration_schemas import ReferenceFrameMeta
+from server.calibrations import service
+from server.calibrations.domain import FrameReference
 from server.cameras import service as cameras
 from server.db.models import Building, CameraProfile, Lamp, ReferenceObservation
 from server.db.repositories import LampRepository
@@ -32,7 +32,6 @@ from server.errors import (
     UnsupportedMediaType,
     ValidationFailed,
 )
-from server.services import calibration
 from server.services.abandon import ClientPresent, abandon_if_gone, always_present, during
 from server.settings import Settings
 from server.vision import (
@@ -131,7 +130,7 @@ def add_reference_from_frame(
     settings: Settings,
     building: Building,
     lamp: Lamp,
-    meta: ReferenceFrameMeta,
+    meta: FrameReference,
     image: bytes,
     *,
     client_present: ClientPresent = always_present,
@@ -202,11 +201,8 @@ def add_reference_from_frame(
             lamp_id=lamp.lamp_id,
             center_px=[float(found.center_px[0]), float(found.center_px[1])],
         )
-    body = schemas.ReferenceCreate(
-        camera_id=meta.camera_id,
-        receiver_position=meta.receiver_position,
-        center_px=[float(found.center_px[0]), float(found.center_px[1])],
-        beacon_px=[float(found.beacon_px[0]), float(found.beacon_px[1])],
-        rotated_from=meta.rotated_from,
+    spec = meta.measured(
+        (float(found.center_px[0]), float(found.center_px[1])),
+        (float(found.beacon_px[0]), float(found.beacon_px[1])),
     )
-    return calibration.add_reference(session, building, lamp, body)
+    return service.add_reference(session, building, lamp, spec)

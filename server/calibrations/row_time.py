@@ -42,6 +42,7 @@ and dropped before the next, so memory holds one frame at a time.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -51,14 +52,19 @@ from typing import Any, BinaryIO
 import numpy as np
 from sqlalchemy.orm import Session
 
-from server.api.frame_calibration_schemas import RowTimeMeta
 from server.buildings import service as buildings
+from server.calibrations.domain import (
+    CalibrationRejected,
+    RowTimeFrame,
+    RowTimeLamp,
+    RowTimeRequest,
+    RowTimeResult,
+)
 from server.db.base import utcnow
 from server.db.models import CameraProfile
 from server.db.repositories import LampRepository
 from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.services.abandon import ClientPresent, abandon_if_gone, always_present
-from server.services.intrinsics import CalibrationRejected
 from server.settings import Settings
 from server.vision import (
     ImageError,
@@ -121,21 +127,22 @@ class LampReading:
             return None
         return self.period_rows * self.periods
 
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "frame": self.frame,
-            "center_px": [float(self.center_px[0]), float(self.center_px[1])],
-            "decode_score": round(float(self.decode_score), 4),
-            "measured_frequency_hz": self.frequency_hz,
-            "registered_frequency_hz": self.registered_hz,
-            "ratio": self.ratio,
-            "row_time_s": self.row_time_s,
-            "periods": self.periods,
-            "span_rows": self.span_rows,
-            "weight": self.weight,
-            "used": self.used,
-            "reason": self.reason,
-        }
+    def report(self) -> RowTimeLamp:
+        """The reading as answered (the decode score to 4 places)."""
+        return RowTimeLamp(
+            frame=self.frame,
+            center_px=[float(self.center_px[0]), float(self.center_px[1])],
+            decode_score=round(float(self.decode_score), 4),
+            measured_frequency_hz=self.frequency_hz,
+            registered_frequency_hz=self.registered_hz,
+            ratio=self.ratio,
+            row_time_s=self.row_time_s,
+            periods=self.periods,
+            span_rows=self.span_rows,
+            weight=self.weight,
+            used=self.used,
+            reason=self.reason,
+        )
 
 
 @dataclass(frozen=True)
@@ -298,13 +305,15 @@ def _decode(
         ) from None
 
 
-def _registered(session: Session, meta: RowTimeMeta) -> tuple[list[float], list[dict[str, Any]]]:
+def _registered(
+    session: Session, request: RowTimeRequest
+) -> tuple[list[float], list[dict[str, Any]]]:
     """The known frequencies and the ``expected`` signals for the pipeline."""
-    if meta.frequencies_hz is not None:
-        freqs = sorted(set(meta.frequencies_hz))
+    if request.frequencies_hz is not None:
+        freqs = sorted(set(request.frequencies_hz))
         return freqs, [{"scheme": "pwm", "frequency_hz": f, "duty": 0.5} for f in freqs]
-    assert meta.building_id is not None
-    building = buildings.get_building(session, meta.building_id)
+    assert request.building_id is not None
+    building = buildings.get_building(session, request.building_id)
     signals: dict[float, dict[str, Any]] = {}
     for lamp in LampRepository(session).all_for_building(building.id):
         if lamp.modulation_scheme == "pwm" and lamp.pwm_frequency_hz:
@@ -313,7 +322,7 @@ def _registered(session: Session, meta: RowTimeMeta) -> tuple[list[float], list[
             signals.setdefault(f, {"scheme": "pwm", "frequency_hz": f, "duty": duty})
     if not signals:
         raise ValidationFailed(
-            f"Building '{meta.building_id}' has no PWM lamps: their registered frequencies are "
+            f"Building '{request.building_id}' has no PWM lamps: their registered frequencies are "
             "what the row time is measured against (or give frequencies_hz).",
             errors=[
                 {
@@ -390,49 +399,41 @@ def _reasons(readings: Sequence[LampReading], max_error: float) -> list[str]:
     return out or ["no lamp could be used"]
 
 
-def calibrate_row_time(
-    session: Session,
+def _initial_row_time(cam: CameraProfile, request: RowTimeRequest) -> float:
+    """The nominal row time the frames are decoded at: the request's, else the profile's."""
+    initial = (
+        request.initial_row_time_s if request.initial_row_time_s is not None else cam.row_time_s
+    )
+    if initial is None:
+        why = "has no row_time_s"
+    elif not 1e-8 <= initial <= 0.01:
+        why = f"has row_time_s {initial:g} s, outside 1e-8..0.01 s"
+    else:
+        return initial
+    raise ValidationFailed(
+        f"Camera '{cam.camera_id}' {why}: give initial_row_time_s, the nominal row time the "
+        "frames are decoded at.",
+        errors=[
+            {
+                "loc": ["body", "meta", "initial_row_time_s"],
+                "msg": "required",
+                "type": "missing",
+            }
+        ],
+    )
+
+
+def _measure_all(
     settings: Settings,
     cam: CameraProfile,
-    meta: RowTimeMeta,
     images: Sequence[tuple[str | None, BinaryIO]],
-    *,
-    client_present: ClientPresent = always_present,
-) -> dict[str, Any]:
-    """Estimate ``cam``'s row time from ``(filename, file)`` uploads, read one at a time; store
-    it unless ``meta.apply`` is false. A client that has left (``client_present``,
-    :mod:`server.services.abandon`) gets no further image read."""
-    initial = meta.initial_row_time_s if meta.initial_row_time_s is not None else cam.row_time_s
-    if initial is None:
-        raise ValidationFailed(
-            f"Camera '{cam.camera_id}' has no row_time_s: give initial_row_time_s, the nominal "
-            "row time the frames are decoded at.",
-            errors=[
-                {
-                    "loc": ["body", "meta", "initial_row_time_s"],
-                    "msg": "required",
-                    "type": "missing",
-                }
-            ],
-        )
-    if not 1e-8 <= initial <= 0.01:
-        raise ValidationFailed(
-            f"Camera '{cam.camera_id}' has row_time_s {initial:g} s, outside 1e-8..0.01 s: give "
-            "initial_row_time_s, the nominal row time the frames are decoded at.",
-            errors=[
-                {
-                    "loc": ["body", "meta", "initial_row_time_s"],
-                    "msg": "required",
-                    "type": "missing",
-                }
-            ],
-        )
-    freqs, signals = _registered(session, meta)
-    max_error = search_range(freqs, meta.max_error)
-    expected = _expected(signals, freqs, max_error)
-
+    initial: float,
+    expected: list[dict[str, Any]],
+    client_present: ClientPresent,
+) -> tuple[list[LampReading], list[RowTimeFrame]]:
+    """Every upload's lamps at the nominal row time, read, decoded and dropped one at a time."""
     readings: list[LampReading] = []
-    frames: list[dict[str, Any]] = []
+    frames: list[RowTimeFrame] = []
     for i, (filename, file) in enumerate(images):
         abandon_if_gone(client_present, "row-time", "before-image")
         data = file.read(settings.max_image_bytes + 1)
@@ -445,57 +446,83 @@ def calibrate_row_time(
         del grey
         readings.extend(mine)
         frames.append(
-            {
-                "index": i,
-                "filename": filename,
-                "width": w,
-                "height": h,
-                "turned": turned,
-                "lamps_found": len(mine),
-                "lamps_decoded": sum(r.frequency_hz is not None for r in mine),
-            }
+            RowTimeFrame(
+                index=i,
+                filename=filename,
+                width=w,
+                height=h,
+                turned=turned,
+                lamps_found=len(mine),
+                lamps_decoded=sum(r.frequency_hz is not None for r in mine),
+            )
         )
+    return readings, frames
 
-    est = estimate_row_time(readings, freqs, initial, max_error, meta.outlier_tolerance)
-    lamps = [r.as_dict() for r in readings]
+
+def _count_used(frames: Sequence[RowTimeFrame], readings: Sequence[LampReading]) -> None:
+    """Each frame's lamps used by the estimate, and their median ratio."""
     for fr in frames:
-        used = [r for r in readings if r.frame == fr["index"] and r.used]
-        fr["lamps_used"] = len(used)
-        fr["median_ratio"] = _median([r.ratio for r in used]) if used else None  # type: ignore[misc]
+        used = [r.ratio for r in readings if r.frame == fr.index and r.used]
+        fr.lamps_used = len(used)
+        fr.median_ratio = _median(used) if used else None  # type: ignore[arg-type]
+
+
+def calibrate_row_time(
+    session: Session,
+    settings: Settings,
+    cam: CameraProfile,
+    request: RowTimeRequest,
+    images: Sequence[tuple[str | None, BinaryIO]],
+    *,
+    client_present: ClientPresent = always_present,
+) -> RowTimeResult:
+    """Estimate ``cam``'s row time from ``(filename, file)`` uploads, read one at a time; store
+    it unless ``request.apply`` is false. A client that has left (``client_present``,
+    :mod:`server.services.abandon`) gets no further image read."""
+    initial = _initial_row_time(cam, request)
+    freqs, signals = _registered(session, request)
+    max_error = search_range(freqs, request.max_error)
+    expected = _expected(signals, freqs, max_error)
+    readings, frames = _measure_all(settings, cam, images, initial, expected, client_present)
+    est = estimate_row_time(readings, freqs, initial, max_error, request.outlier_tolerance)
+    _count_used(frames, readings)
+    lamps = [r.report() for r in readings]
     if est is None:
         reasons = _reasons(readings, max_error)
         raise CalibrationRejected(
             "No lamp could measure the row time: " + "; ".join(reasons) + ".",
             reasons=reasons,
-            lamps=lamps,
-            frames=frames,
+            lamps=[dataclasses.asdict(r) for r in lamps],
+            frames=[dataclasses.asdict(fr) for fr in frames],
             frequencies_hz=freqs,
         )
     if not (math.isfinite(est.row_time_s) and math.isfinite(est.standard_error_s)):
         raise CalibrationRejected(
-            "The lamps gave no finite row time.", reasons=["not-finite"], frames=frames
+            "The lamps gave no finite row time.",
+            reasons=["not-finite"],
+            frames=[dataclasses.asdict(fr) for fr in frames],
         )
     previous = {"row_time_s": cam.row_time_s}
-    if meta.apply:
+    if request.apply:
         cam.row_time_s = est.row_time_s
         session.flush()
-    return {
-        "camera_id": cam.camera_id,
-        "row_time_s": est.row_time_s,
-        "standard_error_s": est.standard_error_s,
-        "relative_standard_error": est.standard_error_s / est.row_time_s,
-        "spread_standard_error_s": est.spread_standard_error_s,
-        "resolution_floor_s": est.resolution_floor_s,
-        "initial_row_time_s": initial,
-        "relative_change": est.row_time_s / initial - 1.0,
-        "frequencies_hz": freqs,
-        "max_error": max_error,
-        "lamps_used": est.lamps_used,
-        "frames_used": sum(1 for fr in frames if fr["lamps_used"]),
-        "lamps": lamps,
-        "frames": frames,
-        "previous": previous,
-        "applied": meta.apply,
-        "version": cam.version,
-        "calibrated_at": utcnow(),
-    }
+    return RowTimeResult(
+        camera_id=cam.camera_id,
+        row_time_s=est.row_time_s,
+        standard_error_s=est.standard_error_s,
+        relative_standard_error=est.standard_error_s / est.row_time_s,
+        spread_standard_error_s=est.spread_standard_error_s,
+        resolution_floor_s=est.resolution_floor_s,
+        initial_row_time_s=initial,
+        relative_change=est.row_time_s / initial - 1.0,
+        frequencies_hz=freqs,
+        max_error=max_error,
+        lamps_used=est.lamps_used,
+        frames_used=sum(1 for fr in frames if fr.lamps_used),
+        lamps=lamps,
+        frames=frames,
+        previous=previous,
+        applied=request.apply,
+        version=cam.version,
+        calibrated_at=utcnow(),
+    )

@@ -11,29 +11,28 @@ profile's version, unless ``apply`` is false.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any, BinaryIO
 
 from sqlalchemy.orm import Session
 
-from server.api import survey_schemas as ss
+from server.calibrations.domain import (
+    BoardView,
+    CalibrationRejected,
+    IntrinsicsCalibration,
+    IntrinsicsRequest,
+)
 from server.db.base import utcnow
 from server.db.models import CameraProfile
-from server.errors import OneLampError, PayloadTooLarge, UnsupportedMediaType, ValidationFailed
+from server.errors import PayloadTooLarge, UnsupportedMediaType, ValidationFailed
 from server.services.abandon import ClientPresent, abandon_if_gone, always_present
 from server.settings import Settings
 from server.vision.decode import decode_grey
 from server.vision.errors import ImageError
-from server.vision.intrinsics import (
-    BoardSpec,
-    Requirements,
-    calibrate_from_detections,
-    detect_board,
-)
+from server.vision.intrinsics import calibrate_from_detections, detect_board
 
-
-class CalibrationRejected(OneLampError):
-    status, slug, title = 422, "calibration-rejected", "The views cannot calibrate the camera"
+__all__ = ["calibrate_camera"]
 
 
 def _decode(
@@ -79,25 +78,14 @@ def _sentence(text: str) -> str:
     return text[:1].upper() + text[1:] + "."
 
 
-def calibrate_camera(
-    session: Session,
+def _detect_all(
     settings: Settings,
     cam: CameraProfile,
-    meta: ss.IntrinsicsMeta,
+    request: IntrinsicsRequest,
     images: Sequence[tuple[str | None, BinaryIO]],
-    *,
-    client_present: ClientPresent = always_present,
-) -> dict[str, Any]:
-    """Calibrate ``cam`` from ``(filename, file)`` uploads, read one at a time; a client that
-    has left (``client_present``, :mod:`server.services.abandon`) gets no further image read."""
-    spec = BoardSpec(
-        pattern=meta.pattern,
-        columns=meta.columns,
-        rows=meta.rows,
-        square_size_m=meta.square_size_m,
-        marker_size_m=meta.marker_size_m,
-        dictionary=meta.dictionary,
-    )
+    client_present: ClientPresent,
+) -> list[Any]:
+    """The board in each upload, read, decoded and dropped one at a time."""
     detections = []
     for i, (filename, file) in enumerate(images):
         abandon_if_gone(client_present, "intrinsics", "before-image")
@@ -106,44 +94,55 @@ def calibrate_camera(
             raise PayloadTooLarge(f"image {i} exceeds {settings.max_image_bytes} bytes.")
         grey = _decode(data, i, filename, settings, cam)
         del data
-        detections.append(detect_board(grey, spec))
+        detections.append(detect_board(grey, request.board))
         del grey
+    return detections
+
+
+def calibrate_camera(
+    session: Session,
+    settings: Settings,
+    cam: CameraProfile,
+    request: IntrinsicsRequest,
+    images: Sequence[tuple[str | None, BinaryIO]],
+    *,
+    client_present: ClientPresent = always_present,
+) -> IntrinsicsCalibration:
+    """Calibrate ``cam`` from ``(filename, file)`` uploads, read one at a time; a client that
+    has left (``client_present``, :mod:`server.services.abandon`) gets no further image read."""
+    board = request.board
+    detections = _detect_all(settings, cam, request, images, client_present)
     result = calibrate_from_detections(
         detections,
         (cam.width, cam.height),
-        distortion_coefficients=meta.distortion_coefficients,
-        fix_aspect_ratio=meta.fix_aspect_ratio,
-        requirements=Requirements(
-            min_views=meta.min_views,
-            min_coverage=meta.min_coverage,
-            min_max_tilt_deg=meta.min_tilt_deg,
-            min_tilt_direction_spread_deg=meta.min_tilt_direction_spread_deg,
-            max_rms_px=meta.max_rms_px,
-        ),
+        distortion_coefficients=request.distortion_coefficients,
+        fix_aspect_ratio=request.fix_aspect_ratio,
+        requirements=request.requirements,
     )
     views = [
-        {
-            "index": v.index,
-            "filename": images[v.index][0],
-            "found": v.found,
-            "corners": v.corners,
-            "rms_px": v.rms_px,
-            "tilt_deg": v.tilt_deg,
-            "tilt_direction_deg": v.tilt_direction_deg,
-            "reason": v.reason,
-        }
+        BoardView(
+            index=v.index,
+            filename=images[v.index][0],
+            found=v.found,
+            corners=v.corners,
+            rms_px=v.rms_px,
+            tilt_deg=v.tilt_deg,
+            tilt_direction_deg=v.tilt_direction_deg,
+            reason=v.reason,
+        )
         for v in result.views
     ]
     if not result.ok:
         raise CalibrationRejected(
             _sentence("; ".join(result.reasons)),
             reasons=list(result.reasons),
-            views=views,
+            views=[dataclasses.asdict(v) for v in views],
             coverage=result.coverage,
             reprojection_error_px=result.rms_px,
         )
     assert result.fx is not None and result.fy is not None
     assert result.cx is not None and result.cy is not None and result.rms_px is not None
+    assert result.max_tilt_deg is not None and result.tilt_direction_spread_deg is not None
     previous = {
         "fx": cam.fx,
         "fy": cam.fy,
@@ -154,8 +153,12 @@ def calibrate_camera(
     calibrated_at = utcnow()
     summary = {
         "calibrated_at": calibrated_at.isoformat(),
-        "pattern": meta.pattern,
-        "board": {"columns": meta.columns, "rows": meta.rows, "square_size_m": meta.square_size_m},
+        "pattern": board.pattern,
+        "board": {
+            "columns": board.columns,
+            "rows": board.rows,
+            "square_size_m": board.square_size_m,
+        },
         "views": len(images),
         "views_used": result.views_used,
         "reprojection_error_px": result.rms_px,
@@ -163,29 +166,29 @@ def calibrate_camera(
         "max_tilt_deg": result.max_tilt_deg,
         "stddev_px": result.stddev,
     }
-    if meta.apply:
+    if request.apply:
         cam.fx, cam.fy, cam.cx, cam.cy = result.fx, result.fy, result.cx, result.cy
         cam.distortion = list(result.distortion)
         cam.intrinsics_calibration = summary
         session.flush()
-    return {
-        "camera_id": cam.camera_id,
-        "width": cam.width,
-        "height": cam.height,
-        "fx": result.fx,
-        "fy": result.fy,
-        "cx": result.cx,
-        "cy": result.cy,
-        "distortion": list(result.distortion),
-        "reprojection_error_px": result.rms_px,
-        "stddev_px": result.stddev,
-        "views_used": result.views_used,
-        "views": views,
-        "coverage": result.coverage,
-        "max_tilt_deg": result.max_tilt_deg,
-        "tilt_direction_spread_deg": result.tilt_direction_spread_deg,
-        "previous": previous,
-        "applied": meta.apply,
-        "version": cam.version,
-        "calibrated_at": calibrated_at,
-    }
+    return IntrinsicsCalibration(
+        camera_id=cam.camera_id,
+        width=cam.width,
+        height=cam.height,
+        fx=result.fx,
+        fy=result.fy,
+        cx=result.cx,
+        cy=result.cy,
+        distortion=list(result.distortion),
+        reprojection_error_px=result.rms_px,
+        stddev_px=result.stddev,
+        views_used=result.views_used,
+        views=views,
+        coverage=result.coverage,
+        max_tilt_deg=result.max_tilt_deg,
+        tilt_direction_spread_deg=result.tilt_direction_spread_deg,
+        previous=previous,
+        applied=request.apply,
+        version=cam.version,
+        calibrated_at=calibrated_at,
+    )
