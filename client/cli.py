@@ -629,12 +629,13 @@ def try_georeference(
     if as_json:
         _echo_json(result)
         return
+    geo = ("lat", "lon", "alt")
     rows = [
-        (_xyz(r["local"], "xyz"), _xyz(r["wgs84"], ("lat", "lon", "alt")), r["round_trip_m"])
+        (_xyz(r.local, "xyz"), _xyz(r.wgs84.model_dump(), geo), r.round_trip_m)
         for r in result.local_to_wgs84
     ] + [
-        (_xyz(r["local"], "xyz"), _xyz(r["wgs84"], ("lat", "lon", "alt")), r["round_trip_m"])
-        for r in result.wgs84_to_local
+        (_xyz(b.local, "xyz"), _xyz(b.wgs84.model_dump(), geo), b.round_trip_m)
+        for b in result.wgs84_to_local
     ]
     _print_table(
         f"Georeference of {building}",
@@ -839,7 +840,7 @@ def rss_fit(
     if as_json:
         _echo_json(report)
         return
-    params = ", ".join(f"{name} = {p['value']:.6g}" + (" (fixed)" if p.get("fixed") else "")
+    params = ", ".join(f"{name} = {p.value:.6g}" + (" (fixed)" if p.fixed else "")
                        for name, p in report.parameters.items())  # fmt: skip
     typer.echo(f"{building}/{lamp}: {report.form} model, {params}")
     for note in report.notes:

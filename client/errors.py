@@ -117,8 +117,8 @@ class ApiError(OneLampError):
 
     @property
     def errors(self) -> list[ProblemError]:
-        """Per-field errors of a validation problem (``errors[]``)."""
-        return self.problem.errors
+        """Per-field errors of a validation problem (``errors[]``; none: empty)."""
+        return self.problem.errors or []
 
 
 class BadRequestError(ApiError):

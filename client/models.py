@@ -348,17 +348,17 @@ class Calibration(ResponseModel):
     """Result of ``POST /v1/calibrations``."""
 
     calibration_id: str
-    building_id: str | None = None
-    lamp_id: str | None = None
-    camera_id: str | None = None
-    optical_center_px: Pixel | None = None
-    k: tuple[float, float] | None = None
-    b: tuple[float, float] | None = None
-    vertical_distance_m: float | None = None
-    residuals: dict[str, Any] = Field(default_factory=dict)
-    principal_point_offset_px: Pixel | None = None
-    effective_focal_px: float | None = None
-    created_at: datetime | None = None
+    building_id: str
+    lamp_id: str
+    camera_id: str
+    optical_center_px: Pixel
+    k: tuple[float, float]
+    b: tuple[float, float]
+    vertical_distance_m: float
+    residuals: dict[str, Any]
+    principal_point_offset_px: Pixel
+    effective_focal_px: float
+    created_at: datetime
 
 
 # --- keys -------------------------------------------------------------------------------------
@@ -369,11 +369,11 @@ class ApiKey(ResponseModel):
 
     key_id: str
     name: str
-    scopes: list[str] = Field(default_factory=list)
+    scopes: list[str]
     # The building ids the key may touch; None: every building.
     buildings: list[str] | None = None
-    created_at: datetime | None = None
-    revoked_at: datetime | None = None
+    created_at: datetime
+    revoked_at: datetime | None
 
 
 class CreatedKey(ApiKey):
@@ -406,7 +406,8 @@ class Problem(BaseModel):
     status: int | None = None
     detail: str | None = None
     instance: str | None = None
-    errors: list[ProblemError] = Field(default_factory=list)
+    #: Per-field errors (validation problems); the server may send null for none.
+    errors: list[ProblemError] | None = None
     request_id: str | None = None
 
     @property
@@ -726,9 +727,9 @@ class SurveyIssue(ResponseModel):
 
     kind: str
     severity: Literal["error", "warning", "info"]
-    lamp_ids: list[str] = Field(default_factory=list)
+    lamp_ids: list[str]
     level: int | None = None
-    detail: str = ""
+    detail: str
     data: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -736,8 +737,8 @@ class LampAlgorithms(ResponseModel):
     """Which algorithms a lamp's record allows, and what the others lack."""
 
     lamp_id: str
-    available: list[str] = Field(default_factory=list)
-    missing: dict[str, list[str]] = Field(default_factory=dict)
+    available: list[str]
+    missing: dict[str, list[str]]
 
 
 class SurveyCheck(ResponseModel):
@@ -745,13 +746,22 @@ class SurveyCheck(ResponseModel):
 
     building_id: str
     ok: bool
-    lamps: int = 0
-    cameras: list[str] = Field(default_factory=list)
-    counts: dict[str, int] = Field(default_factory=dict)
-    issues: list[SurveyIssue] = Field(default_factory=list)
-    algorithms: list[LampAlgorithms] = Field(default_factory=list)
-    parameters: dict[str, Any] = Field(default_factory=dict)
-    lamp_db_version: str | None = None
+    lamps: int
+    cameras: list[str]
+    counts: dict[str, int]
+    issues: list[SurveyIssue]
+    algorithms: list[LampAlgorithms]
+    parameters: dict[str, Any]
+    lamp_db_version: str
+
+
+class ControlPointResidual(ResponseModel):
+    """How far a control point's local position lands from its WGS84 one (metres)."""
+
+    local: dict[str, float]
+    wgs84: GeoPoint
+    residual_m: dict[str, float]
+    error_m: float
 
 
 class GeoreferenceResult(TaggedResponse):
@@ -760,20 +770,36 @@ class GeoreferenceResult(TaggedResponse):
     building_id: str
     georeference: dict[str, Any]
     method: str
-    control_points: list[dict[str, Any]] | None = None
+    control_points: list[ControlPointResidual] | None = None
     rms_m: float | None = None
     max_m: float | None = None
-    version: int | None = None
-    lamp_db_version: str | None = None
+    version: int
+    lamp_db_version: str
+
+
+class LocalToWgs84(ResponseModel):
+    """A local point converted to WGS84, and how far converting it back lands."""
+
+    local: dict[str, float]
+    wgs84: GeoPoint
+    round_trip_m: float
+
+
+class Wgs84ToLocal(ResponseModel):
+    """A WGS84 point converted to local metres, and how far converting it back lands."""
+
+    wgs84: GeoPoint
+    local: dict[str, float]
+    round_trip_m: float
 
 
 class GeoreferenceTestResult(ResponseModel):
     """Result of ``POST /v1/buildings/{id}/georeference:test``."""
 
-    georeference: dict[str, Any] = Field(default_factory=dict)
-    local_to_wgs84: list[dict[str, Any]] = Field(default_factory=list)
-    wgs84_to_local: list[dict[str, Any]] = Field(default_factory=list)
-    max_round_trip_m: float = 0.0
+    georeference: dict[str, Any]
+    local_to_wgs84: list[LocalToWgs84]
+    wgs84_to_local: list[Wgs84ToLocal]
+    max_round_trip_m: float
 
 
 class ErrorStats(ResponseModel):
@@ -791,7 +817,27 @@ class RssFitStats(ResponseModel):
     rms_residual_log: float
     distance_error_m: ErrorStats
     relative_distance_error: ErrorStats
-    per_row: list[dict[str, Any]] | None = None
+    per_row: list[RssFitRow] | None = None
+
+
+class RssFitRow(ResponseModel):
+    """One row of a fit: its RSS, the model's, and the ranges they imply."""
+
+    index: int
+    rss: float
+    predicted_rss: float
+    residual_log: float
+    distance_m: float
+    distance_rss_m: float
+    distance_error_m: float
+
+
+class RssParameter(ResponseModel):
+    """A fitted (or fixed) parameter of the RSS model, with its standard error."""
+
+    value: float
+    stderr: float | None = None
+    fixed: bool = False
 
 
 class RssFitReport(TaggedResponse):
@@ -801,14 +847,27 @@ class RssFitReport(TaggedResponse):
     lamp_id: str
     form: str
     rss_model: dict[str, Any]
-    parameters: dict[str, dict[str, Any]] = Field(default_factory=dict)
-    notes: list[str] = Field(default_factory=list)
+    parameters: dict[str, RssParameter]
+    notes: list[str]
     fit: RssFitStats
-    validation: RssFitStats | None = None
-    applied: bool = False
-    lamp_version: int | None = None
-    lamp_db_version: str | None = None
-    fitted_at: datetime | None = None
+    validation: RssFitStats | None
+    applied: bool
+    lamp_version: int
+    lamp_db_version: str
+    fitted_at: datetime
+
+
+class BoardView(ResponseModel):
+    """One view of an intrinsics calibration: whether the board was found, how it fits."""
+
+    index: int
+    filename: str | None = None
+    found: bool
+    corners: int = 0
+    rms_px: float | None = None
+    tilt_deg: float | None = None
+    tilt_direction_deg: float | None = None
+    reason: str | None = None
 
 
 class IntrinsicsCalibration(TaggedResponse):
@@ -819,28 +878,28 @@ class IntrinsicsCalibration(TaggedResponse):
     fy: float
     cx: float
     cy: float
-    distortion: list[float] = Field(default_factory=list)
+    distortion: list[float]
     reprojection_error_px: float
-    views_used: int = 0
-    views: list[dict[str, Any]] = Field(default_factory=list)
-    coverage: float | None = None
-    max_tilt_deg: float | None = None
-    tilt_direction_spread_deg: float | None = None
-    stddev_px: dict[str, float] = Field(default_factory=dict)
-    previous: dict[str, Any] = Field(default_factory=dict)
-    applied: bool = False
-    version: int | None = None
-    width: int | None = None
-    height: int | None = None
-    calibrated_at: datetime | None = None
+    views_used: int
+    views: list[BoardView]
+    coverage: float
+    max_tilt_deg: float
+    tilt_direction_spread_deg: float
+    stddev_px: dict[str, float]
+    previous: dict[str, Any]
+    applied: bool
+    version: int
+    width: int
+    height: int
+    calibrated_at: datetime
 
 
 class RowTimeLamp(ResponseModel):
     """One lamp of one frame in a row-time calibration (``reason``: why it was left out)."""
 
     frame: int
-    center_px: list[float] = Field(default_factory=list)
-    decode_score: float = 0.0
+    center_px: list[float]
+    decode_score: float
     measured_frequency_hz: float | None = None
     registered_frequency_hz: float | None = None
     ratio: float | None = None
@@ -852,27 +911,42 @@ class RowTimeLamp(ResponseModel):
     reason: str | None = None
 
 
+class RowTimeFrame(ResponseModel):
+    """One frame of a row-time calibration: its size, whether it was stored turned by 90°,
+    and how many of its lamps were found, decoded and used."""
+
+    index: int
+    filename: str | None = None
+    width: int
+    height: int
+    turned: bool
+    lamps_found: int
+    lamps_decoded: int
+    lamps_used: int
+    median_ratio: float | None = None
+
+
 class RowTimeCalibration(TaggedResponse):
     """Result of ``POST /v1/cameras/{id}/row-time:calibrate``."""
 
     camera_id: str
     row_time_s: float
     standard_error_s: float
-    relative_standard_error: float | None = None
-    spread_standard_error_s: float | None = None
-    resolution_floor_s: float | None = None
+    relative_standard_error: float
+    spread_standard_error_s: float | None
+    resolution_floor_s: float
     initial_row_time_s: float
     relative_change: float
-    frequencies_hz: list[float] = Field(default_factory=list)
-    max_error: float | None = None
-    lamps_used: int = 0
-    frames_used: int = 0
-    lamps: list[RowTimeLamp] = Field(default_factory=list)
-    frames: list[dict[str, Any]] = Field(default_factory=list)
-    previous: dict[str, Any] = Field(default_factory=dict)
-    applied: bool = False
-    version: int | None = None
-    calibrated_at: datetime | None = None
+    frequencies_hz: list[float]
+    max_error: float
+    lamps_used: int
+    frames_used: int
+    lamps: list[RowTimeLamp]
+    frames: list[RowTimeFrame]
+    previous: dict[str, Any]
+    applied: bool
+    version: int
+    calibrated_at: datetime
 
 
 # --- tracks (docs/tracking.md#api-scope-locate) ---------------------------------------------------

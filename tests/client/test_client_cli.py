@@ -22,6 +22,7 @@ KEY = {
     "name": "app",
     "scopes": ["locate", "survey"],
     "created_at": "2026-01-01T00:00:00Z",
+    "revoked_at": None,
 }
 REPORT = import_report([{"row": 1, "lamp_id": "L-1", "status": "created"}], created=1)
 

@@ -5,7 +5,12 @@ Required-ness and null: the client never requires a field the server may leave o
 null wherever the server may send it; a pure response model (``ResponseModel``) also requires
 what the server always sends and refuses null where the server never sends it. A ``Resource``
 is also a body the client builds by hand, so the fields the server owns may stay optional
-(default null) there. A free-form object of the server's (``dict[str, Any]``) is matched by any
+(default null) there; so may a problem's (``Problem``, ``ProblemError``), which may come from a
+proxy in front of the server or be the client's own fallback (``client/errors.py``).
+
+Every answer model of the client is checked: a ``ResponseModel`` or ``Resource`` of
+``client/models.py`` that no route of :data:`ROUTES` answers with (at the top or nested) fails
+:func:`test_every_answer_model_of_the_client_is_checked`. A free-form object of the server's (``dict[str, Any]``) is matched by any
 object model of the client's.
 """
 
@@ -18,17 +23,31 @@ import pytest
 import yaml
 from pydantic import BaseModel
 
+import client.models
 from client.models import (
     ALGORITHM_CHOICES,
     ALGORITHMS,
+    ApiKey,
     Building,
+    Calibration,
+    Camera,
+    CreatedKey,
     DeviceErased,
+    GeoreferenceResult,
+    GeoreferenceTestResult,
     ImportReport,
+    IntrinsicsCalibration,
     Lamp,
     Level,
     LocateResponse,
     Page,
+    Problem,
+    Reference,
     Resource,
+    ResponseModel,
+    RowTimeCalibration,
+    RssFitReport,
+    SurveyCheck,
     Track,
     TrackDetail,
     TrackEpochResult,
@@ -47,15 +66,34 @@ ROUTES: dict[tuple[str, str], type[BaseModel]] = {
     ("patch", "/v1/buildings/{building_id}"): Building,
     ("post", "/v1/buildings/{building_id}/levels"): Level,
     ("get", "/v1/buildings/{building_id}/levels"): Page[Level],
+    ("get", "/v1/buildings/{building_id}/levels/{ordinal}"): Level,
+    ("patch", "/v1/buildings/{building_id}/levels/{ordinal}"): Level,
     ("post", "/v1/buildings/{building_id}/lamps"): Lamp,
     ("get", "/v1/buildings/{building_id}/lamps"): Page[Lamp],
     ("post", "/v1/buildings/{building_id}/lamps:import"): ImportReport,
     ("get", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("put", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
     ("patch", "/v1/buildings/{building_id}/lamps/{lamp_id}"): Lamp,
+    ("post", "/v1/cameras"): Camera,
+    ("get", "/v1/cameras"): Page[Camera],
+    ("get", "/v1/cameras/{camera_id}"): Camera,
+    ("put", "/v1/cameras/{camera_id}"): Camera,
+    ("post", "/v1/buildings/{building_id}/lamps/{lamp_id}/references"): Reference,
+    ("get", "/v1/buildings/{building_id}/lamps/{lamp_id}/references"): Page[Reference],
+    ("post", "/v1/calibrations"): Calibration,
+    ("get", "/v1/calibrations"): Page[Calibration],
+    ("post", "/v1/keys"): CreatedKey,
+    ("get", "/v1/keys"): Page[ApiKey],
+    ("get", "/v1/buildings/{building_id}/survey:check"): SurveyCheck,
+    ("put", "/v1/buildings/{building_id}/georeference"): GeoreferenceResult,
+    ("post", "/v1/buildings/{building_id}/georeference:test"): GeoreferenceTestResult,
+    ("post", "/v1/buildings/{building_id}/lamps/{lamp_id}/rss-model:fit"): RssFitReport,
+    ("post", "/v1/cameras/{camera_id}/intrinsics:calibrate"): IntrinsicsCalibration,
+    ("post", "/v1/cameras/{camera_id}/row-time:calibrate"): RowTimeCalibration,
     ("delete", "/v1/devices/{device_id}/fixes"): DeviceErased,
     ("post", "/v1/tracks"): Track,
     ("post", "/v1/tracks/{track_id}/epochs"): TrackEpochResult,
+    ("post", "/v1/tracks/{track_id}/epochs:frames"): TrackEpochResult,
     ("get", "/v1/tracks/{track_id}"): TrackDetail,
 }
 
@@ -132,10 +170,17 @@ def _compare(
         return [*errors, f"{where}: server type {s_kinds}, client type {c_kinds}"]
     if len(s_alts) == 1 and _free_form(s_alts[0]):
         return errors
-    if len(s_alts) != 1:  # a union of objects (modulation, rss_model): match by shape
+    if len(s_alts) != 1:  # a union (modulation, rss_model, loc[]): match by kind and shape
         for sa in s_alts:
             keys = set(sa.get("properties", {}))
-            ca = next((a for a in c_alts if set(a.get("properties", {})) >= keys), None)
+            ca = next(
+                (
+                    a
+                    for a in c_alts
+                    if _kind(a) == _kind(sa) and set(a.get("properties", {})) >= keys
+                ),
+                None,
+            )
             if ca is None:
                 errors.append(f"{where}: no client alternative has {sorted(keys)}")
             else:
@@ -187,7 +232,11 @@ def _resource_titles() -> set[str]:
     return out
 
 
-_RESOURCE_TITLES = _resource_titles()
+# Models whose server-owned fields may stay optional: the resources, and the problem document.
+_RESOURCE_TITLES = _resource_titles() | {"Problem", "ProblemError"}
+
+# The bases of the answer models, never an answer themselves.
+_BASES = {"Resource", "ResponseModel", "TaggedResponse", "_Stored"}
 
 
 @pytest.mark.parametrize(("method", "path"), sorted(ROUTES))
@@ -200,6 +249,33 @@ def test_client_models_match_the_server_answers(method: str, path: str) -> None:
     client = _Side(model_schema.get("$defs", {}), "#/$defs/")
     errors = _compare(schema, model_schema, server, client, ROUTES[(method, path)].__name__)
     assert not errors, "\n".join(errors)
+
+
+def test_the_client_problem_matches_the_server_problem() -> None:
+    """Every error answer is a ``Problem`` (``application/problem+json``)."""
+    server = _Side(SPEC["components"]["schemas"], "#/components/schemas/")
+    model_schema = Problem.model_json_schema(mode="validation")
+    client = _Side(model_schema.get("$defs", {}), "#/$defs/")
+    schema = SPEC["components"]["schemas"]["Problem"]
+    errors = _compare(schema, model_schema, server, client, "Problem")
+    assert not errors, "\n".join(errors)
+
+
+def test_every_answer_model_of_the_client_is_checked() -> None:
+    """Each answer model of ``client/models.py`` is one of :data:`ROUTES`' models or nested in
+    one, so none escapes the comparison above."""
+    checked: set[str] = set()
+    for model in ROUTES.values():
+        checked.add(model.__name__)
+        checked |= set(model.model_json_schema(mode="validation").get("$defs", {}))
+    answers = {
+        name
+        for name, obj in vars(client.models).items()
+        if isinstance(obj, type)
+        and issubclass(obj, ResponseModel | Resource)
+        and obj.__module__ == client.models.__name__
+    }
+    assert answers - _BASES - checked == set()
 
 
 def test_the_comparison_finds_a_field_the_client_drops() -> None:

@@ -109,8 +109,12 @@ CALIBRATION = {
     "b": [-0.66, 1.37],
     "vertical_distance_m": 2.0,
     "residuals": {"rms_m": 0.001},
+    "principal_point_offset_px": [0.5, 0.5],
+    "effective_focal_px": 3571.0,
+    "created_at": "2026-01-01T00:00:00Z",
 }
-KEY = {"key_id": "key-1", "name": "app", "scopes": ["locate"], "created_at": "2026-01-01T00:00:00Z"}
+KEY = {"key_id": "key-1", "name": "app", "scopes": ["locate"], "created_at": "2026-01-01T00:00:00Z",
+       "revoked_at": None}  # fmt: skip
 CREATED_KEY = {**KEY, "secret": "sk-live-123"}
 REPORT = import_report([{"row": 1, "lamp_id": "L-017", "status": "created"}], created=1)
 LOCATE_BODY = {
@@ -141,22 +145,36 @@ FIX = {
 
 
 SURVEY_CHECK = {
-    "building_id": "lab", "ok": False, "lamps": 2, "counts": {"error": 1},
+    "building_id": "lab", "lamp_db_version": "v1", "ok": False, "lamps": 2, "cameras": ["cam-1"],
+    "parameters": {}, "counts": {"error": 1},
     "issues": [{"kind": "pwm-ambiguous", "severity": "error", "lamp_ids": ["A", "B"], "detail": "d"}],
+    "algorithms": [{"lamp_id": "A", "available": ["ellipse-pinhole"], "missing": {}}],
 }  # fmt: skip
 GEOREFERENCE_RESULT = {
     "building_id": "lab",
     "georeference": GEOREFERENCE,
     "method": "origin",
     "version": 8,
+    "lamp_db_version": "v2",
 }
+GEOREFERENCE_TEST = {
+    "georeference": GEOREFERENCE,
+    "local_to_wgs84": [
+        {"local": {"x": 1.0, "y": 2.0, "z": 3.0}, "wgs84": {"lat": 1.0, "lon": 2.0, "alt": 3.0},
+         "round_trip_m": 1e-9}
+    ],
+    "wgs84_to_local": [],
+    "max_round_trip_m": 1e-9,
+}  # fmt: skip
 RSS_ROWS = [{"position": {"x": 0.0, "y": 0.0, "z": 0.5}, "rss": 10.0 + i} for i in range(5)]
 STATS = {"median": 0.05, "p90": 0.2, "rms": 0.1, "max": 0.3}
 RSS_FIT = {
     "building_id": "lab", "lamp_id": "L-017", "form": "optical",
     "rss_model": {"form": "optical", "a": 1.0, "lambertian_order": 1.0, "receiver_exponent": 1.0},
+    "parameters": {"a": {"value": 1.0, "stderr": 0.01, "fixed": False}}, "notes": [],
     "fit": {"rows": 5, "rms_residual_log": 0.1, "distance_error_m": STATS, "relative_distance_error": STATS},
-    "applied": True,
+    "validation": None, "applied": True, "lamp_version": 4, "lamp_db_version": "v3",
+    "fitted_at": "2026-01-01T00:00:00Z",
 }  # fmt: skip
 
 
@@ -363,7 +381,7 @@ CASES: dict[str, Case] = {
     ),
     "try_georeference": Case(
         lambda c: c.try_georeference("lab", local=[{"x": 1, "y": 2, "z": 3}]), "POST",
-        "/v1/buildings/lab/georeference:test", (200, {"max_round_trip_m": 1e-9}),
+        "/v1/buildings/lab/georeference:test", (200, GEOREFERENCE_TEST),
         GeoreferenceTestResult, body={"local": [{"x": 1, "y": 2, "z": 3}], "wgs84": []},
     ),
     "fit_rss_model": Case(

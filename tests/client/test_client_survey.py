@@ -17,9 +17,12 @@ from client import OneLampClient
 PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 16
 JPEG = b"\xff\xd8\xff\xe0" + b"\x00" * 16
 CALIBRATION = {
-    "camera_id": "phone", "fx": 700.1, "fy": 705.0, "cx": 396.0, "cy": 303.3,
-    "distortion": [-0.14, 0.05, 0.0, 0.0, 0.07], "reprojection_error_px": 0.05,
-    "views_used": 2, "views": [{"index": 0}, {"index": 1}], "applied": True,
+    "camera_id": "phone", "width": 800, "height": 600, "fx": 700.1, "fy": 705.0, "cx": 396.0,
+    "cy": 303.3, "distortion": [-0.14, 0.05, 0.0, 0.0, 0.07], "reprojection_error_px": 0.05,
+    "stddev_px": {"fx": 0.5, "fy": 0.5, "cx": 0.3, "cy": 0.3}, "views_used": 2,
+    "views": [{"index": 0, "found": True, "corners": 54}, {"index": 1, "found": True, "corners": 54}],
+    "coverage": 0.4, "max_tilt_deg": 30.0, "tilt_direction_spread_deg": 60.0,
+    "previous": {"fx": 1.0}, "applied": True, "version": 4, "calibrated_at": "2026-01-01T00:00:00Z",
 }  # fmt: skip
 META = {"columns": 9, "rows": 6, "square_size_m": 0.025}
 STATS = {"median": 0.05, "p90": 0.2, "rms": 0.1, "max": 0.3}
@@ -30,6 +33,7 @@ FIT = {
     "notes": ["receiver_exponent held at 1"],
     "fit": {"rows": 7, "rms_residual_log": 0.1, "distance_error_m": STATS, "relative_distance_error": STATS},
     "validation": {"rows": 3, "rms_residual_log": 0.1, "distance_error_m": STATS, "relative_distance_error": STATS},
+    "lamp_version": 5, "lamp_db_version": "v3", "fitted_at": "2026-01-01T00:00:00Z",
 }  # fmt: skip
 
 
@@ -62,9 +66,11 @@ def _run(fake, *args: str):
 
 def test_survey_check_prints_issues_and_exits_1_on_errors(fake) -> None:
     report = {
-        "building_id": "lab", "ok": False, "lamps": 2, "counts": {"error": 1, "warning": 0},
+        "building_id": "lab", "lamp_db_version": "v1", "ok": False, "lamps": 2,
+        "cameras": [], "parameters": {}, "counts": {"error": 1, "warning": 0},
         "issues": [{"kind": "pwm-ambiguous", "severity": "error", "lamp_ids": ["A", "B"],
                     "detail": "A and B are within the decode tolerances"}],
+        "algorithms": [],
     }  # fmt: skip
     fake.reply(200, report)
     result = _run(fake, "survey", "check", "lab", "--receiver-height", "1.5")
