@@ -309,7 +309,7 @@ def slot_wait_s(pools: CpuPools, state: Any) -> float:
     """How long a request may queue for its CPU pool's slot: the pools' own wait, or what is
     left of the request's queueing budget if that is longer (``request_queue_wait_s`` from the
     moment its body was in, shared with the worker's request slot). A route that takes its
-    slot itself (:meth:`CpuPools.slot`) waits as long as a ``cpu_bound`` one does: a frame
+    slot itself (:meth:`CpuPools.slot`) waits as long as a route-held one does: a frame
     takes far longer than ``cpu_queue_wait_s``, so with only that wait a frame that found the
     pool busy was refused although a slot came free a frame later."""
     return max(pools.wait_s, queue_time_left(state))
