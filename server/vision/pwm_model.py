@@ -414,7 +414,7 @@ def _search(
     # time stalls in that valley.
     best[:, 1] += 0.5 * best[:, 2] * best[:, 0]
     best, value = _compass(problem, searches, best, value, span, (lo, hi))
-    if groups is not None:
+    if groups is not None and np.unique(groups).size < groups.size:
         # Searches of one period range (a frequency registered with several duties) fit the
         # same data: each starts again from the others' optima within its own bounds, so
         # that their scores differ by their priors, not by where each search stalled (the
@@ -469,8 +469,6 @@ def _shared(
     lo, hi = bounds
     B = best.shape[0]
     same = groups[:, None] == groups[None, :]
-    if same.sum() == B:  # no group has two searches
-        return best, value
     cand = np.clip(np.broadcast_to(best[None], (B, B, 4)), lo[:, None], hi[:, None])
     o = np.where(same, _centred_objective(problem, searches, cand), np.inf)
     j = np.argmin(o, axis=1)

@@ -63,6 +63,9 @@ def _row(periods: float, trials: int, rng: np.random.Generator) -> dict[str, flo
         fft.append(sig.frequency_hz / spec.frequency_hz - 1.0)
         if fit is not None:
             model.append(1.0 / (fit.period_rows * LUMIA_ROW_TIME_S) / spec.frequency_hz - 1.0)
+        if len(hyps) < 2:  # no registered signal fits this window: an unidentified lamp
+            unid += 1
+            continue
         margin = hyps[0].log_likelihood - hyps[1].log_likelihood
         in_view = prof.size / hyps[0].fit.period_rows
         if margin < MARGIN_MIN or in_view < MIN_IDENTIFYING_PERIODS:

@@ -13,6 +13,7 @@ Written independently of ``server.vision.pwm_model``: the square wave is integra
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,15 +45,29 @@ class Profile:
         return self.exposure_s / self.row_time_s
 
 
-def render(spec: Profile, rng: np.random.Generator) -> np.ndarray:
-    """The row profile (float, 0..255) of ``spec`` with a random phase and lamp texture."""
+#: The lamp texture's spatial frequencies (cycles over the window's normalised rows).
+TEXTURE_CYCLES = (1.0, 2.0, 3.5)
+
+
+def expected(
+    spec: Profile,
+    phase: float,
+    texture_phases: Sequence[float],
+    *,
+    texture_amplitudes: Sequence[float] | None = None,
+    texture_cycles: Sequence[float] = TEXTURE_CYCLES,
+) -> np.ndarray:
+    """The noise-free, unclipped row profile of ``spec`` (float; no rounding).
+
+    ``phase`` is where a pulse starts to rise (rows); the texture is ``1 + sum_k a_k
+    sin(pi c_k t + phi_k)`` with ``a_k = unevenness / 3`` unless given.
+    """
     sub = 16
     P = spec.period_rows
     n = max(8, round(spec.periods * P))
     e = spec.exposure_rows
     pad = int(np.ceil((e + 2 * spec.edge_rows + 2) * sub))
     y = (np.arange(-pad, n * sub + pad) + 0.5) / sub
-    phase = rng.uniform(0.0, P)
     x = (y - phase) % P
     on = spec.duty * P
     ramp = max(spec.edge_rows, 1e-6)
@@ -63,10 +78,18 @@ def render(spec: Profile, rng: np.random.Generator) -> np.ndarray:
     g = blurred.reshape(n, sub).mean(axis=1)
     t = np.linspace(-1.0, 1.0, n)
     # smooth random texture across the lamp: a few random Fourier terms
+    amps = texture_amplitudes or [spec.unevenness / 3.0] * len(texture_cycles)
     texture = np.ones(n)
-    for freq in (1.0, 2.0, 3.5):
-        texture += spec.unevenness / 3.0 * np.sin(np.pi * freq * t + rng.uniform(0, 2 * np.pi))
+    for a, freq, ph in zip(amps, texture_cycles, texture_phases, strict=True):
+        texture += a * np.sin(np.pi * freq * t + ph)
     brightness = spec.peak * np.clip(texture, 0.2, None) * (1.0 - 0.5 * t * t)
-    prof = spec.dark + spec.halo * (1.0 - t * t) + brightness * g
-    prof = prof + rng.normal(0.0, spec.noise, n)
+    return spec.dark + spec.halo * (1.0 - t * t) + brightness * g
+
+
+def render(spec: Profile, rng: np.random.Generator) -> np.ndarray:
+    """The row profile (float, 0..255) of ``spec`` with a random phase and lamp texture."""
+    phase = rng.uniform(0.0, spec.period_rows)
+    texture_phases = [rng.uniform(0, 2 * np.pi) for _ in TEXTURE_CYCLES]
+    prof = expected(spec, phase, texture_phases)
+    prof = prof + rng.normal(0.0, spec.noise, prof.size)
     return np.clip(np.round(prof), 0.0, 255.0)
