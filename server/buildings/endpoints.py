@@ -330,7 +330,8 @@ def create_lamp(
 @route_policy(scope="survey")
 def list_lamps(building_id: str, session: SessionDep, _: Caller, paging: PagingDep) -> dict:
     b = service.get_building(session, building_id)
-    rows, total = LampRepository(session).list(b, limit=paging.limit, offset=paging.offset)
+    # Plain rows, not ORM objects: building those was most of a long list's answer.
+    rows, total = LampRepository(session).list_rows(b, limit=paging.limit, offset=paging.offset)
     return {"items": [schemas.LampOut.model_validate(lamp) for lamp in rows], "total": total}
 
 

@@ -7,6 +7,8 @@ integer primary keys stay internal. Every row that an administrator can update c
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
@@ -160,6 +162,35 @@ class Lamp(TimestampMixin, Base):
             "surveyed_at": self.surveyed_at,
             "position_sigma_m": self.position_sigma_m,
         }
+
+
+class LampRow:
+    """A lamp row read as plain columns, for answers that only show lamps (the lamp list).
+
+    Loading ORM objects costs most of a long list's answer (identity map, attribute
+    instrumentation, the ``building`` relationship per row); this holds the same columns as
+    plain attributes, with :class:`Lamp`'s own properties for the nested parts and the
+    ``building`` and ``level`` references the response model reads, so ``LampOut`` is built
+    from it exactly as from a :class:`Lamp` (one mapping: server/buildings/schemas.LampOut).
+    """
+
+    position = Lamp.position
+    normal = Lamp.normal
+    modulation = Lamp.modulation
+    beacon = Lamp.beacon
+    survey = Lamp.survey
+
+    def __init__(self, columns: Mapping[str, Any], building: Building, level: LevelRef) -> None:
+        self.__dict__.update(columns)
+        self.building = building
+        self.level = level
+
+
+@dataclass(frozen=True, slots=True)
+class LevelRef:
+    """The part of a lamp's level a lamp row shows: its ordinal."""
+
+    ordinal: int
 
 
 class CameraProfile(TimestampMixin, Base):

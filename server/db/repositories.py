@@ -24,7 +24,9 @@ from server.db.models import (
     CameraProfile,
     ChangeCounter,
     Lamp,
+    LampRow,
     Level,
+    LevelRef,
     ReferenceObservation,
 )
 
@@ -32,6 +34,9 @@ from server.db.models import (
 def new_lamp_db_version() -> str:
     return uuid.uuid4().hex
 
+
+# Lamp columns the lamp list does not read (LampRepository.list_rows).
+_NOT_LISTED = frozenset({"id", "building_pk", "level_pk", "created_at", "rss_fit"})
 
 LOCATE_INPUTS = "locate-inputs"
 # Read with every key lookup: how many changes a locate's inputs have seen (ChangeCounter).
@@ -244,6 +249,32 @@ class LampRepository:
             .limit(limit)
             .offset(offset)
         ).all()
+        return rows, total
+
+    def list_rows(
+        self, building: Building, *, limit: int, offset: int
+    ) -> tuple[Sequence[LampRow], int]:
+        """:meth:`list` as plain rows (:class:`LampRow`): one query for the lamps with their
+        level's ordinal, no ORM objects (the lamp list's answer, docs/api.md#lamps)."""
+        cond = Lamp.building_pk == building.id
+        total = self.session.scalar(select(func.count()).select_from(Lamp).where(cond)) or 0
+        # Every column the answer shows: not the keys, the creation time or the fit report
+        # (possibly large JSON to decode).
+        shown = [c for c in Lamp.__table__.c if c.key not in _NOT_LISTED]
+        result = self.session.execute(
+            select(Level.ordinal, *shown)
+            .join(Level, Level.id == Lamp.level_pk)
+            .where(cond)
+            .order_by(Lamp.lamp_id)
+            .limit(limit)
+            .offset(offset)
+        )
+        keys = [c.key for c in shown]
+        levels: dict[int, LevelRef] = {}
+        rows: list[LampRow] = []
+        for ordinal, *values in result.tuples():
+            level = levels.get(ordinal) or levels.setdefault(ordinal, LevelRef(ordinal))
+            rows.append(LampRow(dict(zip(keys, values, strict=True)), building, level))
         return rows, total
 
     def all_for_building(self, building_pk: int) -> Sequence[Lamp]:
