@@ -132,6 +132,34 @@ def test_gate_rejects_a_misidentified_lamp_and_keeps_the_state() -> None:
     assert [o.used for o in res.outcomes if o.kind == "lamp"] == [True]
 
 
+def test_an_oblique_wrong_lamp_the_linear_gate_admits_is_rejected_by_the_iterated_fit() -> None:
+    # Two metres short of lamp A, looking up at it at 63 deg, with 0.9 m of position sigma
+    # (a long gap, a stop's braking steps). The identity names a lamp 1.6 m away: linearised at
+    # the prior its innovation is inside the gate; the iterated update's fit is far outside.
+    f = _started()
+    C = LAMPS["A"] - np.array([2.0, 0.0, 1.3])
+    f.x[:3] = C
+    f.P[IX, IX] = f.P[IY, IY] = 0.8
+    f.P[IX, IY] = f.P[IY, IX] = 0.0
+    seen = _observe(C, float(f.x[IPSI]), 1.1, 0.0, "A")
+    wrong = LampMeasurement(
+        **{**seen.__dict__, "lamp_id": "W", "lamp_position": LAMPS["A"] + [1.5, -0.5, 0.0]}
+    )
+    lin = linearise(f.x, wrong)
+    nu = lin.z - lin.h
+    d2 = float(nu @ np.linalg.solve(lin.H @ f.P @ lin.H.T + lin.R, nu))
+    before = f.x.copy(), f.P.copy()
+    out = f._update_lamp(wrong)
+    assert out.gate_d2 is not None and out.mahalanobis_d2 is not None
+    assert d2 < out.gate_d2 < out.mahalanobis_d2
+    assert not out.used and out.reason == "mahalanobis-gate"
+    np.testing.assert_array_equal(f.x, before[0])
+    np.testing.assert_array_equal(f.P, before[1])
+    # The right identity fits: used, and its iterated cost is a small chi-square value.
+    out = f._update_lamp(seen)
+    assert out.used and out.mahalanobis_d2 is not None and out.mahalanobis_d2 < 1.0
+
+
 def test_covariance_grows_without_lamps_at_the_imu_noise_rate() -> None:
     config = FilterConfig()
     f = _started(config)

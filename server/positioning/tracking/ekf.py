@@ -369,17 +369,38 @@ class TrackFilter:
             )  # fmt: skip
         sigma_pos = math.sqrt(max(float(self.P[IX, IX] + self.P[IY, IY]), 0.0))
         if sigma_pos > _ITERATE_ABOVE_M:
-            self._iterated(m, lin)
+            keep = self.x.copy(), self.P.copy()
+            cost = self._iterated(m, lin)
+            if gated and not cost <= gate:
+                # The linearisation at the prior admitted the lamp; the solution it leads to
+                # does not fit prior and pixel together: a lamp seen far off the axis (where
+                # the pixel saturates with the range) pulled the track beyond its gate.
+                self.x, self.P = keep
+                return MeasurementOutcome(
+                    "lamp", m.t, False, lamp_id=m.lamp_id, reason="mahalanobis-gate",
+                    mahalanobis_d2=cost, gate_d2=gate,
+                )  # fmt: skip
+            d2 = max(d2, cost)
         else:
             self._apply(lin.H, lin.R, nu)
         return MeasurementOutcome(
             "lamp", m.t, True, lamp_id=m.lamp_id, mahalanobis_d2=d2, gate_d2=gate
         )
 
-    def _iterated(self, m: LampMeasurement, lin0: Any, iterations: int = 3) -> None:
-        """Iterated EKF update: relinearise at the running estimate (Gauss-Newton on the prior)."""
+    def _iterated(self, m: LampMeasurement, lin0: Any, iterations: int = 3) -> float:
+        """Iterated EKF update: relinearise at the running estimate (Gauss-Newton on the prior).
+
+        Returns
+        -------
+        float
+            The Gauss-Newton cost at the solution, ``dx' P^-1 dx + r' R^-1 r`` (``dx`` from the
+            prior, ``r`` the pixel residual there): the squared Mahalanobis distance of the
+            innovation for a linear model, and its nonlinear counterpart here, so it is gated
+            against the same chi-square quantile.
+        """
         x0, P0 = self.x.copy(), self.P
         xi, lin = x0, lin0
+        lin_at_solution = True
         for _ in range(iterations):
             S = lin.H @ P0 @ lin.H.T + lin.R
             K = np.linalg.solve(S, lin.H @ P0).T
@@ -391,6 +412,7 @@ class TrackFilter:
             try:
                 lin = linearise(xi, m)
             except MeasurementError:
+                lin_at_solution = False
                 break
             if step < 1e-4:
                 break
@@ -401,6 +423,12 @@ class TrackFilter:
         self.x = xi
         self.x[IPSI] = wrap_angle(float(self.x[IPSI]))
         self.P = 0.5 * (P + P.T)
+        dx = xi - x0
+        dx[IPSI] = wrap_angle(float(dx[IPSI]))
+        if not lin_at_solution:
+            return math.inf  # the lamp is not in view from the solution
+        r = lin.z - lin.h
+        return float(dx @ np.linalg.solve(P0, dx) + r @ np.linalg.solve(lin.R, r))
 
     def _barometer(self, b: BarometerReading) -> MeasurementOutcome:
         """A pressure altitude ``h = z + b_h``. The first reading sets ``b_h = h - z`` (its
