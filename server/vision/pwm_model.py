@@ -70,11 +70,7 @@ MODULATION_R2_MIN = 0.5
 _ZOOMS = 7  # compass-search steps around the grid's best point (each halves the spans)
 _DUTY_SPREAD = 0.3  # registered duty +- this is searched
 _DUTY_SIGMA = 0.15  # prior on the duty's bias (real drivers: 0.1-0.2)
-_BLUR_EXTRA_ROWS = (0.0, 3.0)  # the grid's smears beyond the exposure, rows
-#: The most the edges may be smeared beyond the exposure (rows): a narrow pulse blurred far
-#: beyond its width is a local optimum that mimics a wider one (the building scenario's
-#: 0.3-duty lamps fitted at duty 0.14 with a 21-row smear).
-_SMEAR_MAX_ROWS = 6.0
+_BLUR_EXTRA_ROWS = (0.0, 3.0)
 #: Ridge on each pulse's slope, in units of its amplitude's information (``saa / 12`` is
 #: what a slope across a flat pulse would carry): a slope must earn its place. Free slopes
 #: trade against the period on blurred edges -- a ramp inside a pulse moves a soft edge --
@@ -150,9 +146,7 @@ class _Problem:
     dome's ``m x m`` systems are one batched solve.
     """
 
-    def __init__(
-        self, profile: np.ndarray, exposure_rows: float | None, rows_per_sample: int = 1
-    ) -> None:
+    def __init__(self, profile: np.ndarray, exposure_rows: float | None) -> None:
         p = np.asarray(profile, dtype=float)
         n = p.size
         self.n = n
@@ -168,9 +162,7 @@ class _Problem:
         # The columns every model's cell sums are taken of, after its g and g tau: p, Q.
         self._fixed = np.vstack((self.p, self.Q.T))
         e = exposure_rows if exposure_rows and math.isfinite(exposure_rows) else 1.0
-        # smears are in rows; the profile's samples may be bins of several rows
-        self.widths = tuple(max(0.5, e + x / rows_per_sample) for x in _BLUR_EXTRA_ROWS)
-        self.max_width = max(0.5, e + _SMEAR_MAX_ROWS / rows_per_sample)
+        self.widths = tuple(max(0.5, e + b) for b in _BLUR_EXTRA_ROWS)
 
     def model(self, P: np.ndarray, phi: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:
         """``g`` for broadcast parameter arrays (trailing axis: rows)."""
@@ -401,18 +393,9 @@ def _search(
         axis=1,
     )
     hi = np.stack(
-        [
-            searches.p_bounds[:, 1],
-            np.full(B, np.inf),
-            searches.d_bounds[:, 1],
-            np.full(B, problem.max_width),
-        ],
+        [searches.p_bounds[:, 1], np.full(B, np.inf), searches.d_bounds[:, 1], np.full(B, np.inf)],
         axis=1,
     )
-    # The compass steps the pulse's middle, not its start: a duty step about a fixed start
-    # would slide the pulse by half the step's on-time, and a search along one parameter at a
-    # time stalls in that valley.
-    best[:, 1] += 0.5 * best[:, 2] * best[:, 0]
     best, value = _compass(problem, searches, best, value, span, (lo, hi))
     if groups is not None and np.unique(groups).size < groups.size:
         # Searches of one period range (a frequency registered with several duties) fit the
@@ -422,14 +405,14 @@ def _search(
         # search stalled at duty 0.14 with a 21-row smear).
         best, value = _shared(problem, searches, best, value, groups, (lo, hi))
         best, value = _compass(problem, searches, best, value, span / 16.0, (lo, hi))
-    best[:, 1] = (best[:, 1] - 0.5 * best[:, 2] * best[:, 0]) % best[:, 0]
+        best, value = _shared(problem, searches, best, value, groups, (lo, hi))
+    best[:, 1] = best[:, 1] % best[:, 0]
     return best, value
 
 
-def _centred_objective(problem: _Problem, searches: _Searches, cand: np.ndarray) -> np.ndarray:
-    """The objective of each search's ``(P, middle, d, w)`` points ``(B, K, 4)``."""
-    start = cand[..., 1] - 0.5 * cand[..., 2] * cand[..., 0]
-    return _objective(problem, cand[..., 0], start, cand[..., 2], cand[..., 3], searches)
+def _objective_at(problem: _Problem, searches: _Searches, cand: np.ndarray) -> np.ndarray:
+    """The objective of each search's ``(P, phi, d, w)`` points ``(B, K, 4)``."""
+    return _objective(problem, cand[..., 0], cand[..., 1], cand[..., 2], cand[..., 3], searches)
 
 
 def _compass(
@@ -447,7 +430,7 @@ def _compass(
     offs = np.vstack([np.zeros(4), np.eye(4), -np.eye(4)])
     for _ in range(_ZOOMS):
         cand = np.clip(best[:, None, :] + span[:, None, :] * offs, lo[:, None], hi[:, None])
-        o = _centred_objective(problem, searches, cand)
+        o = _objective_at(problem, searches, cand)
         j = np.argmin(o, axis=1)
         better = o[rows, j] <= value
         best = np.where(better[:, None], cand[rows, j], best)
@@ -470,7 +453,7 @@ def _shared(
     B = best.shape[0]
     same = groups[:, None] == groups[None, :]
     cand = np.clip(np.broadcast_to(best[None], (B, B, 4)), lo[:, None], hi[:, None])
-    o = np.where(same, _centred_objective(problem, searches, cand), np.inf)
+    o = np.where(same, _objective_at(problem, searches, cand), np.inf)
     j = np.argmin(o, axis=1)
     rows = np.arange(B)
     better = o[rows, j] < value
@@ -523,7 +506,7 @@ def fit_pwm(
     if n < 8 or not (2.0 <= period_guess_rows < 2.0 * n) or not math.isfinite(period_guess_rows):
         return None
     reduced, b = _reduce(profile, period_guess_rows)
-    problem = _Problem(reduced, _binned_exposure(exposure_rows, b), b)
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
     if problem.pp <= 0 or reduced.size < 8:
         return None
     period_guess_rows /= b
@@ -658,7 +641,7 @@ def score_hypotheses(
     if n < 8 or not registered:
         return [], None
     reduced, b = _reduce(profile, period_hint_rows)
-    problem = _Problem(reduced, _binned_exposure(exposure_rows, b), b)
+    problem = _Problem(reduced, _binned_exposure(exposure_rows, b))
     if problem.pp <= 0 or reduced.size < 8:
         return [], None
     n = reduced.size
